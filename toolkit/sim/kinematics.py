@@ -1,0 +1,80 @@
+"""Unicycle motion with exact collision checks against the scene's obstacle footprints.
+
+An action is integrated on its exact arc in sub-steps of at most 1 cm and 1 degree. The footprint
+(a disc) is tested against every obstacle box at each sub-step; at the first contact the robot stops
+at the last contact-free sub-step and the step reports a collision. The robot never slides along a
+wall and never ends inside one (the simulator flaw the paper warns about).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from toolkit.scenes.spec import SceneSpec
+
+MAX_SUBSTEP_M = 0.01
+MAX_SUBSTEP_RAD = math.radians(1.0)
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    x: float
+    y: float
+    yaw: float
+
+
+def integrate_arc(pose: Pose2D, v: float, omega: float, duration: float, n: int) -> np.ndarray:
+    """Poses (n, 3) at the ends of ``n`` equal sub-steps of the constant-velocity arc."""
+    t = duration * np.arange(1, n + 1) / n
+    yaw = pose.yaw + omega * t
+    if abs(omega) < 1e-9:
+        x = pose.x + v * t * math.cos(pose.yaw)
+        y = pose.y + v * t * math.sin(pose.yaw)
+    else:
+        x = pose.x + v / omega * (np.sin(yaw) - math.sin(pose.yaw))
+        y = pose.y - v / omega * (np.cos(yaw) - math.cos(pose.yaw))
+    return np.stack([x, y, yaw], axis=1)
+
+
+class CollisionWorld:
+    """Obstacle footprints (oriented rectangles) of a scene, for exact disc-vs-box tests."""
+
+    def __init__(self, spec: SceneSpec, robot_height: float):
+        boxes = spec.obstacles(robot_height)
+        self.centers = np.array([b.center[:2] for b in boxes], float).reshape(-1, 2)
+        self.half = np.array([b.half_size[:2] for b in boxes], float).reshape(-1, 2)
+        yaw = np.array([b.yaw for b in boxes], float)
+        self.cos, self.sin = np.cos(yaw), np.sin(yaw)
+        self.names = [b.name for b in boxes]
+
+    def clearance(self, xy: np.ndarray) -> np.ndarray:
+        """Distance from each point (n, 2) to the nearest obstacle footprint (0 inside one)."""
+        xy = np.atleast_2d(xy)
+        if len(self.centers) == 0:
+            return np.full(len(xy), np.inf)
+        d = xy[:, None, :] - self.centers[None, :, :]
+        u = self.cos * d[..., 0] + self.sin * d[..., 1]
+        w = -self.sin * d[..., 0] + self.cos * d[..., 1]
+        qx = np.maximum(np.abs(u) - self.half[:, 0], 0.0)
+        qy = np.maximum(np.abs(w) - self.half[:, 1], 0.0)
+        return np.hypot(qx, qy).min(axis=1)
+
+    def move(self, pose: Pose2D, v: float, omega: float, duration: float, radius: float) -> tuple[Pose2D, bool, float]:
+        """Execute (v, omega) for ``duration``; returns (new pose, collided, distance travelled)."""
+        n = max(1, math.ceil(abs(v) * duration / MAX_SUBSTEP_M), math.ceil(abs(omega) * duration / MAX_SUBSTEP_RAD))
+        poses = integrate_arc(pose, v, omega, duration, n)
+        hit = self.clearance(poses[:, :2]) < radius
+        if hit.any():
+            k = int(np.argmax(hit))
+            end = poses[k - 1] if k > 0 else np.array([pose.x, pose.y, pose.yaw])
+            travelled = abs(v) * duration * k / n
+            return Pose2D(float(end[0]), float(end[1]), _wrap(end[2])), True, travelled
+        end = poses[-1]
+        return Pose2D(float(end[0]), float(end[1]), _wrap(end[2])), False, abs(v) * duration
+
+
+def _wrap(a: float) -> float:
+    return (float(a) + math.pi) % (2 * math.pi) - math.pi

@@ -1,0 +1,68 @@
+"""Robot and camera parameters (paper "Simulation setup", "Action space" and Table 1)."""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+import numpy as np
+from pydantic import Field
+
+from toolkit.config import StrictModel
+
+
+class Action(IntEnum):
+    """The paper's four discrete actions; each is executed for ``action_duration`` seconds."""
+
+    FORWARD = 0  # (v_max, 0)
+    TURN_LEFT = 1  # (v_min, +omega)
+    TURN_RIGHT = 2  # (v_min, -omega)
+    BACKWARD = 3  # (-v_max, 0)
+
+
+class CameraConfig(StrictModel):
+    """Pinhole RGB-D camera on the robot, looking along the robot's heading."""
+
+    width: int = Field(640, ge=16, description="pixels")
+    height: int = Field(480, ge=16, description="pixels")
+    hfov_deg: float = Field(57.0, gt=1, lt=179, description="horizontal field of view (Kinect v1: 57)")
+    mount_height: float = Field(0.45, gt=0, description="camera height above the floor, m")
+    near: float = Field(0.1, gt=0, description="nearest valid depth, m")
+    far: float = Field(10.0, gt=0, description="farthest valid depth, m; beyond it depth is 0 (invalid)")
+
+    @property
+    def fx(self) -> float:
+        return (self.width / 2) / math.tan(math.radians(self.hfov_deg) / 2)
+
+    @property
+    def intrinsic(self) -> np.ndarray:
+        """3x3 K with square pixels and the principal point at the image centre."""
+        return np.array([[self.fx, 0.0, self.width / 2], [0.0, self.fx, self.height / 2], [0.0, 0.0, 1.0]])
+
+
+class RobotConfig(StrictModel):
+    """A disc-shaped mobile base with the paper's velocity limits."""
+
+    radius: float = Field(0.18, gt=0, description="footprint radius, m")
+    height: float = Field(0.55, gt=0, description="body height: obstacles below it can be hit, m")
+    v_max: float = Field(0.2, gt=0, description="forward / backward speed, m/s (Table 1)")
+    v_min: float = Field(0.1, ge=0, description="speed while turning, m/s (Table 1)")
+    omega_deg: float = Field(12.0, gt=0, description="heading change per turn action, degrees (Table 1's "
+                             "'12', read as 12 deg per 0.5 s action = 24 deg/s)")
+    action_duration: float = Field(0.5, gt=0, description="seconds each action is executed")
+    camera: CameraConfig = CameraConfig()
+
+    @property
+    def omega(self) -> float:
+        """Angular velocity while turning, rad/s."""
+        return math.radians(self.omega_deg) / self.action_duration
+
+    def velocities(self, action: Action | int) -> tuple[float, float]:
+        """(v, omega) of a discrete action."""
+        a = Action(int(action))
+        return {
+            Action.FORWARD: (self.v_max, 0.0),
+            Action.TURN_LEFT: (self.v_min, self.omega),
+            Action.TURN_RIGHT: (self.v_min, -self.omega),
+            Action.BACKWARD: (-self.v_max, 0.0),
+        }[a]
