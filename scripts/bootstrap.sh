@@ -65,6 +65,12 @@ SRC
   log "mesa-vulkan-drivers $(mesa_version) installed"
 }
 
+pip_quiet() {
+  # this machine's pip config names local indexes that may be absent: drop those warnings, keep errors
+  "$VENV/bin/python" -m pip "$@" -q 2>&1 | { grep -v -E "Location '.*' is ignored|BuildBackendWarning|^\s*(!!|\*+|corresp|Please use|By 2027|See https|$)" || true; }
+  return "${PIPESTATUS[0]}"
+}
+
 install_venv() {
   local hash; hash=$(sha256sum pyproject.toml | cut -d' ' -f1)
   if [ -x "$VENV/bin/python" ] && [ -f "$STAMP" ] && [ "$(cat "$STAMP")" = "$hash" ]; then
@@ -73,10 +79,10 @@ install_venv() {
   fi
   [ -x "$VENV/bin/python" ] || { log "creating $VENV"; "$PY" -m venv "$VENV"; }
   log "installing the toolkit and its dependencies into $VENV (first run: several minutes)"
-  "$VENV/bin/python" -m pip install -q --upgrade pip
   # torch first, pinned: the CPU build on disk; an unpinned resolve would fetch a CUDA build.
-  "$VENV/bin/python" -m pip install -q "torch==2.13.0"
-  "$VENV/bin/python" -m pip install -q -e ".[dev]"
+  pip_quiet install --upgrade pip
+  pip_quiet install "torch==2.13.0"
+  pip_quiet install -e ".[dev]"
   echo "$hash" > "$STAMP"
 }
 

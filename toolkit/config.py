@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import difflib
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, TypeVar, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError
@@ -43,24 +43,30 @@ def _key_lines(node: yaml.Node, prefix: tuple = ()) -> dict[tuple, int]:
     return lines
 
 
+def _model_in(annotation: Any) -> Any:
+    """The pydantic model inside an annotation such as ``Model | None`` (or the annotation itself)."""
+    for a in (annotation, *get_args(annotation)):
+        if isinstance(a, type) and issubclass(a, BaseModel):
+            return a
+    return annotation
+
+
 def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
     """The field names valid at ``loc`` (the parent of an unknown key), for a did-you-mean hint."""
     current: Any = model
     for part in loc:
+        if get_origin(current) is dict:  # a mapping: ``part`` is one of its keys
+            current = _model_in(get_args(current)[1])
+            continue
         fields = getattr(current, "model_fields", None)
         if fields is None or part not in fields:
             return []
         annotation = fields[part].annotation
-        current = next(
-            (a for a in getattr(annotation, "__args__", (annotation,)) if hasattr(a, "model_fields")),
-            annotation,
-        )
+        current = annotation if get_origin(annotation) is dict else _model_in(annotation)
     return list(getattr(current, "model_fields", {}).keys())
 
 
-def format_validation_error(
-    err: ValidationError, model: type[BaseModel], source: str, lines: dict[tuple, int]
-) -> str:
+def format_validation_error(err: ValidationError, model: type[BaseModel], source: str, lines: dict[tuple, int]) -> str:
     """Render a pydantic error as ``file:line: dotted.key: message`` lines."""
     out = []
     for e in err.errors():
@@ -85,8 +91,10 @@ def load_yaml_model(path: str | Path, model: type[M], overrides: dict[str, Any] 
     """Load ``path`` and validate it as ``model``; raise :class:`ConfigError` naming file, line and key."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"config file not found: {path} (check the path; shipped configs live in datasets/, "
-                          "policies/ and evaluation/)")
+        raise ConfigError(
+            f"config file not found: {path} (check the path; shipped configs live in datasets/, "
+            "policies/ and evaluation/)"
+        )
     text = path.read_text()
     try:
         node = yaml.compose(text)

@@ -12,8 +12,10 @@ R_LINK_OPTICAL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     """Wrap an angle (or array of angles) to [-pi, pi)."""
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi if isinstance(a, np.ndarray) else (
-        (a + math.pi) % (2 * math.pi) - math.pi
+    return (
+        (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+        if isinstance(a, np.ndarray)
+        else ((a + math.pi) % (2 * math.pi) - math.pi)
     )
 
 
@@ -50,9 +52,7 @@ def T_world_camera_from_base(T_world_base: np.ndarray, camera_height: float) -> 
     return T_world_base @ T_base_optical
 
 
-def relative_distance_angle(
-    x: float, y: float, yaw: float, target_x: float, target_y: float
-) -> tuple[float, float]:
+def relative_distance_angle(x: float, y: float, yaw: float, target_x: float, target_y: float) -> tuple[float, float]:
     """Distance and bearing of a target in the robot frame (paper eq. 5-6).
 
     Returns ``(o_dis, o_angle)`` with ``o_angle`` in [-pi, pi), positive when the target is to the

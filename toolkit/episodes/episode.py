@@ -66,8 +66,12 @@ class PointNavEpisode(BaseModel):
 
 def write_episodes(path: str | Path, episodes: list[PointNavEpisode], **extra) -> Path:
     """Write a deterministic ``*.json.gz`` (sorted keys, gzip mtime 0)."""
-    doc = {"format": FORMAT, "coordinate_frame": COORDINATE_FRAME,
-           "episodes": [e.model_dump(mode="json") for e in episodes], **extra}
+    doc = {
+        "format": FORMAT,
+        "coordinate_frame": COORDINATE_FRAME,
+        "episodes": [e.model_dump(mode="json") for e in episodes],
+        **extra,
+    }
     return atomic_write_bytes(path, gzip_bytes(json.dumps(doc, sort_keys=True).encode()))
 
 
@@ -83,8 +87,10 @@ def read_episodes(path: str | Path) -> list[PointNavEpisode]:
         raise DataError(f"{path}: corrupt episode file ({exc}); regenerate it with `safenav generate`") from exc
     frame = doc.get("coordinate_frame")
     if frame != COORDINATE_FRAME:
-        raise DataError(f"{path}: coordinate_frame {frame!r} is not this toolkit's {COORDINATE_FRAME}; "
-                        "habitat (y-up) files must be converted first")
+        raise DataError(
+            f"{path}: coordinate_frame {frame!r} is not this toolkit's {COORDINATE_FRAME}; "
+            "habitat (y-up) files must be converted first"
+        )
     try:
         return [PointNavEpisode.model_validate(e) for e in doc["episodes"]]
     except (KeyError, ValidationError) as exc:

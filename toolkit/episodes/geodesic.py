@@ -31,13 +31,13 @@ class GridGraph:
         idx = np.arange(rows * cols).reshape(rows, cols)
         src, dst, w = [], [], []
         for dr, dc in _NEIGHBOURS:
-            a = mask[max(0, -dr):rows - max(0, dr), max(0, -dc):cols - max(0, dc)]
-            b = mask[max(0, dr):rows - max(0, -dr) or None, max(0, dc):cols - max(0, -dc) or None]
+            a = mask[max(0, -dr) : rows - max(0, dr), max(0, -dc) : cols - max(0, dc)]
+            b = mask[max(0, dr) : rows - max(0, -dr) or None, max(0, dc) : cols - max(0, -dc) or None]
             ok = a & b
             if dr and dc:  # no corner cutting past an obstacle
-                ok &= mask[max(0, -dr):rows - max(0, dr), max(0, dc):cols - max(0, -dc) or None]
-                ok &= mask[max(0, dr):rows - max(0, -dr) or None, max(0, -dc):cols - max(0, dc)]
-            ia = idx[max(0, -dr):rows - max(0, dr), max(0, -dc):cols - max(0, dc)][ok]
+                ok &= mask[max(0, -dr) : rows - max(0, dr), max(0, dc) : cols - max(0, -dc) or None]
+                ok &= mask[max(0, dr) : rows - max(0, -dr) or None, max(0, -dc) : cols - max(0, dc)]
+            ia = idx[max(0, -dr) : rows - max(0, dr), max(0, -dc) : cols - max(0, dc)][ok]
             src.append(ia)
             dst.append(ia + dr * cols + dc)
             w.append(np.full(ia.shape, math.sqrt(2.0) if dr and dc else 1.0))
@@ -91,8 +91,9 @@ def polyline_length(points: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(np.asarray(points, float), axis=0), axis=1).sum()) if len(points) > 1 else 0.0
 
 
-def shortest_path(graph: GridGraph, start: tuple[int, int], goal: tuple[int, int],
-                  pred: np.ndarray | None = None) -> list[tuple[int, int]] | None:
+def shortest_path(
+    graph: GridGraph, start: tuple[int, int], goal: tuple[int, int], pred: np.ndarray | None = None
+) -> list[tuple[int, int]] | None:
     """Taut shortest path (turning cells, start and goal included) or None if unreachable."""
     if pred is None:
         _, pred = graph.distances_from(start)

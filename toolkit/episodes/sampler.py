@@ -40,8 +40,15 @@ def _easy_keep_probability(ratio: float) -> float:
     return 20.0 * (ratio - 0.98) ** 2  # habitat-lab's _ratio_sample_rate
 
 
-def sample_episodes(grid: OccupancyGrid, scene_id: str, n: int, cfg: EpisodeSamplerConfig,
-                    robot_radius: float, seed: int, id_prefix: str = "") -> list[PointNavEpisode]:
+def sample_episodes(
+    grid: OccupancyGrid,
+    scene_id: str,
+    n: int,
+    cfg: EpisodeSamplerConfig,
+    robot_radius: float,
+    seed: int,
+    id_prefix: str = "",
+) -> list[PointNavEpisode]:
     """Sample ``n`` episodes in one scene; deterministic in ``seed``."""
     rng = np.random.default_rng(seed)
     graph = GridGraph.from_mask(grid.navigable(robot_radius))
@@ -54,8 +61,10 @@ def sample_episodes(grid: OccupancyGrid, scene_id: str, n: int, cfg: EpisodeSamp
     while len(episodes) < n:
         attempts += 1
         if attempts > cfg.retries * n:
-            raise SamplingError(f"{scene_id}: found {len(episodes)} of {n} episodes in {attempts - 1} tries; "
-                                f"relax min_geodesic/max_geodesic ({cfg.min_geodesic}-{cfg.max_geodesic} m)")
+            raise SamplingError(
+                f"{scene_id}: found {len(episodes)} of {n} episodes in {attempts - 1} tries; "
+                f"relax min_geodesic/max_geodesic ({cfg.min_geodesic}-{cfg.max_geodesic} m)"
+            )
         start = tuple(int(v) for v in spawn[rng.integers(len(spawn))])
         dist, pred = graph.distances_from(start)
         octile = dist[spawn[:, 0], spawn[:, 1]] * res
@@ -77,11 +86,18 @@ def sample_episodes(grid: OccupancyGrid, scene_id: str, n: int, cfg: EpisodeSamp
         if ratio < cfg.min_ratio and rng.random() > _easy_keep_probability(ratio):
             continue
         yaw = float(rng.uniform(-math.pi, math.pi))
-        episodes.append(PointNavEpisode(
-            episode_id=f"{id_prefix}{len(episodes)}", scene_id=scene_id,
-            start_position=(round(float(sx), 4), round(float(sy), 4), 0.0), start_rotation=tuple(yaw_to_quat_xyzw(yaw)),
-            goals=[Goal(position=(round(float(gx), 4), round(float(gy), 4), 0.0), radius=cfg.goal_radius)],
-            info=EpisodeInfo(geodesic_distance=round(geodesic, 4), euclidean_distance=round(euclid, 4),
-                             geodesic_to_euclidean_ratio=round(ratio, 4)),
-        ))
+        episodes.append(
+            PointNavEpisode(
+                episode_id=f"{id_prefix}{len(episodes)}",
+                scene_id=scene_id,
+                start_position=(round(float(sx), 4), round(float(sy), 4), 0.0),
+                start_rotation=tuple(yaw_to_quat_xyzw(yaw)),
+                goals=[Goal(position=(round(float(gx), 4), round(float(gy), 4), 0.0), radius=cfg.goal_radius)],
+                info=EpisodeInfo(
+                    geodesic_distance=round(geodesic, 4),
+                    euclidean_distance=round(euclid, 4),
+                    geodesic_to_euclidean_ratio=round(ratio, 4),
+                ),
+            )
+        )
     return episodes

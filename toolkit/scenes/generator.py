@@ -130,8 +130,7 @@ def _split_layout(cfg: ApartmentConfig, rng: np.random.Generator) -> tuple[list[
         vertical = rect.w >= rect.h  # split across the longer side
         lo, hi = (rect.x0, rect.x1) if vertical else (rect.y0, rect.y1)
         cw = float(rng.uniform(*cfg.corridor_width))
-        corridor = (len(leaves) + 3 <= target + 1 and hi - lo >= 2 * m + cw
-                    and rng.random() < cfg.corridor_prob)
+        corridor = len(leaves) + 3 <= target + 1 and hi - lo >= 2 * m + cw and rng.random() < cfg.corridor_prob
         if corridor:
             c = float(rng.uniform(lo + m, hi - m - cw))
             parts = [(lo, c, "room"), (c, c + cw, "corridor"), (c + cw, hi, "room")]
@@ -139,8 +138,7 @@ def _split_layout(cfg: ApartmentConfig, rng: np.random.Generator) -> tuple[list[
             c = float(rng.uniform(lo + m, hi - m))
             parts = [(lo, c, "room"), (c, hi, "room")]
         rects = [
-            _Rect(a, rect.y0, b, rect.y1, k) if vertical else _Rect(rect.x0, a, rect.x1, b, k)
-            for a, b, k in parts
+            _Rect(a, rect.y0, b, rect.y1, k) if vertical else _Rect(rect.x0, a, rect.x1, b, k) for a, b, k in parts
         ]
         for left, right in zip(rects[:-1], rects[1:], strict=True):
             if vertical:
@@ -165,8 +163,7 @@ def _touching(leaves: list[_Rect], side: _Rect, joint: _Joint) -> list[tuple[flo
     return out
 
 
-def _place_doors(leaves: list[_Rect], joints: list[_Joint], cfg: ApartmentConfig,
-                 rng: np.random.Generator) -> bool:
+def _place_doors(leaves: list[_Rect], joints: list[_Joint], cfg: ApartmentConfig, rng: np.random.Generator) -> bool:
     corner = 0.2 + cfg.wall_thickness / 2  # keep a door this far from a wall junction
     for j in joints:
         spans = [
@@ -204,8 +201,13 @@ class _MaterialPool:
     def plain(self, kind: str) -> str:
         rng = self.rng
         if kind == "wall":
-            palette = [(0.95, 0.95, 0.93), (0.93, 0.91, 0.86), (0.86, 0.90, 0.93), (0.92, 0.88, 0.90),
-                       (0.88, 0.93, 0.88)]
+            palette = [
+                (0.95, 0.95, 0.93),
+                (0.93, 0.91, 0.86),
+                (0.86, 0.90, 0.93),
+                (0.92, 0.88, 0.90),
+                (0.88, 0.93, 0.88),
+            ]
         elif kind == "floor":
             palette = [(0.80, 0.78, 0.74), (0.72, 0.74, 0.76), (0.85, 0.83, 0.80)]
         else:
@@ -255,12 +257,24 @@ def _assign_plain(areas: list[float], fraction: float, rng: np.random.Generator)
 # --------------------------------------------------------------------------------------------------
 # furniture
 # --------------------------------------------------------------------------------------------------
-def _part(name: str, local: tuple[float, float, float], half: tuple[float, float, float],
-          x: float, y: float, yaw: float, material: str) -> Box:
+def _part(
+    name: str,
+    local: tuple[float, float, float],
+    half: tuple[float, float, float],
+    x: float,
+    y: float,
+    yaw: float,
+    material: str,
+) -> Box:
     c, s = math.cos(yaw), math.sin(yaw)
-    return Box(name=name, role=Role.FURNITURE, material=material,
-               center=(x + c * local[0] - s * local[1], y + s * local[0] + c * local[1], local[2]),
-               half_size=half, yaw=yaw)
+    return Box(
+        name=name,
+        role=Role.FURNITURE,
+        material=material,
+        center=(x + c * local[0] - s * local[1], y + s * local[0] + c * local[1], local[2]),
+        half_size=half,
+        yaw=yaw,
+    )
 
 
 def _furniture_parts(kind: str, rng: np.random.Generator) -> tuple[tuple[float, float], list[tuple]]:
@@ -274,8 +288,11 @@ def _furniture_parts(kind: str, rng: np.random.Generator) -> tuple[tuple[float, 
         return (w, d), [((0, 0, h / 2), (w / 2, d / 2, h / 2))]
     if kind == "shelf":
         w, d, h, t = u(0.6, 1.2), u(0.3, 0.4), u(1.4, 2.0), 0.025
-        parts = [((-w / 2 + t / 2, 0, h / 2), (t / 2, d / 2, h / 2)), ((w / 2 - t / 2, 0, h / 2), (t / 2, d / 2, h / 2)),
-                 ((0, d / 2 - t / 2, h / 2), (w / 2, t / 2, h / 2))]
+        parts = [
+            ((-w / 2 + t / 2, 0, h / 2), (t / 2, d / 2, h / 2)),
+            ((w / 2 - t / 2, 0, h / 2), (t / 2, d / 2, h / 2)),
+            ((0, d / 2 - t / 2, h / 2), (w / 2, t / 2, h / 2)),
+        ]
         n = int(rng.integers(3, 6))
         for k in range(n):
             z = 0.05 + k * (h - 0.1) / (n - 1)
@@ -283,10 +300,12 @@ def _furniture_parts(kind: str, rng: np.random.Generator) -> tuple[tuple[float, 
         return (w, d), parts
     if kind == "sofa":
         w, d = u(1.4, 2.2), u(0.8, 0.95)
-        return (w, d), [((0, -0.1, 0.21), (w / 2 - 0.15, d / 2 - 0.1, 0.21)),
-                        ((0, d / 2 - 0.1, 0.4), (w / 2, 0.1, 0.4)),
-                        ((-w / 2 + 0.075, -0.1, 0.3), (0.075, d / 2 - 0.1, 0.3)),
-                        ((w / 2 - 0.075, -0.1, 0.3), (0.075, d / 2 - 0.1, 0.3))]
+        return (w, d), [
+            ((0, -0.1, 0.21), (w / 2 - 0.15, d / 2 - 0.1, 0.21)),
+            ((0, d / 2 - 0.1, 0.4), (w / 2, 0.1, 0.4)),
+            ((-w / 2 + 0.075, -0.1, 0.3), (0.075, d / 2 - 0.1, 0.3)),
+            ((w / 2 - 0.075, -0.1, 0.3), (0.075, d / 2 - 0.1, 0.3)),
+        ]
     if kind == "table":
         w, d, h, leg = u(0.8, 1.6), u(0.6, 1.0), u(0.70, 0.76), 0.025
         parts = [((0, 0, h - 0.015), (w / 2, d / 2, 0.015))]
@@ -318,6 +337,7 @@ def _furniture_parts(kind: str, rng: np.random.Generator) -> tuple[tuple[float, 
 
 def _obb_overlap(a: Box, b: Box, pad: float) -> bool:
     """Separating-axis test of two boxes' 2D footprints, each grown by ``pad``."""
+
     def axes(box: Box):
         c, s = math.cos(box.yaw), math.sin(box.yaw)
         return np.array([[c, s], [-s, c]])
@@ -339,8 +359,15 @@ def _obb_overlap(a: Box, b: Box, pad: float) -> bool:
 class _FreeSpace:
     """Incremental connectivity check of the robot's free space while furniture is added."""
 
-    def __init__(self, walls: list[Box], floors: list[Box], bounds: tuple[float, float, float, float],
-                 clearance: float, resolution: float, robot_height: float):
+    def __init__(
+        self,
+        walls: list[Box],
+        floors: list[Box],
+        bounds: tuple[float, float, float, float],
+        clearance: float,
+        resolution: float,
+        robot_height: float,
+    ):
         x0, y0, x1, y1 = bounds
         cols, rows = int(math.ceil((x1 - x0) / resolution)), int(math.ceil((y1 - y0) / resolution))
         self.grid = OccupancyGrid(np.full((rows, cols), np.inf, np.float32), resolution, (x0, y0))
@@ -382,8 +409,16 @@ class _FreeSpace:
         return True
 
 
-def _furnish(room: _Rect, doors: list[Door], cfg: SceneGenConfig, rng: np.random.Generator,
-             placed: list[Box], free: _FreeSpace, materials: list[str], index: int) -> list[list[Box]]:
+def _furnish(
+    room: _Rect,
+    doors: list[Door],
+    cfg: SceneGenConfig,
+    rng: np.random.Generator,
+    placed: list[Box],
+    free: _FreeSpace,
+    materials: list[str],
+    index: int,
+) -> list[list[Box]]:
     """Place furniture pieces in ``room``; returns the pieces (each a list of part boxes)."""
     t = cfg.apartment.wall_thickness / 2
     ix0, iy0, ix1, iy1 = room.x0 + t, room.y0 + t, room.x1 - t, room.y1 - t
@@ -392,8 +427,9 @@ def _furnish(room: _Rect, doors: list[Door], cfg: SceneGenConfig, rng: np.random
     for d in doors:  # a clear zone 0.9 m deep on both sides of every door
         half_w = d.width / 2 + 0.2
         hx, hy = (half_w, 0.9) if d.wall_axis == "x" else (0.9, half_w)
-        keepout.append(Box(name="keepout", role=Role.WALL, material="-", center=(*d.center, 0.5),
-                           half_size=(hx, hy, 0.5)))
+        keepout.append(
+            Box(name="keepout", role=Role.WALL, material="-", center=(*d.center, 0.5), half_size=(hx, hy, 0.5))
+        )
     pieces = []
     kinds = cfg.furniture.kinds
     for _ in range(n):
@@ -415,16 +451,24 @@ def _furnish(room: _Rect, doors: list[Door], cfg: SceneGenConfig, rng: np.random
                     x, y, yaw = ix0 + gap, iy0 + along * (iy1 - iy0), math.pi / 2
                 else:
                     x, y, yaw = ix1 - gap, iy0 + along * (iy1 - iy0), -math.pi / 2
-            footprint = Box(name="fp", role=Role.FURNITURE, material="-", center=(float(x), float(y), 0.5),
-                            half_size=(w / 2, d / 2, 0.5), yaw=yaw)
+            footprint = Box(
+                name="fp",
+                role=Role.FURNITURE,
+                material="-",
+                center=(float(x), float(y), 0.5),
+                half_size=(w / 2, d / 2, 0.5),
+                yaw=yaw,
+            )
             fx0, fy0, fx1, fy1 = box_footprint_aabb(footprint)
             if fx0 < ix0 - 1e-3 or fy0 < iy0 - 1e-3 or fx1 > ix1 + 1e-3 or fy1 > iy1 + 1e-3:
                 continue
             if any(_obb_overlap(footprint, o, 0.05) for o in placed + keepout):
                 continue
             material = materials[len(pieces) % len(materials)]
-            boxes = [_part(f"room{index}_{kind}{len(pieces)}_{k}", loc, half, float(x), float(y), yaw, material)
-                     for k, (loc, half) in enumerate(parts)]
+            boxes = [
+                _part(f"room{index}_{kind}{len(pieces)}_{k}", loc, half, float(x), float(y), yaw, material)
+                for k, (loc, half) in enumerate(parts)
+            ]
             if not free.try_add(boxes):
                 continue
             placed.append(footprint)
@@ -439,8 +483,12 @@ def _furnish(room: _Rect, doors: list[Door], cfg: SceneGenConfig, rng: np.random
 def _walls(joints: list[_Joint], outline: _Rect, cfg: ApartmentConfig) -> tuple[list[tuple], list[tuple]]:
     """Wall pieces and door lintels as (axis, coord, a, b, z0, z1) intervals along their lines."""
     lines = [(j.axis, j.coord, j.lo, j.hi, j.doors) for j in joints]
-    lines += [("x", outline.y0, outline.x0, outline.x1, []), ("x", outline.y1, outline.x0, outline.x1, []),
-              ("y", outline.x0, outline.y0, outline.y1, []), ("y", outline.x1, outline.y0, outline.y1, [])]
+    lines += [
+        ("x", outline.y0, outline.x0, outline.x1, []),
+        ("x", outline.y1, outline.x0, outline.x1, []),
+        ("y", outline.x0, outline.y0, outline.y1, []),
+        ("y", outline.x1, outline.y0, outline.y1, []),
+    ]
     t = cfg.wall_thickness
     pieces, lintels = [], []
     for axis, coord, lo, hi, doors in lines:
@@ -462,8 +510,9 @@ def _interval_box(name: str, iv: tuple, thickness: float, material: str) -> Box:
     return Box(name=name, role=Role.WALL, material=material, center=centre, half_size=half_size)
 
 
-def _posters(wall: Box, rng: np.random.Generator, pool: _MaterialPool, expected: float,
-             rooms: list[_Rect]) -> list[Box]:
+def _posters(
+    wall: Box, rng: np.random.Generator, pool: _MaterialPool, expected: float, rooms: list[_Rect]
+) -> list[Box]:
     out = []
     along_x = wall.half_size[0] > wall.half_size[1]
     length = 2 * (wall.half_size[0] if along_x else wall.half_size[1])
@@ -480,13 +529,21 @@ def _posters(wall: Box, rng: np.random.Generator, pool: _MaterialPool, expected:
             continue  # that face of the wall looks outside the apartment
         z = float(rng.uniform(0.7, 1.4))
         half = (size / 2, 0.005, size / 2) if along_x else (0.005, size / 2, size / 2)
-        out.append(Box(name=f"{wall.name}_poster{k}", role=Role.POSTER, material=pool.poster(),
-                       center=(cx, cy, z), half_size=half))
+        out.append(
+            Box(
+                name=f"{wall.name}_poster{k}",
+                role=Role.POSTER,
+                material=pool.poster(),
+                center=(cx, cy, z),
+                half_size=half,
+            )
+        )
     return out
 
 
-def generate_scene(cfg: SceneGenConfig, seed: int, scene_id: str, featureless: FeaturelessLevels,
-                   robot_height: float = 0.55) -> SceneSpec:
+def generate_scene(
+    cfg: SceneGenConfig, seed: int, scene_id: str, featureless: FeaturelessLevels, robot_height: float = 0.55
+) -> SceneSpec:
     """Generate one apartment. Raises :class:`GenerationError` if no valid layout is found."""
     rng = np.random.default_rng(seed)
     ap = cfg.apartment
@@ -495,37 +552,65 @@ def generate_scene(cfg: SceneGenConfig, seed: int, scene_id: str, featureless: F
         if _place_doors(leaves, joints, ap, rng):
             break
     else:
-        raise GenerationError(f"{scene_id}: no door layout found in {cfg.max_attempts} attempts "
-                              "(increase apartment.min_room_size or decrease apartment.door_width)")
+        raise GenerationError(
+            f"{scene_id}: no door layout found in {cfg.max_attempts} attempts "
+            "(increase apartment.min_room_size or decrease apartment.door_width)"
+        )
     pool = _MaterialPool(rng)
     pieces, lintels = _walls(joints, outline, ap)
     wall_areas = [(p[3] - p[2]) * (p[5] - p[4]) for p in pieces]
     wall_plain = _assign_plain(wall_areas, featureless.walls, rng)
     boxes: list[Box] = []
     for k, (iv, plain) in enumerate(zip(pieces, wall_plain, strict=True)):
-        boxes.append(_interval_box(f"wall{k}", iv, ap.wall_thickness, pool.plain("wall") if plain else pool.textured("wall")))
+        boxes.append(
+            _interval_box(f"wall{k}", iv, ap.wall_thickness, pool.plain("wall") if plain else pool.textured("wall"))
+        )
     lintel_material = pool.plain("wall")
     boxes += [_interval_box(f"lintel{k}", iv, ap.wall_thickness, lintel_material) for k, iv in enumerate(lintels)]
 
     floor_plain = _assign_plain([r.area for r in leaves], featureless.floor, rng)
     floors = []
     for k, (r, plain) in enumerate(zip(leaves, floor_plain, strict=True)):
-        floors.append(Box(name=f"floor{k}", role=Role.FLOOR, material=pool.plain("floor") if plain else pool.textured("floor"),
-                          center=((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, -0.025), half_size=(r.w / 2, r.h / 2, 0.025)))
+        floors.append(
+            Box(
+                name=f"floor{k}",
+                role=Role.FLOOR,
+                material=pool.plain("floor") if plain else pool.textured("floor"),
+                center=((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, -0.025),
+                half_size=(r.w / 2, r.h / 2, 0.025),
+            )
+        )
     boxes += floors
     ceiling_material = pool._add(Material(name="ceiling", texture=None, color=(0.97, 0.97, 0.97)))
-    boxes.append(Box(name="ceiling", role=Role.CEILING, material=ceiling_material,
-                     center=(outline.w / 2, outline.h / 2, ap.wall_height + 0.025),
-                     half_size=(outline.w / 2 + 0.1, outline.h / 2 + 0.1, 0.025)))
+    boxes.append(
+        Box(
+            name="ceiling",
+            role=Role.CEILING,
+            material=ceiling_material,
+            center=(outline.w / 2, outline.h / 2, ap.wall_height + 0.025),
+            half_size=(outline.w / 2 + 0.1, outline.h / 2 + 0.1, 0.025),
+        )
+    )
 
-    doors = [Door(center=((c, j.coord) if j.axis == "x" else (j.coord, c)), width=w, wall_axis=j.axis)
-             for j in joints for c, w in j.doors]
+    doors = [
+        Door(center=((c, j.coord) if j.axis == "x" else (j.coord, c)), width=w, wall_axis=j.axis)
+        for j in joints
+        for c, w in j.doors
+    ]
     walls = [b for b in boxes if b.role == Role.WALL]
-    free = _FreeSpace(walls, floors, (outline.x0 - 0.2, outline.y0 - 0.2, outline.x1 + 0.2, outline.y1 + 0.2),
-                      cfg.robot_clearance, cfg.grid_resolution, robot_height)
+    free = _FreeSpace(
+        walls,
+        floors,
+        (outline.x0 - 0.2, outline.y0 - 0.2, outline.x1 + 0.2, outline.y1 + 0.2),
+        cfg.robot_clearance,
+        cfg.grid_resolution,
+        robot_height,
+    )
     if not free.connected(free.blocked):
-        raise GenerationError(f"{scene_id}: empty apartment is not connected for clearance {cfg.robot_clearance} m "
-                              "(widen apartment.door_width / corridor_width)")
+        raise GenerationError(
+            f"{scene_id}: empty apartment is not connected for clearance {cfg.robot_clearance} m "
+            "(widen apartment.door_width / corridor_width)"
+        )
     placed: list[Box] = []
     all_pieces: list[list[Box]] = []
     for k, room in enumerate(leaves):
@@ -533,32 +618,47 @@ def generate_scene(cfg: SceneGenConfig, seed: int, scene_id: str, featureless: F
             continue
         mats = [pool.textured("furniture") for _ in range(3)]
         all_pieces += _furnish(room, doors, cfg, rng, placed, free, mats, k)
-    piece_areas = [sum(4 * p.half_size[0] * p.half_size[1] + 4 * p.half_size[2] * (p.half_size[0] + p.half_size[1])
-                       for p in piece) for piece in all_pieces]
+    piece_areas = [
+        sum(4 * p.half_size[0] * p.half_size[1] + 4 * p.half_size[2] * (p.half_size[0] + p.half_size[1]) for p in piece)
+        for piece in all_pieces
+    ]
     furniture_plain = _assign_plain(piece_areas, featureless.furniture, rng)
     for piece, plain in zip(all_pieces, furniture_plain, strict=True):
         material = pool.plain("furniture") if plain else piece[0].material
         boxes += [b.model_copy(update={"material": material}) for b in piece]
 
-    for wall in [b for b in boxes if b.role == Role.WALL and not pool.materials[b.material].featureless
-                 and b.name.startswith("wall")]:
+    for wall in [
+        b
+        for b in boxes
+        if b.role == Role.WALL and not pool.materials[b.material].featureless and b.name.startswith("wall")
+    ]:
         boxes += _posters(wall, rng, pool, cfg.posters_per_wall, leaves)
 
-    lights = [Light(position=((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, ap.wall_height - 0.3),
-                    color=(1.0 + 0.25 * r.area,) * 3) for r in leaves]
+    lights = [
+        Light(position=((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, ap.wall_height - 0.3), color=(1.0 + 0.25 * r.area,) * 3)
+        for r in leaves
+    ]
     achieved = {
         "walls": _plain_share(boxes, pool, Role.WALL, lambda b: b.half_size[2] * max(b.half_size[0], b.half_size[1])),
         "floor": _plain_share(boxes, pool, Role.FLOOR, lambda b: b.half_size[0] * b.half_size[1]),
-        "furniture": _plain_share(boxes, pool, Role.FURNITURE, lambda b: b.half_size[0] * b.half_size[1] + b.half_size[2]),
+        "furniture": _plain_share(
+            boxes, pool, Role.FURNITURE, lambda b: b.half_size[0] * b.half_size[1] + b.half_size[2]
+        ),
     }
-    return SceneSpec(
-        scene_id=scene_id, seed=seed, generator=cfg.model_dump(mode="json")
-        | {"featureless_target": featureless.__dict__},
-        bounds=(outline.x0, outline.y0, outline.x1, outline.y1), wall_height=ap.wall_height,
+    spec = SceneSpec(
+        scene_id=scene_id,
+        seed=seed,
+        generator=cfg.model_dump(mode="json") | {"featureless_target": featureless.__dict__},
+        bounds=(outline.x0, outline.y0, outline.x1, outline.y1),
+        wall_height=ap.wall_height,
         rooms=[Room(name=f"{r.kind}{k}", kind=r.kind, bounds=(r.x0, r.y0, r.x1, r.y1)) for k, r in enumerate(leaves)],
-        doors=doors, materials=sorted(pool.materials.values(), key=lambda m: m.name), boxes=boxes, lights=lights,
+        doors=doors,
+        materials=sorted(pool.materials.values(), key=lambda m: m.name),
+        boxes=boxes,
+        lights=lights,
         featureless=achieved,
     )
+    return SceneSpec.model_validate_json(spec.dumps())  # canonical: equal to what a reload gives
 
 
 def _plain_share(boxes: list[Box], pool: _MaterialPool, role: Role, area) -> float:

@@ -71,12 +71,16 @@ class OccupancyGrid:
 
     def world_to_cell(self, x: float, y: float) -> tuple[int, int]:
         """(row, col) of the cell containing the world point; may be outside the grid."""
-        return (int(math.floor((y - self.origin[1]) / self.resolution)),
-                int(math.floor((x - self.origin[0]) / self.resolution)))
+        return (
+            int(math.floor((y - self.origin[1]) / self.resolution)),
+            int(math.floor((x - self.origin[0]) / self.resolution)),
+        )
 
     def cell_to_world(self, row: int | np.ndarray, col: int | np.ndarray) -> tuple:
-        return (self.origin[0] + (np.asarray(col) + 0.5) * self.resolution,
-                self.origin[1] + (np.asarray(row) + 0.5) * self.resolution)
+        return (
+            self.origin[0] + (np.asarray(col) + 0.5) * self.resolution,
+            self.origin[1] + (np.asarray(row) + 0.5) * self.resolution,
+        )
 
     def in_bounds(self, row: int, col: int) -> bool:
         return 0 <= row < self.shape[0] and 0 <= col < self.shape[1]

@@ -42,8 +42,11 @@ class Material(_Spec):
     texture: str | None = Field(None, description="texture name (see toolkit.scenes.textures); None = plain")
     color: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="RGB in [0, 1]; tints a texture")
     tile_m: float = Field(1.0, gt=0, description="physical size of one texture tile, metres")
-    mapping: str = Field("tile", pattern="^(tile|fit)$",
-                         description="'tile': repeat every tile_m in world coordinates; 'fit': once per face")
+    mapping: str = Field(
+        "tile",
+        pattern="^(tile|fit)$",
+        description="'tile': repeat every tile_m in world coordinates; 'fit': once per face",
+    )
     roughness: float = Field(0.9, ge=0, le=1)
 
     @property
@@ -142,8 +145,10 @@ class SceneSpec(_Spec):
         except json.JSONDecodeError as exc:
             raise DataError(f"{path}: corrupt scene JSON ({exc}); regenerate it with `safenav generate`") from exc
         if data.get("version") != SCENE_SPEC_VERSION:
-            raise DataError(f"{path}: SceneSpec version {data.get('version')} != {SCENE_SPEC_VERSION}; "
-                            "regenerate the dataset with this toolkit version")
+            raise DataError(
+                f"{path}: SceneSpec version {data.get('version')} != {SCENE_SPEC_VERSION}; "
+                "regenerate the dataset with this toolkit version"
+            )
         try:
             return cls.model_validate(data)
         except ValidationError as exc:

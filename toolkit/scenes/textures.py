@@ -115,10 +115,10 @@ def _wood(rng: np.random.Generator) -> np.ndarray:
     planks = 4
     w = s // planks
     for k in range(planks):
-        img[:, k * w:(k + 1) * w] *= rng.uniform(0.8, 1.15)
-        img[:, k * w:k * w + 3] *= 0.45
+        img[:, k * w : (k + 1) * w] *= rng.uniform(0.8, 1.15)
+        img[:, k * w : k * w + 3] *= 0.45
         cut = int(rng.integers(0, s))
-        img[cut:cut + 3, k * w:(k + 1) * w] *= 0.45
+        img[cut : cut + 3, k * w : (k + 1) * w] *= 0.45
     return _to_u8(np.clip(img, 0, 1))
 
 
@@ -142,12 +142,12 @@ def _tiles(rng: np.random.Generator) -> np.ndarray:
     for i in range(n):
         for j in range(n):
             base = a if (i + j) % 2 == 0 else b
-            img[i * cell:(i + 1) * cell, j * cell:(j + 1) * cell] = base * rng.uniform(0.85, 1.1)
+            img[i * cell : (i + 1) * cell, j * cell : (j + 1) * cell] = base * rng.uniform(0.85, 1.1)
     img *= (0.85 + 0.3 * speckle)[..., None]
     grout = max(2, cell // 24)
     for k in range(n):
-        img[k * cell:k * cell + grout, :] = 0.35
-        img[:, k * cell:k * cell + grout] = 0.35
+        img[k * cell : k * cell + grout, :] = 0.35
+        img[:, k * cell : k * cell + grout] = 0.35
     return _to_u8(np.clip(img, 0, 1))
 
 
@@ -172,8 +172,16 @@ def _poster(rng: np.random.Generator) -> np.ndarray:
         word = "".join(rng.choice(list(letters), int(rng.integers(3, 8))))
         org = (int(rng.integers(0, s // 2)), int(rng.integers(40, s)))
         color = tuple(int(c) for c in rng.integers(0, 256, 3))
-        cv2.putText(img, word, org, cv2.FONT_HERSHEY_SIMPLEX, float(rng.uniform(1.0, 2.5)), color,
-                    int(rng.integers(2, 6)), cv2.LINE_AA)
+        cv2.putText(
+            img,
+            word,
+            org,
+            cv2.FONT_HERSHEY_SIMPLEX,
+            float(rng.uniform(1.0, 2.5)),
+            color,
+            int(rng.integers(2, 6)),
+            cv2.LINE_AA,
+        )
     return img
 
 

@@ -67,8 +67,12 @@ def material_mesh(boxes: list[Box], material: Material) -> tuple[np.ndarray, ...
             norms.append(np.repeat(normal[None], 4, axis=0))
             uvs.append(_face_uv(corners, normal, material))
             tris.append(np.array([[0, 1, 2], [0, 2, 3]]) + base)
-    return (np.concatenate(verts).astype(np.float32), np.concatenate(tris).astype(np.uint32),
-            np.concatenate(norms).astype(np.float32), np.concatenate(uvs).astype(np.float32))
+    return (
+        np.concatenate(verts).astype(np.float32),
+        np.concatenate(tris).astype(np.uint32),
+        np.concatenate(norms).astype(np.float32),
+        np.concatenate(uvs).astype(np.float32),
+    )
 
 
 def render_material(material: Material) -> sapien.render.RenderMaterial:
@@ -79,8 +83,12 @@ def render_material(material: Material) -> sapien.render.RenderMaterial:
         rgba = np.concatenate([rgb, np.full(rgb.shape[:2] + (1,), 255, np.uint8)], axis=2)
         levels = max(1, int(math.log2(min(rgba.shape[:2]))) - 2)
         m.base_color_texture = sapien.render.RenderTexture2D(
-            np.ascontiguousarray(rgba), "R8G8B8A8Unorm", mipmap_levels=levels, srgb=True,
-            address_mode="repeat" if material.mapping == "tile" else "edge")
+            np.ascontiguousarray(rgba),
+            "R8G8B8A8Unorm",
+            mipmap_levels=levels,
+            srgb=True,
+            address_mode="repeat" if material.mapping == "tile" else "edge",
+        )
     return m
 
 
@@ -95,8 +103,9 @@ def build_scene(scene, spec: SceneSpec) -> None:
         vertices, triangles, normals, uvs = material_mesh(by_material[name], material)
         # ManiSkill attaches "procedural shapes" to the actor's render component (as its repeated-plane
         # floor does); SAPIEN's builder itself only takes primitives and mesh files.
-        builder._procedural_shapes.append(sapien.render.RenderShapeTriangleMesh(
-            vertices, triangles, normals, uvs, render_material(material)))
+        builder._procedural_shapes.append(
+            sapien.render.RenderShapeTriangleMesh(vertices, triangles, normals, uvs, render_material(material))
+        )
     builder.initial_pose = sapien.Pose()
     builder.build_static(name=f"scene_{spec.scene_id}")
 

@@ -97,8 +97,14 @@ class PointNavEnv(BaseEnv):
     SUPPORTED_OBS_MODES = ("rgbd", "none")
     SUPPORTED_REWARD_MODES = ("dense", "sparse", "none")
 
-    def __init__(self, *args, scene: SceneSpec | str | Path, episodes: list[PointNavEpisode] | None = None,
-                 config: EnvConfig | dict | None = None, **kwargs):
+    def __init__(
+        self,
+        *args,
+        scene: SceneSpec | str | Path,
+        episodes: list[PointNavEpisode] | None = None,
+        config: EnvConfig | dict | None = None,
+        **kwargs,
+    ):
         self.cfg = config if isinstance(config, EnvConfig) else EnvConfig.model_validate(config or {})
         if kwargs.get("render_backend", self.cfg.render_backend) != "gpu":
             ensure_rendering_device()
@@ -133,10 +139,19 @@ class PointNavEnv(BaseEnv):
     @property
     def _default_sensor_configs(self):
         cam = self.cfg.robot.camera
-        return [MSCameraConfig(
-            CAMERA_UID, Pose.create_from_pq([0.0, 0.0, cam.mount_height], [1.0, 0.0, 0.0, 0.0]),
-            cam.width, cam.height, intrinsic=cam.intrinsic, near=cam.near, far=cam.far,
-            mount=self.robot_body, shader_config=_depth_shader(self.cfg.shader))]
+        return [
+            MSCameraConfig(
+                CAMERA_UID,
+                Pose.create_from_pq([0.0, 0.0, cam.mount_height], [1.0, 0.0, 0.0, 0.0]),
+                cam.width,
+                cam.height,
+                intrinsic=cam.intrinsic,
+                near=cam.near,
+                far=cam.far,
+                mount=self.robot_body,
+                shader_config=_depth_shader(self.cfg.shader),
+            )
+        ]
 
     @property
     def _default_human_render_camera_configs(self):
@@ -175,14 +190,23 @@ class PointNavEnv(BaseEnv):
             return self.episodes[int(options["episode_index"])]
         if self.episodes:
             return self.episodes[int(self._episode_rng.randint(len(self.episodes)))]
-        return sample_episodes(self.gt_map, self.scene_spec.scene_id, 1, EpisodeSamplerConfig(), self.cfg.robot.radius,
-                               seed=int(self._episode_seed[0]), id_prefix="random-")[0]
+        return sample_episodes(
+            self.gt_map,
+            self.scene_spec.scene_id,
+            1,
+            EpisodeSamplerConfig(),
+            self.cfg.robot.radius,
+            seed=int(self._episode_seed[0]),
+            id_prefix="random-",
+        )[0]
 
     def _initialize_episode(self, env_idx: torch.Tensor, options: dict):
         ep = self._pick_episode(options)
         if ep.scene_id != self.scene_spec.scene_id:
-            raise ConfigError(f"episode {ep.episode_id} is for scene '{ep.scene_id}' but the env holds "
-                              f"'{self.scene_spec.scene_id}'; pass options={{'scene': ...}} to switch scenes")
+            raise ConfigError(
+                f"episode {ep.episode_id} is for scene '{ep.scene_id}' but the env holds "
+                f"'{self.scene_spec.scene_id}'; pass options={{'scene': ...}} to switch scenes"
+            )
         self.episode = ep
         self.pose = Pose2D(ep.start_position[0], ep.start_position[1], ep.start_yaw)
         self.collided = False
@@ -203,7 +227,9 @@ class PointNavEnv(BaseEnv):
         a = np.asarray(action.cpu() if isinstance(action, torch.Tensor) else action).reshape(-1)
         if self.cfg.action_mode == "discrete":
             if a.size != 1 or not 0 <= int(a[0]) < 4:
-                raise ValueError(f"discrete action must be 0-3 (FORWARD, TURN_LEFT, TURN_RIGHT, BACKWARD), got {action}")
+                raise ValueError(
+                    f"discrete action must be 0-3 (FORWARD, TURN_LEFT, TURN_RIGHT, BACKWARD), got {action}"
+                )
             return self.cfg.robot.velocities(int(a[0]))
         if a.size != 2:
             raise ValueError(f"velocity action must be (v, omega), got {action}")
@@ -245,7 +271,8 @@ class PointNavEnv(BaseEnv):
             path_length=torch.tensor([self.path_length], dtype=torch.float32),
             T_world_base=torch.from_numpy(T_wb[None]).float(),
             T_world_camera=torch.from_numpy(
-                T_world_camera_from_base(T_wb, self.cfg.robot.camera.mount_height)[None]).float(),
+                T_world_camera_from_base(T_wb, self.cfg.robot.camera.mount_height)[None]
+            ).float(),
         )
 
     def pointgoal(self) -> np.ndarray:
@@ -255,10 +282,28 @@ class PointNavEnv(BaseEnv):
     def get_obs(self, info: dict | None = None, unflattened: bool = False):
         obs = {"pointgoal": torch.from_numpy(self.pointgoal()[None])}
         if self._obs_mode == "rgbd":
-            data = self._get_obs_sensor_data()[CAMERA_UID]
-            obs["rgb"] = data["rgb"]
-            obs["depth"] = data["depth"]
+            obs.update(self._render_rgbd())
         return obs
+
+    def _render_rgbd(self) -> dict[str, torch.Tensor]:
+        """RGB-D of the robot camera. On CPU rendering with the minimal shader the textures are read
+        straight from the SAPIEN camera into numpy without copies (the ManiSkill sensor path copies
+        each image twice: 10 % of a 640x480 step); any other backend goes through ManiSkill's sensors."""
+        sensor = self.scene.sensors[CAMERA_UID]
+        if self.cfg.shader != "minimal" or self.backend.render_backend != "sapien_cpu":
+            data = self._get_obs_sensor_data()[CAMERA_UID]
+            return {"rgb": data["rgb"], "depth": data["depth"]}
+        self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
+        camera = sensor.camera._render_cameras[0]
+        camera.take_picture()
+        color = camera.get_picture("Color")
+        position = camera.get_picture("PositionSegmentation")  # camera-frame mm, OpenGL axes: depth = -z
+        depth = position[..., 2].astype(np.float32)
+        depth *= -0.001
+        return {
+            "rgb": torch.from_numpy(np.ascontiguousarray(color[..., :3]))[None],
+            "depth": torch.from_numpy(depth)[None],
+        }
 
     def compute_dense_reward(self, obs: Any, action: torch.Tensor, info: dict):
         """habitat PointNav reward: decrease in geodesic distance + slack, success bonus, collision penalty."""
@@ -278,12 +323,17 @@ class PointNavEnv(BaseEnv):
         return self.compute_dense_reward(obs, action, info) / self.cfg.success_reward
 
 
-def make_env(scene: SceneSpec | str | Path, episodes: list[PointNavEpisode] | None = None,
-             config: EnvConfig | dict | None = None, obs_mode: str = "rgbd") -> gym.Env:
+def make_env(
+    scene: SceneSpec | str | Path,
+    episodes: list[PointNavEpisode] | None = None,
+    config: EnvConfig | dict | None = None,
+    obs_mode: str = "rgbd",
+) -> gym.Env:
     """The env as a plain gymnasium env (numpy, unbatched), with the config's step limit."""
     from mani_skill.utils.wrappers.gymnasium import CPUGymWrapper
 
     cfg = config if isinstance(config, EnvConfig) else EnvConfig.model_validate(config or {})
-    env = gym.make(ENV_ID, scene=scene, episodes=episodes, config=cfg, obs_mode=obs_mode,
-                   max_episode_steps=cfg.max_episode_steps)
+    env = gym.make(
+        ENV_ID, scene=scene, episodes=episodes, config=cfg, obs_mode=obs_mode, max_episode_steps=cfg.max_episode_steps
+    )
     return CPUGymWrapper(env)

@@ -47,8 +47,12 @@ class RobotConfig(StrictModel):
     height: float = Field(0.55, gt=0, description="body height: obstacles below it can be hit, m")
     v_max: float = Field(0.2, gt=0, description="forward / backward speed, m/s (Table 1)")
     v_min: float = Field(0.1, ge=0, description="speed while turning, m/s (Table 1)")
-    omega_deg: float = Field(12.0, gt=0, description="heading change per turn action, degrees (Table 1's "
-                             "'12', read as 12 deg per 0.5 s action = 24 deg/s)")
+    omega_deg: float = Field(
+        12.0,
+        gt=0,
+        description="heading change per turn action, degrees (Table 1's "
+        "'12', read as 12 deg per 0.5 s action = 24 deg/s)",
+    )
     action_duration: float = Field(0.5, gt=0, description="seconds each action is executed")
     camera: CameraConfig = CameraConfig()
 

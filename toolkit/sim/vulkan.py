@@ -38,6 +38,5 @@ def ensure_rendering_device() -> None:
         sapien.render.SapienRenderer()
     except RuntimeError as exc:
         raise RenderingUnavailableError(
-            f"no Vulkan device that SAPIEN can render with ({exc}).\n"
-            f"vulkaninfo: {_vulkaninfo_summary()}\n{HOW_TO_FIX}"
+            f"no Vulkan device that SAPIEN can render with ({exc}).\nvulkaninfo: {_vulkaninfo_summary()}\n{HOW_TO_FIX}"
         ) from None

@@ -1,0 +1,27 @@
+# The two commands a user needs: `make demo` and `make test`. Both set up everything first (idempotent).
+VENV ?= .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup demo test test-fast lint bench clean
+
+setup:
+	@bash scripts/bootstrap.sh
+
+demo: setup
+	$(BIN)/safenav generate datasets/demo.yaml
+	$(BIN)/safenav demo --dataset data/demo --out out/demo
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
+
+lint: setup
+	$(BIN)/ruff check toolkit tests && $(BIN)/ruff format --check toolkit tests
+
+bench: setup
+	$(BIN)/safenav bench render
+
+clean:
+	rm -rf out data/demo .pytest_cache

@@ -1,0 +1,75 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from toolkit.cli import main
+from toolkit.config import load_yaml_model
+from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+
+TINY = """name: tiny
+seed: 4
+output_dir: {out}
+scenes:
+  apartment: {{size_x: [6, 7], size_y: [5, 6], rooms: [3, 3]}}
+episodes: {{min_geodesic: 1.0, max_geodesic: 8.0}}
+splits:
+  train: {{scenes: 2, episodes_per_scene: 3}}
+  test: {{scenes: 1, episodes_per_scene: 2, featureless_schedule: linspace}}
+"""
+
+
+def tiny(tmp_path, name="d"):
+    p = tmp_path / "tiny.yaml"
+    p.write_text(TINY.format(out=tmp_path / name))
+    return p
+
+
+def files(root):
+    return {p.relative_to(root): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def test_generate_is_deterministic_and_resumes(tmp_path):
+    cfg = load_yaml_model(tiny(tmp_path), DatasetConfig)
+    a = generate_dataset(cfg, tmp_path / "a")
+    b = generate_dataset(cfg, tmp_path / "b")
+    fa, fb = files(a), files(b)
+    assert fa == fb
+    assert {"dataset.json", "summary.md"} <= {str(p) for p in fa}
+    # an interrupted run: one scene lost its completion marker, another has a half-written temp file
+    (b / "scenes/train_001/scene.json").unlink()
+    (b / "scenes/train_000/.scene.json.tmp-x").write_text("partial")
+    generate_dataset(cfg, b)
+    (b / "scenes/train_000/.scene.json.tmp-x").unlink()
+    assert files(b) == fa
+
+
+def test_cli_generate_prints_summary_and_output(tmp_path, capsys):
+    assert main(["generate", str(tiny(tmp_path)), "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "wrote dataset to" in out and "| train | 2 | 6 |" in out
+    meta = json.loads((tmp_path / "o/dataset.json").read_text())
+    assert meta["summary"]["test"]["episodes"] == 2
+
+
+def test_cli_bad_config_exits_2_with_message(tmp_path, capsys):
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: x\noutput_dir: o\nscenes:\n  apartmnt: {}\n")
+    assert main(["generate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert f"{p}:4" in err and "did you mean 'apartment'" in err
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "toolkit.cli", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "generate" in r.stdout
+
+
+@pytest.mark.slow
+def test_demo_writes_pictures(tmp_path):
+    cfg = load_yaml_model(tiny(tmp_path), DatasetConfig)
+    data = generate_dataset(cfg, tmp_path / "data")
+    assert main(["demo", "--dataset", str(data), "--out", str(tmp_path / "demo"), "--steps", "20"]) == 0
+    names = {p.name for p in (tmp_path / "demo").iterdir()}
+    assert {"rgb_000.png", "depth_000.png", "topdown.png", "frames.png", "summary.json"} <= names

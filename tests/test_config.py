@@ -1,0 +1,48 @@
+import pytest
+
+from toolkit.config import load_yaml_model, parse_override
+from toolkit.episodes.dataset import DatasetConfig
+from toolkit.errors import ConfigError
+
+
+def write(tmp_path, text):
+    p = tmp_path / "cfg.yaml"
+    p.write_text(text)
+    return p
+
+
+def test_unknown_key_names_file_line_and_suggestion(tmp_path):
+    p = write(tmp_path, "name: x\noutput_dir: out\nsplits:\n  train:\n    scene: 2\n")
+    with pytest.raises(ConfigError) as e:
+        load_yaml_model(p, DatasetConfig)
+    msg = str(e.value)
+    assert f"{p}:5" in msg
+    assert "splits.train.scene" in msg
+    assert "did you mean 'scenes'" in msg
+
+
+def test_ill_typed_value_names_key_and_value(tmp_path):
+    p = write(tmp_path, "name: x\noutput_dir: out\nseed: zero\n")
+    with pytest.raises(ConfigError) as e:
+        load_yaml_model(p, DatasetConfig)
+    assert f"{p}:3: seed:" in str(e.value) and "'zero'" in str(e.value)
+
+
+def test_missing_file_and_bad_yaml(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_yaml_model(tmp_path / "nope.yaml", DatasetConfig)
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_yaml_model(write(tmp_path, "name: [unclosed\n"), DatasetConfig)
+
+
+def test_unknown_split_rejected(tmp_path):
+    with pytest.raises(ConfigError, match="unknown split"):
+        load_yaml_model(write(tmp_path, "name: x\noutput_dir: o\nsplits:\n  training: {scenes: 1}\n"), DatasetConfig)
+
+
+def test_overrides_apply_and_validate(tmp_path):
+    p = write(tmp_path, "name: x\noutput_dir: out\n")
+    cfg = load_yaml_model(p, DatasetConfig, dict([parse_override("robot.radius=0.2")]))
+    assert cfg.robot.radius == 0.2
+    with pytest.raises(ConfigError, match="robot.radius"):
+        load_yaml_model(p, DatasetConfig, dict([parse_override("robot.radius=-1")]))

@@ -1,0 +1,110 @@
+"""Rendering and the ManiSkill env (SAPIEN on the CPU through lavapipe): marked slow."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from conftest import box_room, episode_at
+
+from toolkit.errors import RenderingUnavailableError
+from toolkit.sim import vulkan
+from toolkit.sim.env import ENV_ID, EnvConfig, make_env
+from toolkit.sim.robot import Action
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def env():
+    spec = box_room(4.0, 3.0)
+    eps = [
+        episode_at(2.0, 1.5, 0.0, (3.0, 1.5)),
+        episode_at(1.0, 1.0, math.pi / 2, (1.0, 2.2)),
+        episode_at(2.0, 1.5, 0.0, (1.0, 1.5)),
+    ]
+    e = make_env(spec, eps)
+    yield e
+    e.close()
+
+
+def test_observation_spaces_and_dtypes(env):
+    obs, info = env.reset(options={"episode_index": 0})
+    assert obs["rgb"].shape == (480, 640, 3) and obs["rgb"].dtype == np.uint8
+    assert obs["depth"].shape == (480, 640) and obs["depth"].dtype == np.float32
+    assert obs["pointgoal"] == pytest.approx([1.0, 0.0], abs=1e-5)
+    assert info["T_world_camera"].shape == (4, 4) and info["T_world_camera"][2, 3] == pytest.approx(0.45)
+    assert env.observation_space["rgb"].shape == (480, 640, 3)
+
+
+def test_rgb_is_textured_and_depth_hits_the_known_wall(env):
+    obs, _ = env.reset(options={"episode_index": 0})
+    assert obs["rgb"].std() > 10  # not a constant image
+    # the robot at x = 2.0 looks along +x at the wall face x = 3.95: the centre ray is 1.95 m long
+    h, w = obs["depth"].shape
+    assert obs["depth"][h // 2, w // 2] == pytest.approx(1.95, abs=0.01)
+    # floor pixels at the bottom row: plausible, valid depth within [near, far]
+    valid = obs["depth"][obs["depth"] > 0]
+    assert valid.min() >= 0.1 and valid.max() <= 10.0
+
+
+def test_camera_frame_convention(env):
+    _, info = env.reset(options={"episode_index": 1})  # at (1, 1), facing +y
+    T = info["T_world_camera"]
+    assert T[:3, 2] == pytest.approx([0.0, 1.0, 0.0], abs=1e-6)  # optical z = forward
+    assert T[:3, 1] == pytest.approx([0.0, 0.0, -1.0], abs=1e-6)  # optical y = down
+
+
+def test_forward_action_moves_ten_centimetres_in_the_env(env):
+    env.reset(options={"episode_index": 0})
+    _, _, _, _, info = env.step(int(Action.FORWARD))
+    assert info["T_world_base"][0, 3] == pytest.approx(2.1, abs=1e-6)
+    assert info["path_length"] == pytest.approx(0.1, abs=1e-6)
+
+
+def test_driving_into_a_wall_ends_in_collision(env):
+    env.reset(options={"episode_index": 2})  # goal behind the robot, wall ahead
+    for _ in range(40):
+        _, reward, terminated, truncated, info = env.step(int(Action.FORWARD))
+        if terminated:
+            break
+    assert terminated and info["collision"] and not info["success"]
+    assert info["T_world_base"][0, 3] <= 3.95 - 0.18 + 1e-9
+
+
+def test_reaching_the_goal_is_success(env):
+    env.reset(options={"episode_index": 0})  # goal 1 m straight ahead
+    for _ in range(12):
+        _, _, terminated, _, info = env.step(int(Action.FORWARD))
+        if terminated:
+            break
+    assert info["success"] and info["distance_to_goal"] <= 0.2 + 1e-6
+
+
+def test_gymnasium_make_and_velocity_mode():
+    spec = box_room(4.0, 3.0)
+    raw = gym.make(
+        ENV_ID,
+        scene=spec,
+        episodes=[episode_at(2.0, 1.5, 0.0, (3.0, 1.5))],
+        obs_mode="none",
+        config=EnvConfig(action_mode="velocity"),
+    )
+    raw.reset(seed=0)
+    _, _, _, _, info = raw.step(np.array([0.2, 0.0], np.float32))
+    assert float(info["T_world_base"][0, 0, 3]) == pytest.approx(2.1, abs=1e-6)
+    raw.close()
+
+
+def test_missing_vulkan_device_gives_install_instructions(monkeypatch):
+    import sapien
+
+    def broken():
+        raise RuntimeError("failed to find a rendering device")
+
+    vulkan.ensure_rendering_device.cache_clear()
+    monkeypatch.setattr(sapien.render, "SapienRenderer", broken)
+    with pytest.raises(RenderingUnavailableError) as e:
+        vulkan.ensure_rendering_device()
+    assert "bookworm-backports" in str(e.value) and "vulkaninfo" in str(e.value)
+    vulkan.ensure_rendering_device.cache_clear()

@@ -1,0 +1,14 @@
+"""``safenav bench NAME``: benchmarks that print one JSON line each."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from toolkit.bench import render
+
+BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {"render": render.run}
+
+
+def add_bench_parsers(sub) -> None:
+    render.add_parser(sub)

@@ -1,0 +1,84 @@
+"""``safenav``: the toolkit's command line. Each sub-command prints where it wrote its outputs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from toolkit.errors import SafeNavError
+
+
+def _cmd_generate(args: argparse.Namespace) -> None:
+    from toolkit.config import load_yaml_model, parse_override
+    from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+
+    cfg = load_yaml_model(args.config, DatasetConfig, dict(parse_override(o) for o in args.set))
+    out = generate_dataset(cfg, Path(args.out) if args.out else None)
+    print((out / "summary.md").read_text())
+    print(f"wrote dataset to {out}")
+
+
+def _cmd_demo(args: argparse.Namespace) -> None:
+    from toolkit.demo import run_demo
+
+    out = run_demo(Path(args.dataset), Path(args.out), steps=args.steps)
+    print(f"wrote demo outputs to {out}")
+
+
+def _cmd_bench(args: argparse.Namespace) -> None:
+    import json
+
+    from toolkit.bench import BENCHMARKS
+
+    result = BENCHMARKS[args.name](args)
+    print(json.dumps(result, sort_keys=True))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="safenav", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("generate", help="generate scenes and PointGoal episode splits from a dataset config")
+    p.add_argument("config", help="dataset YAML, e.g. datasets/demo.yaml")
+    p.add_argument("--out", help="output folder (default: the config's output_dir)")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config value, e.g. --set splits.train.scenes=4",
+    )
+    p.set_defaults(func=_cmd_generate)
+
+    p = sub.add_parser("demo", help="drive the oracle in a demo scene and write RGB, depth and map pictures")
+    p.add_argument("--dataset", default="data/demo", help="a generated dataset folder")
+    p.add_argument("--out", default="out/demo", help="output folder")
+    p.add_argument("--steps", type=int, default=60, help="maximum number of steps to drive")
+    p.set_defaults(func=_cmd_demo)
+
+    from toolkit.bench import add_bench_parsers
+
+    p = sub.add_parser("bench", help="benchmarks; each prints one JSON line")
+    add_bench_parsers(p.add_subparsers(dest="name", required=True))
+    p.set_defaults(func=_cmd_bench)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    func: Callable[[argparse.Namespace], None] = args.func
+    try:
+        func(args)
+    except SafeNavError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted; rerun the same command to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
