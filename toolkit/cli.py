@@ -55,7 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="drive the oracle in a demo scene and write RGB, depth and map pictures")
     p.add_argument("--dataset", default="data/demo", help="a generated dataset folder")
     p.add_argument("--out", default="out/demo", help="output folder")
-    p.add_argument("--steps", type=int, default=60, help="maximum number of steps to drive")
+    p.add_argument("--steps", type=int, default=150, help="maximum number of steps to drive")
     p.set_defaults(func=_cmd_demo)
 
     from toolkit.bench import add_bench_parsers

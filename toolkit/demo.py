@@ -17,7 +17,7 @@ from toolkit.scenes.topdown import TopDown
 from toolkit.sim.env import make_env
 
 
-def run_demo(dataset: Path, out: Path, steps: int = 60, split: str = "test") -> Path:
+def run_demo(dataset: Path, out: Path, steps: int = 150, split: str = "test") -> Path:
     """Drive the first episode of ``split`` for at most ``steps`` steps; write PNGs and a summary."""
     if not (dataset / "dataset.json").is_file():
         raise DataError(f"no dataset at {dataset}; run `safenav generate datasets/demo.yaml` first")
@@ -27,7 +27,7 @@ def run_demo(dataset: Path, out: Path, steps: int = 60, split: str = "test") -> 
     env = make_env(spec, [episode])
     base = env.unwrapped
     obs, info = env.reset(seed=0, options={"episode_index": 0})
-    oracle = Oracle(base.gt_map, base.cfg.robot, episode.goal.position[:2])
+    oracle = Oracle(base.gt_map, base.cfg.robot, episode.goal.position[:2], base.collision_world)
     out.mkdir(parents=True, exist_ok=True)
     trajectory = [(base.pose.x, base.pose.y)]
     frames = []

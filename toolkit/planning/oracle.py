@@ -14,6 +14,7 @@ import numpy as np
 from toolkit.episodes.geodesic import GridGraph, string_pull
 from toolkit.geometry import wrap_angle
 from toolkit.scenes.occupancy import OccupancyGrid
+from toolkit.sim.kinematics import CollisionWorld, Pose2D
 from toolkit.sim.robot import Action, RobotConfig
 
 
@@ -49,28 +50,48 @@ def point_along(points: np.ndarray, distance: float) -> np.ndarray:
 
 
 class Oracle:
-    """Shortest-path follower on the ground-truth map (reads ground-truth pose: evaluation only)."""
+    """Shortest-path follower on the ground-truth map (reads ground-truth pose: evaluation only).
 
-    def __init__(self, gt_map: OccupancyGrid, robot: RobotConfig, goal_xy: tuple[float, float], lookahead: float = 0.3):
+    The path keeps ``margin`` metres of extra clearance where the map allows it (falling back to 2 cm
+    in tight spots), and with a :class:`CollisionWorld` the oracle never picks an action that would
+    collide: it tries the preferred action, then the other turn, then backing up.
+    """
+
+    def __init__(self, gt_map: OccupancyGrid, robot: RobotConfig, goal_xy: tuple[float, float],
+                 collision: CollisionWorld | None = None, lookahead: float = 0.3, margin: float = 0.1):
         self.map, self.robot, self.goal, self.lookahead = gt_map, robot, np.asarray(goal_xy, float), lookahead
-        self.mask = gt_map.navigable(robot.radius + 0.02)
-        self.dist, _ = GridGraph.from_mask(self.mask).distances_from(gt_map.world_to_cell(*goal_xy))
+        self.collision = collision
+        goal_cell = gt_map.world_to_cell(*goal_xy)
+        self.fields = []
+        for m in (margin, 0.02):
+            mask = gt_map.navigable(robot.radius + m)
+            mask[goal_cell] = True
+            self.fields.append((mask, GridGraph.from_mask(mask).distances_from(goal_cell)[0]))
 
     def path(self, x: float, y: float) -> np.ndarray:
         """Taut path (world xy, metres) from (x, y) to the goal."""
         cell = self.map.world_to_cell(x, y)
-        if not self.map.in_bounds(*cell) or not np.isfinite(self.dist[cell]):
-            return np.array([[x, y], self.goal])
-        cells = string_pull(self.mask, descend(self.dist, cell))
-        pts = np.array([self.map.cell_to_world(r, c) for r, c in cells], float)
-        return np.vstack([[x, y], pts[1:], self.goal]) if len(pts) > 1 else np.array([[x, y], self.goal])
+        for mask, dist in self.fields:
+            if self.map.in_bounds(*cell) and np.isfinite(dist[cell]):
+                cells = string_pull(mask, descend(dist, cell))
+                pts = np.array([self.map.cell_to_world(r, c) for r, c in cells], float)
+                return np.vstack([[x, y], pts[1:], self.goal])
+        return np.array([[x, y], self.goal])
 
     def act(self, x: float, y: float, yaw: float) -> Action:
         target = point_along(self.path(x, y), self.lookahead)
         angle = float(wrap_angle(math.atan2(target[1] - y, target[0] - x) - yaw))
-        half_turn = math.radians(self.robot.omega_deg) / 2
-        if angle > half_turn:
-            return Action.TURN_LEFT
-        if angle < -half_turn:
-            return Action.TURN_RIGHT
-        return Action.FORWARD
+        toward = Action.TURN_LEFT if angle > 0 else Action.TURN_RIGHT
+        away = Action.TURN_RIGHT if angle > 0 else Action.TURN_LEFT
+        if abs(angle) > math.radians(self.robot.omega_deg) / 2:
+            order = [toward, away, Action.BACKWARD]
+        else:
+            order = [Action.FORWARD, toward, away, Action.BACKWARD]
+        if self.collision is None:
+            return order[0]
+        for action in order:
+            v, w = self.robot.velocities(action)
+            _, hit, _ = self.collision.move(Pose2D(x, y, yaw), v, w, self.robot.action_duration, self.robot.radius)
+            if not hit:
+                return action
+        return order[0]
