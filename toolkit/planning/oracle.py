@@ -57,8 +57,15 @@ class Oracle:
     collide: it tries the preferred action, then the other turn, then backing up.
     """
 
-    def __init__(self, gt_map: OccupancyGrid, robot: RobotConfig, goal_xy: tuple[float, float],
-                 collision: CollisionWorld | None = None, lookahead: float = 0.3, margin: float = 0.1):
+    def __init__(
+        self,
+        gt_map: OccupancyGrid,
+        robot: RobotConfig,
+        goal_xy: tuple[float, float],
+        collision: CollisionWorld | None = None,
+        lookahead: float = 0.3,
+        margin: float = 0.1,
+    ):
         self.map, self.robot, self.goal, self.lookahead = gt_map, robot, np.asarray(goal_xy, float), lookahead
         self.collision = collision
         goal_cell = gt_map.world_to_cell(*goal_xy)
