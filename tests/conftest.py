@@ -8,55 +8,8 @@ import pytest
 
 from toolkit.episodes.episode import EpisodeInfo, Goal, PointNavEpisode
 from toolkit.geometry import yaw_to_quat_xyzw
-from toolkit.scenes.spec import Box, Light, Material, Role, Room, SceneSpec
-
-
-def box_room(width: float = 4.0, depth: float = 3.0, t: float = 0.1, height: float = 2.5) -> SceneSpec:
-    """One textured rectangular room [0, width] x [0, depth] (wall centre lines), no furniture."""
-    walls = [
-        ((width / 2, 0.0), (width / 2 + t / 2, t / 2)),
-        ((width / 2, depth), (width / 2 + t / 2, t / 2)),
-        ((0.0, depth / 2), (t / 2, depth / 2 + t / 2)),
-        ((width, depth / 2), (t / 2, depth / 2 + t / 2)),
-    ]
-    boxes = [
-        Box(
-            name=f"wall{k}", role=Role.WALL, material="brick", center=(x, y, height / 2), half_size=(hx, hy, height / 2)
-        )
-        for k, ((x, y), (hx, hy)) in enumerate(walls)
-    ]
-    boxes.append(
-        Box(
-            name="floor",
-            role=Role.FLOOR,
-            material="tiles",
-            center=(width / 2, depth / 2, -0.025),
-            half_size=(width / 2, depth / 2, 0.025),
-        )
-    )
-    boxes.append(
-        Box(
-            name="ceiling",
-            role=Role.CEILING,
-            material="white",
-            center=(width / 2, depth / 2, height + 0.025),
-            half_size=(width / 2, depth / 2, 0.025),
-        )
-    )
-    return SceneSpec(
-        scene_id="box_room",
-        seed=0,
-        bounds=(0.0, 0.0, width, depth),
-        wall_height=height,
-        rooms=[Room(name="room0", kind="room", bounds=(0.0, 0.0, width, depth))],
-        materials=[
-            Material(name="brick", texture="photo/brick", tile_m=1.0),
-            Material(name="tiles", texture="photo/floor_tiles", tile_m=0.8),
-            Material(name="white", texture=None),
-        ],
-        boxes=boxes,
-        lights=[Light(position=(width / 2, depth / 2, height - 0.3), color=(4.0, 4.0, 4.0))],
-    )
+from toolkit.scenes.rooms import box_room
+from toolkit.scenes.spec import SceneSpec
 
 
 def episode_at(

@@ -5,9 +5,10 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import box_room, episode_at
+from conftest import episode_at
 
 from toolkit.errors import RenderingUnavailableError
+from toolkit.scenes.rooms import box_room
 from toolkit.sim import vulkan
 from toolkit.sim.env import ENV_ID, EnvConfig, make_env
 from toolkit.sim.robot import Action

@@ -2,8 +2,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import box_room
 
+from toolkit.scenes.rooms import box_room
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
 from toolkit.sim.robot import Action, RobotConfig
 

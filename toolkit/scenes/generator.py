@@ -219,9 +219,9 @@ class _MaterialPool:
         rng = self.rng
         tint = tuple(float(v) for v in rng.uniform(0.75, 1.0, 3))
         if kind == "wall":
-            options = [f"photo/{p}" for p in WALL_PHOTOS] + ["noise/*", "noise/*", "tiles/*"]
+            options = [f"photo/{p}" for p in WALL_PHOTOS] + ["terrazzo/*", "terrazzo/*", "tiles/*"]
         elif kind == "floor":
-            options = [f"photo/{p}" for p in FLOOR_PHOTOS] + ["wood/*", "tiles/*", "fabric/*"]
+            options = [f"photo/{p}" for p in FLOOR_PHOTOS] + ["wood/*", "tiles/*", "terrazzo/*"]
         else:
             options = [f"photo/{p}" for p in FURNITURE_PHOTOS] + ["wood/*", "fabric/*", "noise/*"]
         texture = options[int(rng.integers(len(options)))]

@@ -6,7 +6,8 @@ A texture is addressed by name, ``<family>/<key>``:
   ``coffee``, ``chelsea``, ``astronaut``, ``rocket``, ``text``, ``page``, ``coins``, ``camera``, ``moon``,
   ``hubble_deep_field``, ...), or ``photo/floor_tiles`` (ManiSkill3's floor-tile photograph).
   Greyscale photographs are converted to RGB (SAPIEN renders a greyscale texture flat grey).
-* ``wood/<seed>``, ``noise/<seed>``, ``fabric/<seed>``, ``tiles/<seed>``, ``poster/<seed>``: procedural,
+* ``terrazzo/<seed>``, ``wood/<seed>``, ``noise/<seed>``, ``fabric/<seed>``, ``tiles/<seed>``,
+  ``poster/<seed>``: procedural,
   deterministic in the seed.
 
 :func:`load_texture` returns an RGB ``uint8`` array (``TEXTURE_SIZE`` square for procedural ones); the
@@ -185,7 +186,36 @@ def _poster(rng: np.random.Generator) -> np.ndarray:
     return img
 
 
-_PROCEDURAL = {"noise": _noise, "wood": _wood, "fabric": _fabric, "tiles": _tiles, "poster": _poster}
+def _terrazzo(rng: np.random.Generator) -> np.ndarray:
+    """Terrazzo / speckled plaster: chips of a few colours on a base, sharp-edged like the real thing."""
+    s = TEXTURE_SIZE
+    base = _palette(rng, 0.55, 0.95)
+    img = _to_u8(_mix(base * 0.9, np.minimum(base * 1.05, 1), _value_noise(rng, s, octaves=4, base=8)))
+    chips = [tuple(int(c) for c in rng.integers(20, 236, 3)) for _ in range(4)]
+    for _ in range(int(rng.integers(250, 450))):
+        centre = rng.integers(0, s, 2)
+        radius = int(rng.integers(3, 14))
+        n = int(rng.integers(3, 7))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        pts = np.stack(
+            [
+                centre[0] + radius * np.cos(ang) * rng.uniform(0.6, 1.2, n),
+                centre[1] + radius * np.sin(ang) * rng.uniform(0.6, 1.2, n),
+            ],
+            1,
+        ).astype(np.int32)
+        cv2.fillPoly(img, [pts], chips[int(rng.integers(len(chips)))], cv2.LINE_AA)
+    return img
+
+
+_PROCEDURAL = {
+    "terrazzo": _terrazzo,
+    "noise": _noise,
+    "wood": _wood,
+    "fabric": _fabric,
+    "tiles": _tiles,
+    "poster": _poster,
+}
 
 
 @functools.lru_cache(maxsize=64)

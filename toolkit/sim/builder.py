@@ -9,6 +9,7 @@ draw call per material rather than one per box.
 from __future__ import annotations
 
 import math
+import zlib
 from collections import defaultdict
 
 import numpy as np
@@ -44,7 +45,13 @@ def box_faces(box: Box) -> list[tuple[np.ndarray, np.ndarray]]:
     return faces
 
 
-def _face_uv(corners: np.ndarray, normal: np.ndarray, material: Material) -> np.ndarray:
+def _uv_offset(name: str, face: int) -> np.ndarray:
+    """A fixed pseudo-random texture offset per face: neighbouring surfaces do not share one tiling phase."""
+    h = zlib.crc32(f"{name}/{face}".encode())
+    return np.array([(h & 0xFFFF) / 0xFFFF, (h >> 16) / 0xFFFF])
+
+
+def _face_uv(corners: np.ndarray, normal: np.ndarray, material: Material, offset: np.ndarray) -> np.ndarray:
     if abs(normal[2]) > 0.5:  # floor, ceiling, table tops: world x, y
         u, v = corners[:, 0], corners[:, 1]
     else:  # vertical faces: along the face horizontally, and height (image up = world up)
@@ -54,18 +61,18 @@ def _face_uv(corners: np.ndarray, normal: np.ndarray, material: Material) -> np.
     if material.mapping == "fit":  # the whole image once per face, upright
         span = np.maximum(np.ptp(uv, axis=0), 1e-9)
         return ((uv - uv.min(axis=0)) / span).astype(np.float32)
-    return (uv / material.tile_m).astype(np.float32)
+    return (uv / material.tile_m + offset).astype(np.float32)
 
 
 def material_mesh(boxes: list[Box], material: Material) -> tuple[np.ndarray, ...]:
     """Merged (vertices, triangles, normals, uvs) of all faces of ``boxes``."""
     verts, norms, uvs, tris = [], [], [], []
     for box in boxes:
-        for corners, normal in box_faces(box):
+        for face, (corners, normal) in enumerate(box_faces(box)):
             base = len(verts) * 4
             verts.append(corners)
             norms.append(np.repeat(normal[None], 4, axis=0))
-            uvs.append(_face_uv(corners, normal, material))
+            uvs.append(_face_uv(corners, normal, material, _uv_offset(box.name, face)))
             tris.append(np.array([[0, 1, 2], [0, 2, 3]]) + base)
     return (
         np.concatenate(verts).astype(np.float32),

@@ -36,8 +36,19 @@ class CameraConfig(StrictModel):
 
     @property
     def intrinsic(self) -> np.ndarray:
-        """3x3 K with square pixels and the principal point at the image centre."""
+        """3x3 K as SAPIEN takes it: square pixels, principal point at the image centre, pixel centres at
+        half-integer coordinates (OpenGL)."""
         return np.array([[self.fx, 0.0, self.width / 2], [0.0, self.fx, self.height / 2], [0.0, 0.0, 1.0]])
+
+    @property
+    def intrinsic_opencv(self) -> np.ndarray:
+        """The same camera with OpenCV's convention (pixel centres at integers): c = size / 2 - 0.5.
+        Use this K with image pixel indices (OpenCV, ORB-SLAM, TUM tools); measured from SAPIEN's
+        position buffer to 1e-5 px."""
+        K = self.intrinsic
+        K[0, 2] -= 0.5
+        K[1, 2] -= 0.5
+        return K
 
 
 class RobotConfig(StrictModel):

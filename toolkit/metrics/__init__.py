@@ -1,0 +1,1 @@
+"""Metrics against ground truth: trajectory errors (ATE, RPE); navigation metrics follow."""

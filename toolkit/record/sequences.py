@@ -1,0 +1,181 @@
+"""Rendered SLAM test sequences in TUM layout (``safenav slam sequences``).
+
+* ``tour``: the oracle drives a textured generated apartment through its rooms for >= 20 m;
+* ``loop``: a rectangle of >= 15 m around a block in a textured room, ending where it started;
+* ``featureless_turn``: in a room with one plain white wall and a plain floor, the robot turns from a
+  textured wall until the white wall fills its view;
+* ``rotation``: a pure in-place rotation of 360 degrees in a textured room.
+
+Each is rendered by the environment (so with its camera model and ground truth) and written with
+:class:`~toolkit.record.tum.SequenceWriter`; ``groundtruth.txt`` holds ``T_world_camera``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from toolkit.episodes.episode import EpisodeInfo, Goal, PointNavEpisode
+from toolkit.geometry import wrap_angle, yaw_to_quat_xyzw
+from toolkit.record.tum import SequenceWriter
+from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig, generate_scene
+from toolkit.scenes.rooms import box_room
+from toolkit.scenes.spec import SceneSpec
+from toolkit.sim.env import EnvConfig, make_env
+from toolkit.slam.camera import PinholeCamera
+
+SEQUENCES = ("tour", "loop", "featureless_turn", "rotation")
+
+
+def _episode(spec: SceneSpec, x: float, y: float, yaw: float, goal: tuple[float, float]) -> PointNavEpisode:
+    d = max(math.hypot(goal[0] - x, goal[1] - y), 1e-3)
+    return PointNavEpisode(
+        episode_id="seq",
+        scene_id=spec.scene_id,
+        start_position=(x, y, 0.0),
+        start_rotation=tuple(yaw_to_quat_xyzw(yaw)),
+        goals=[Goal(position=(*goal, 0.0), radius=0.01)],
+        info=EpisodeInfo(geodesic_distance=d, euclidean_distance=d),
+    )
+
+
+def _follow(waypoints: np.ndarray, omega_max: float, v_max: float) -> Callable:
+    """Pure pursuit along a closed or open polyline with (v, omega) commands."""
+    state = {"i": 0}
+
+    def control(x: float, y: float, yaw: float):
+        while state["i"] < len(waypoints) - 1 and math.hypot(*(waypoints[state["i"]] - (x, y))) < 0.35:
+            state["i"] += 1
+        tx, ty = waypoints[state["i"]]
+        err = float(wrap_angle(math.atan2(ty - y, tx - x) - yaw))
+        v = v_max if abs(err) < math.radians(20) else 0.5 * v_max
+        done = state["i"] == len(waypoints) - 1 and math.hypot(tx - x, ty - y) < 0.1
+        return None if done else (v, float(np.clip(2.0 * err, -omega_max, omega_max)))
+
+    return control
+
+
+def _drive(
+    spec: SceneSpec,
+    start: tuple[float, float, float],
+    controller: Callable,
+    out: Path,
+    cfg: EnvConfig,
+    max_steps: int,
+    goal=(0.0, 0.0),
+) -> Path:
+    cfg = cfg.model_copy(update={"action_mode": "velocity", "max_episode_steps": max_steps + 5})
+    env = make_env(spec, [_episode(spec, *start, goal)], config=cfg)
+    base = env.unwrapped
+    obs, info = env.reset(options={"episode_index": 0})
+    cam = cfg.robot.camera
+    K = cam.intrinsic_opencv
+    writer = SequenceWriter(out, PinholeCamera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], cam.width, cam.height))
+    for step in range(max_steps + 1):
+        writer.add(step * cfg.robot.action_duration, obs["rgb"], obs["depth"], info["T_world_camera"])
+        cmd = controller(base.pose.x, base.pose.y, base.pose.yaw)
+        if cmd is None or step == max_steps:
+            break
+        obs, _, terminated, _, info = env.step(np.array(cmd, np.float32))
+        if terminated and info["collision"]:
+            break
+    env.close()
+    return writer.close()
+
+
+def _tour(out: Path, cfg: EnvConfig, seed: int) -> Path:
+    from toolkit.planning.oracle import Oracle
+    from toolkit.scenes.occupancy import compute_occupancy
+
+    spec = generate_scene(SceneGenConfig(), seed, f"tour_{seed}", FeaturelessLevels(0.0, 0.0, 0.0))
+    grid = compute_occupancy(spec, cfg.robot.height)
+    rooms = [r for r in spec.rooms if r.kind == "room"]
+    centres = [((r.bounds[0] + r.bounds[2]) / 2, (r.bounds[1] + r.bounds[3]) / 2) for r in rooms]
+    goals = [c for c in centres if grid.clearance_at(*c) > 0.35] or centres
+    start = goals[0]
+    plan = (goals[1:] + goals[:1]) * 4
+    state = {"k": 0, "oracle": None}
+
+    def controller(x, y, yaw):
+        while state["k"] < len(plan) and math.hypot(plan[state["k"]][0] - x, plan[state["k"]][1] - y) < 0.3:
+            state["k"] += 1
+            state["oracle"] = None
+        if state["k"] >= len(plan):
+            return None
+        if state["oracle"] is None:
+            state["oracle"] = Oracle(grid, cfg.robot, plan[state["k"]])
+        a = int(state["oracle"].act(x, y, yaw))
+        return cfg.robot.velocities(a)
+
+    return _drive(spec, (*start, 0.0), controller, out, cfg, max_steps=260)
+
+
+def _loop(out: Path, cfg: EnvConfig) -> Path:
+    spec = box_room(
+        6.0,
+        5.0,
+        walls=("gravel", "terrazzo", "gravel", "terrazzo"),
+        floor="wood",
+        block=(2.2, 1.6),
+        scene_id="loop_room",
+    )
+    x0, y0, x1, y1 = 1.0, 1.0, 5.0, 4.0  # a 14 m rectangle around the block, rounded at the corners
+    pts = []
+    for (ax, ay), (bx, by) in zip(
+        [(x0, y0), (x1, y0), (x1, y1), (x0, y1)], [(x1, y0), (x1, y1), (x0, y1), (x0, y0)], strict=True
+    ):
+        for s in np.linspace(0, 1, 12, endpoint=False):
+            pts.append((ax + s * (bx - ax), ay + s * (by - ay)))
+    pts = np.array(pts[1:] + pts[:2] + [pts[2]], float)  # once around, and on past the start to overlap
+    r = cfg.robot
+    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=240)
+
+
+def _featureless_turn(out: Path, cfg: EnvConfig) -> Path:
+    spec = box_room(
+        4.0, 4.0, walls=("white", "brick", "page", "gravel"), floor="plain_floor", scene_id="white_wall_room"
+    )
+    # start at (2, 1.5) looking north at the textured wall, turn right on the spot towards the white south wall
+    r = cfg.robot
+    state = {"turned": 0.0}
+
+    def controller(x, y, yaw):
+        state["turned"] += r.omega * r.action_duration
+        return None if state["turned"] > math.pi + 0.6 else (0.0, -r.omega)
+
+    return _drive(spec, (2.0, 1.5, math.pi / 2), controller, out, cfg, max_steps=40)
+
+
+def _rotation(out: Path, cfg: EnvConfig) -> Path:
+    spec = box_room(5.0, 4.0, walls=("brick", "page", "gravel", "terrazzo"), floor="tiles", scene_id="rotation_room")
+    r = cfg.robot
+    steps = int(round(2 * math.pi / (r.omega * r.action_duration)))
+    state = {"n": 0}
+
+    def controller(x, y, yaw):
+        state["n"] += 1
+        return None if state["n"] > steps else (0.0, r.omega)
+
+    return _drive(spec, (2.5, 2.0, 0.0), controller, out, cfg, max_steps=steps + 1)
+
+
+def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None, seed: int = 3) -> Path:
+    """Render the named test sequence into ``out`` (a TUM folder)."""
+    cfg = config or EnvConfig()
+    out = Path(out)
+    makers = {
+        "tour": lambda: _tour(out, cfg, seed),
+        "loop": lambda: _loop(out, cfg),
+        "featureless_turn": lambda: _featureless_turn(out, cfg),
+        "rotation": lambda: _rotation(out, cfg),
+    }
+    if name not in makers:
+        raise ValueError(f"unknown sequence '{name}'; use one of {SEQUENCES}")
+    return makers[name]()
+
+
+def iter_names(names: list[str] | None) -> Iterator[str]:
+    yield from (names or SEQUENCES)

@@ -1,0 +1,72 @@
+"""The pinhole RGB-D camera model of the SLAM (paper eq. 1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from toolkit.errors import DataError
+
+# Intrinsics of the TUM RGB-D benchmark cameras (from the benchmark's documentation), for real sequences.
+TUM_PRESETS = {
+    "tum1": (517.3, 516.5, 318.6, 255.3),
+    "tum2": (520.9, 521.0, 325.1, 249.7),
+    "tum3": (535.4, 539.2, 320.1, 247.6),
+}
+
+
+@dataclass(frozen=True)
+class PinholeCamera:
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    depth_scale: float = 5000.0  # s of eq. (1): stored 16-bit depth / s = metres (TUM convention)
+    baseline: float = 0.08  # virtual stereo baseline (m) for the RGB-D "right" coordinate, as ORB-SLAM2
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
+
+    @property
+    def bf(self) -> float:
+        return self.baseline * self.fx
+
+    def backproject(self, uv: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """Camera-frame points (n, 3) of pixels ``uv`` (n, 2) at depths ``z`` metres (eq. 1)."""
+        x = (uv[:, 0] - self.cx) * z / self.fx
+        y = (uv[:, 1] - self.cy) * z / self.fy
+        return np.stack([x, y, z], axis=1)
+
+    def project(self, p_cam: np.ndarray) -> np.ndarray:
+        """Pixel coordinates (n, 2) of camera-frame points (n, 3) with z > 0."""
+        return np.stack(
+            [self.fx * p_cam[:, 0] / p_cam[:, 2] + self.cx, self.fy * p_cam[:, 1] / p_cam[:, 2] + self.cy], 1
+        )
+
+    def to_yaml(self) -> str:
+        values = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        return yaml.safe_dump(
+            {k: int(v) if k in ("width", "height") else float(v) for k, v in values.items()}, sort_keys=True
+        )
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> PinholeCamera:
+        path = Path(path)
+        if not path.is_file():
+            raise DataError(
+                f"camera file {path} not found (a TUM folder written by the toolkit has camera.yaml; "
+                f"for a real TUM sequence pass --camera {'|'.join(TUM_PRESETS)})"
+            )
+        return cls(**yaml.safe_load(path.read_text()))
+
+    @classmethod
+    def preset(cls, name: str, width: int = 640, height: int = 480) -> PinholeCamera:
+        if name not in TUM_PRESETS:
+            raise DataError(f"unknown camera preset '{name}'; use one of {sorted(TUM_PRESETS)} or a camera.yaml")
+        return cls(*TUM_PRESETS[name], width=width, height=height)

@@ -1,0 +1,84 @@
+"""Nav-SLAM parameters (ORB-SLAM2's defaults where it has one)."""
+
+from __future__ import annotations
+
+from pydantic import Field
+
+from toolkit.config import StrictModel
+
+
+class ORBConfig(StrictModel):
+    n_features: int = Field(1000, ge=50, description="features per frame (ORB-SLAM2: 1000)")
+    scale_factor: float = Field(1.2, gt=1.0, description="pyramid scale between levels")
+    n_levels: int = Field(8, ge=1, description="pyramid levels")
+    ini_fast: int = Field(20, ge=1, description="FAST threshold")
+    min_fast: int = Field(7, ge=1, description="FAST threshold where the first finds too little")
+    cell_px: int = Field(40, ge=8, description="grid cell for spreading features evenly")
+
+
+class TrackingConfig(StrictModel):
+    min_depth: float = Field(0.1, gt=0, description="m; nearer depth is invalid")
+    max_depth: float = Field(8.0, gt=0, description="m; farther depth is treated as missing")
+    init_min_features: int = Field(300, ge=10, description="features with depth needed to initialise")
+    min_inliers: int = Field(30, ge=6, description="pose inliers for OK (ORB-SLAM's TrackLocalMap threshold)")
+    lost_after: int = Field(3, ge=1, description="consecutive failed frames before LOST (earlier: RECENTLY_LOST)")
+    relocalization_inliers: int = Field(50, ge=10, description="PnP inliers to accept a relocalisation")
+    motion_radius_px: float = Field(
+        7.0,
+        gt=0,
+        description="search radius around motion-model projections "
+        "(ORB-SLAM2 RGB-D: 7 px, doubled once if too few matches)",
+    )
+    local_radius_px: float = Field(4.0, gt=0, description="search radius when tracking the local map")
+    local_keyframes: int = Field(10, ge=1, description="covisible keyframes whose points form the local map")
+    match_ratio: float = Field(0.8, gt=0, le=1, description="Lowe ratio for brute-force matching")
+    max_jump_m: float = Field(0.3, gt=0, description="largest accepted deviation from the motion model, m")
+    max_jump_deg: float = Field(30.0, gt=0, description="largest accepted deviation from the motion model, deg")
+    pnp: str = Field(
+        "colmap",
+        pattern="^(colmap|opencv)$",
+        description="PnP RANSAC: pycolmap's LO-RANSAC P3P, or OpenCV's AP3P RANSAC",
+    )
+
+
+class KeyframeConfig(StrictModel):
+    max_frames: int = Field(8, ge=1, description="insert a keyframe at least every this many frames")
+    ref_ratio: float = Field(0.75, gt=0, le=1, description="insert when tracked < ratio x reference KF points")
+    min_tracked: int = Field(15, ge=0, description="never insert with fewer inliers")
+    max_new_points: int = Field(400, ge=0, description="new map points per keyframe")
+    max_point_depth: float = Field(6.0, gt=0, description="m; farther keypoints create no map point")
+    close_depth: float = Field(3.2, gt=0, description="m; ORB-SLAM's 'close' points (40 x the 0.08 m baseline)")
+
+
+class BAConfig(StrictModel):
+    window: int = Field(8, ge=2, description="keyframes optimised by local bundle adjustment")
+    iterations: int = Field(8, ge=1, description="Levenberg-Marquardt iterations")
+    pixel_sigma: float = Field(1.0, gt=0, description="px at octave 0 (scaled by 1.2^octave)")
+    enabled: bool = True
+
+
+class LoopConfig(StrictModel):
+    enabled: bool = True
+    min_keyframe_gap: int = Field(10, ge=1, description="candidates must be this many keyframes older")
+    min_score: float = Field(0.05, ge=0, description="BoW L1 similarity needed to consider a candidate")
+    min_inliers: int = Field(40, ge=10, description="PnP inliers to accept a loop")
+    vocabulary: str | None = Field(None, description="DBoW2 text vocabulary; default: the shipped one")
+
+
+class NavMapConfig(StrictModel):
+    enabled: bool = True
+    resolution: float = Field(0.05, gt=0, description="m, octree and 2D grid")
+    band: tuple[float, float] = Field((0.3, 1.2), description="obstacle heights, x camera height (paper: [0.3, 1.2])")
+    camera_height: float = Field(0.45, gt=0, description="m above the floor")
+    max_range: float = Field(4.0, gt=0, description="m, ray length inserted into the octree")
+    pixel_stride: int = Field(4, ge=1, description="use every n-th depth pixel")
+    size_m: float = Field(40.0, gt=1, description="side of the 2D grid, centred on the start")
+
+
+class SlamConfig(StrictModel):
+    orb: ORBConfig = ORBConfig()
+    tracking: TrackingConfig = TrackingConfig()
+    keyframes: KeyframeConfig = KeyframeConfig()
+    ba: BAConfig = BAConfig()
+    loop: LoopConfig = LoopConfig()
+    navmap: NavMapConfig = NavMapConfig()

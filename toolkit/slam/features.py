@@ -1,0 +1,118 @@
+"""ORB features spread evenly over the image, as ORB-SLAM's extractor does.
+
+OpenCV's ORB keeps the strongest FAST corners of each pyramid level, which cluster on a few textured
+patches. Like ORB-SLAM we over-detect (FAST threshold 20, and 7 where a cell finds nothing), then keep
+the strongest corners of each cell of a grid so the kept features cover the image evenly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+
+@dataclass
+class Features:
+    """Keypoints of one frame (level-0 pixel coordinates) with descriptors and depth."""
+
+    uv: np.ndarray  # (n, 2) float32
+    octave: np.ndarray  # (n,) int
+    desc: np.ndarray  # (n, 32) uint8
+    depth: np.ndarray  # (n,) float32 metres, 0 = none
+    angle: np.ndarray | None = None  # (n,) keypoint orientation, degrees
+
+    def __len__(self) -> int:
+        return len(self.uv)
+
+    @classmethod
+    def empty(cls) -> Features:
+        return cls(
+            np.zeros((0, 2), np.float32),
+            np.zeros(0, int),
+            np.zeros((0, 32), np.uint8),
+            np.zeros(0, np.float32),
+            np.zeros(0, np.float32),
+        )
+
+
+class ORBExtractor:
+    """About ``n_features`` ORB features over ``n_levels`` levels (scale ``scale_factor``), grid-distributed."""
+
+    def __init__(
+        self,
+        n_features: int = 1000,
+        scale_factor: float = 1.2,
+        n_levels: int = 8,
+        ini_fast: int = 20,
+        min_fast: int = 7,
+        cell: int = 40,
+    ):
+        self.n_features, self.cell = n_features, cell
+        self.scale_factor, self.n_levels = scale_factor, n_levels
+        self.strong = cv2.ORB_create(
+            nfeatures=3 * n_features,
+            scaleFactor=scale_factor,
+            nlevels=n_levels,
+            fastThreshold=ini_fast,
+            edgeThreshold=19,
+            patchSize=31,
+        )
+        self.weak = cv2.ORB_create(
+            nfeatures=3 * n_features,
+            scaleFactor=scale_factor,
+            nlevels=n_levels,
+            fastThreshold=min_fast,
+            edgeThreshold=19,
+            patchSize=31,
+        )
+        self.scales = scale_factor ** np.arange(n_levels)
+
+    def _distribute(self, kps: list, shape: tuple[int, int]) -> list:
+        """Keep the strongest keypoints per grid cell, round-robin over cells until n_features."""
+        if len(kps) <= self.n_features:
+            return kps
+        h, w = shape
+        cols = max(1, w // self.cell)
+        pts = np.array([k.pt for k in kps])
+        cell_id = np.minimum(pts[:, 1] // self.cell, h // self.cell) * cols + np.minimum(
+            pts[:, 0] // self.cell, cols - 1
+        )
+        resp = np.array([k.response for k in kps])
+        order = np.lexsort((-resp, cell_id))  # by cell, strongest first
+        cell_sorted = cell_id[order]
+        rank = np.arange(len(order)) - np.searchsorted(cell_sorted, cell_sorted, side="left")
+        keep = order[np.lexsort((-resp[order], rank))][: self.n_features]
+        return [kps[i] for i in keep]
+
+    def detect(self, gray: np.ndarray, depth: np.ndarray | None = None) -> Features:
+        """Features of a greyscale uint8 image; ``depth`` (metres) samples each keypoint's depth."""
+        kps = list(self.strong.detect(gray, None))
+        if len(kps) < self.n_features:  # low texture: lower the FAST threshold, as ORB-SLAM does per cell
+            seen = {(round(k.pt[0]), round(k.pt[1]), k.octave) for k in kps}
+            kps += [k for k in self.weak.detect(gray, None) if (round(k.pt[0]), round(k.pt[1]), k.octave) not in seen]
+        kps = self._distribute(kps, gray.shape)
+        if not kps:
+            return Features.empty()
+        kps, desc = self.strong.compute(gray, kps)
+        if desc is None or not kps:
+            return Features.empty()
+        uv = np.array([k.pt for k in kps], np.float32)
+        octave = np.array([k.octave & 0xFF for k in kps], int)
+        angle = np.array([k.angle for k in kps], np.float32)
+        z = np.zeros(len(kps), np.float32)
+        if depth is not None:
+            r = np.clip(np.rint(uv[:, 1]).astype(int), 0, depth.shape[0] - 1)
+            c = np.clip(np.rint(uv[:, 0]).astype(int), 0, depth.shape[1] - 1)
+            z = depth[r, c].astype(np.float32)
+            z[~np.isfinite(z)] = 0.0
+        return Features(uv, octave, desc, z, angle)
+
+    def feature_point_image(self, features: Features, shape: tuple[int, int]) -> np.ndarray:
+        """The paper's binary feature-point image o_fpm: 1 at each keypoint, 0 elsewhere."""
+        img = np.zeros(shape, np.uint8)
+        r = np.clip(np.rint(features.uv[:, 1]).astype(int), 0, shape[0] - 1)
+        c = np.clip(np.rint(features.uv[:, 0]).astype(int), 0, shape[1] - 1)
+        img[r, c] = 1
+        return img

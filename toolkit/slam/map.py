@@ -1,0 +1,102 @@
+"""The SLAM map: keyframes, map points, and the covisibility between keyframes."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from toolkit.slam.features import Features
+from toolkit.slam.matching import hamming_matrix
+
+
+@dataclass
+class MapPoint:
+    id: int
+    position: np.ndarray  # world, m
+    descriptor: np.ndarray  # (32,) uint8, the most representative of its observations
+    angle: float  # keypoint orientation (deg) of that representative observation
+    ref_kf: int  # the keyframe that created it
+    observations: dict[int, int] = field(default_factory=dict)  # keyframe id -> keypoint index
+    n_visible: int = 1  # frames in whose view it fell
+    n_found: int = 1  # frames that matched it
+    bad: bool = False
+
+    @property
+    def found_ratio(self) -> float:
+        return self.n_found / max(self.n_visible, 1)
+
+
+@dataclass
+class KeyFrame:
+    id: int
+    frame: int  # index of the frame in the sequence
+    timestamp: float
+    T_wc: np.ndarray  # camera to world
+    features: Features
+    point_ids: np.ndarray  # (n,) map point per keypoint, -1 = none
+    depth_cloud: np.ndarray  # (m, 3) camera-frame points for the navigation map
+    bow: dict[int, float] = field(default_factory=dict)
+
+
+class Map:
+    def __init__(self):
+        self.points: dict[int, MapPoint] = {}
+        self.keyframes: dict[int, KeyFrame] = {}
+        self._next_point = 0
+
+    def new_point(self, position: np.ndarray, descriptor: np.ndarray, kf: KeyFrame, kp: int) -> MapPoint:
+        angle = float(kf.features.angle[kp]) if kf.features.angle is not None else 0.0
+        p = MapPoint(self._next_point, position.astype(float), descriptor.copy(), angle, kf.id, {kf.id: kp})
+        self.points[p.id] = p
+        kf.point_ids[kp] = p.id
+        self._next_point += 1
+        return p
+
+    def add_observation(self, point_id: int, kf: KeyFrame, kp: int) -> None:
+        p = self.points[point_id]
+        p.observations[kf.id] = kp
+        kf.point_ids[kp] = point_id
+        self.update_descriptor(p)
+
+    def update_descriptor(self, p: MapPoint) -> None:
+        """ORB-SLAM's distinctive descriptor: the observation with the least median distance to the others."""
+        obs = [(self.keyframes[k].features, i) for k, i in p.observations.items() if k in self.keyframes]
+        if not obs:
+            return
+        descs = np.array([f.desc[i] for f, i in obs])
+        best = len(obs) - 1 if len(obs) < 3 else int(np.argmin(np.median(hamming_matrix(descs, descs), axis=1)))
+        f, i = obs[best]
+        p.descriptor = descs[best]
+        p.angle = float(f.angle[i]) if f.angle is not None else 0.0
+
+    def erase_point(self, point_id: int) -> None:
+        p = self.points.pop(point_id, None)
+        if p is None:
+            return
+        for k, i in p.observations.items():
+            kf = self.keyframes.get(k)
+            if kf is not None and kf.point_ids[i] == point_id:
+                kf.point_ids[i] = -1
+
+    def covisible(self, kf_id: int) -> Counter:
+        """Other keyframes sharing map points with ``kf_id``, with the number shared."""
+        count: Counter = Counter()
+        for pid in self.keyframes[kf_id].point_ids:
+            if pid >= 0 and pid in self.points:
+                for k in self.points[pid].observations:
+                    if k != kf_id:
+                        count[k] += 1
+        return count
+
+    def local_keyframes(self, kf_id: int, n: int) -> list[int]:
+        return [kf_id] + [k for k, _ in self.covisible(kf_id).most_common(n - 1)]
+
+    def points_of(self, kf_ids: list[int]) -> list[int]:
+        seen: dict[int, None] = {}
+        for k in kf_ids:
+            for pid in self.keyframes[k].point_ids:
+                if pid >= 0 and pid in self.points and not self.points[pid].bad:
+                    seen[int(pid)] = None
+        return list(seen)

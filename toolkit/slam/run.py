@@ -1,0 +1,95 @@
+"""Run Nav-SLAM on a TUM RGB-D folder and write its outputs (``safenav slam SEQUENCE_DIR --out DIR``).
+
+Outputs: ``trajectory.txt`` (every frame, TUM), ``keyframes.txt`` (TUM), ``frames.csv`` (timestamp,
+state, features, inliers per frame), ``navmap.{npy,png,yaml,bt}``, and ``metrics.json`` with
+``ate_rmse_m`` (SE(3)-aligned), ``ate_origin_rmse_m`` (both in their first frame), ``rpe_*``, ``fps``,
+``frames``, ``lost_frames``, ``keyframes``, ``loop_closures`` and the time per stage.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from toolkit.io import atomic_write_text
+from toolkit.metrics.trajectory import associate, ate, rpe
+from toolkit.record.tum import read_sequence, read_trajectory, write_trajectory
+from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.config import SlamConfig
+from toolkit.slam.system import NavSLAM, TrackingState
+
+
+def load_camera(sequence: Path, camera: str | None) -> PinholeCamera:
+    if camera is None or camera == "auto":
+        return PinholeCamera.from_yaml(sequence / "camera.yaml")
+    if Path(camera).is_file():
+        return PinholeCamera.from_yaml(camera)
+    return PinholeCamera.preset(camera)
+
+
+def run_slam(
+    sequence: str | Path,
+    out: str | Path,
+    config: SlamConfig | None = None,
+    camera: str | None = None,
+    max_frames: int | None = None,
+    start_at_groundtruth: bool = True,
+) -> dict:
+    """Track every frame of ``sequence``; write outputs to ``out``; return the metrics."""
+    sequence, out = Path(sequence), Path(out)
+    cam = load_camera(sequence, camera)
+    frames = read_sequence(sequence)[:max_frames]
+    gt_path = sequence / "groundtruth.txt"
+    t_gt, T_gt = read_trajectory(gt_path) if gt_path.is_file() else (np.zeros(0), np.zeros((0, 4, 4)))
+    T0 = None
+    if start_at_groundtruth and len(t_gt) and frames:
+        i_est, i_gt = associate(np.array([frames[0].timestamp]), t_gt, max_dt=0.02)
+        T0 = T_gt[i_gt[0]] if len(i_gt) else None
+    slam = NavSLAM(cam, config or SlamConfig(), T_world_camera0=T0)
+    t0 = time.perf_counter()
+    for f in frames:
+        rgb, depth = f.load(cam.depth_scale)
+        slam.track(rgb, depth, f.timestamp)
+    elapsed = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    t, T, states = slam.trajectory()
+    write_trajectory(out / "trajectory.txt", t, T)
+    kfs = sorted(slam.map.keyframes.values(), key=lambda k: k.timestamp)
+    write_trajectory(out / "keyframes.txt", [k.timestamp for k in kfs], [k.T_wc for k in kfs])
+    rows = ["timestamp,state,n_features,n_inliers"]
+    rows += [f"{f.timestamp:.6f},{f.state.value},{f.n_features},{f.n_inliers}" for f in slam.frames]
+    atomic_write_text(out / "frames.csv", "\n".join(rows) + "\n")
+    if slam.navmap is not None:
+        slam.navmap.save(out / "navmap")
+    n = max(len(frames), 1)
+    metrics = {
+        "sequence": str(sequence),
+        "frames": len(frames),
+        "fps": round(len(frames) / max(elapsed, 1e-9), 2),
+        "keyframes": len(slam.map.keyframes),
+        "map_points": len(slam.map.points),
+        "loop_closures": slam.loop_closures,
+        "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
+        "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
+        "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
+    }
+    if len(t_gt):
+        i_est, i_gt = associate(t, t_gt)
+        ok = np.array([states[i] == TrackingState.OK for i in i_est], bool)
+        est, gt = T[i_est], T_gt[i_gt]
+        metrics.update(
+            {
+                "ate_rmse_m": round(ate(est, gt, "se3")["rmse"], 4),
+                "ate_origin_rmse_m": round(ate(est, gt, "origin")["rmse"], 4),
+                "ate_ok_frames_rmse_m": round(ate(est[ok], gt[ok], "se3")["rmse"], 4) if ok.sum() > 2 else None,
+                **{f"rpe_{k}": round(v, 4) for k, v in rpe(est, gt).items() if k != "n"},
+                "max_error_while_ok_m": round(float(np.max(np.linalg.norm((est[ok] - gt[ok])[:, :3, 3], axis=1))), 4)
+                if ok.any()
+                else None,
+            }
+        )
+    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=1, sort_keys=True) + "\n")
+    return metrics

@@ -1,0 +1,405 @@
+"""``NavSLAM``: the online SLAM (tracking, keyframes + local BA, loop closing, navigation map).
+
+States (as ORB-SLAM's):
+
+* ``NOT_INITIALIZED`` until a frame has ``init_min_features`` keypoints with valid depth; that frame
+  becomes the first keyframe at ``T_world_camera0``;
+* ``OK`` when the refined pose has at least ``min_inliers`` inlier matches to the map;
+* ``RECENTLY_LOST`` for the first ``lost_after - 1`` consecutive frames below that (the reported pose
+  is the constant-velocity prediction);
+* ``LOST`` from the ``lost_after``-th such frame on, until a relocalisation against the keyframes
+  succeeds (``relocalization_inliers`` PnP inliers). A LOST frame is what the paper calls a
+  *tracking failure*.
+
+The pose is never NaN: a frame whose estimate is not finite counts as failed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from dataclasses import dataclass, field
+from enum import Enum
+
+import cv2
+import numpy as np
+
+from toolkit.errors import SafeNavError
+from toolkit.slam.bundle_adjustment import local_bundle_adjustment
+from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.config import SlamConfig
+from toolkit.slam.features import Features, ORBExtractor
+from toolkit.slam.map import KeyFrame, Map
+from toolkit.slam.matching import match_ratio, rotation_consistent, search_by_projection
+from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
+from toolkit.slam.se3 import inv, rotation_angle, transform
+
+
+class TrackingState(str, Enum):
+    NOT_INITIALIZED = "NOT_INITIALIZED"
+    OK = "OK"
+    RECENTLY_LOST = "RECENTLY_LOST"
+    LOST = "LOST"
+
+
+class SlamInputError(SafeNavError):
+    """A frame the SLAM cannot take (wrong size or type, timestamps out of order)."""
+
+
+@dataclass
+class TrackResult:
+    state: TrackingState
+    T_world_camera: np.ndarray
+    n_features: int
+    n_inliers: int
+    timestamp: float
+    is_keyframe: bool = False
+    loop_closed: bool = False
+    features: Features | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.state == TrackingState.OK
+
+
+@dataclass
+class FrameRecord:
+    timestamp: float
+    state: TrackingState
+    T_wc: np.ndarray
+    n_features: int
+    n_inliers: int
+    keyframe: int  # reference keyframe id (pose is re-expressed relative to it after loop closure)
+    T_ref_c: np.ndarray = field(default_factory=lambda: np.eye(4))
+
+
+class NavSLAM:
+    """RGB-D SLAM; call :meth:`track` once per frame, in time order."""
+
+    def __init__(
+        self,
+        camera: PinholeCamera,
+        config: SlamConfig | None = None,
+        T_world_camera0: np.ndarray | None = None,
+        vocabulary=None,
+    ):
+        self.camera, self.cfg = camera, config or SlamConfig()
+        o = self.cfg.orb
+        self.extractor = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
+        self.T0 = np.eye(4) if T_world_camera0 is None else np.asarray(T_world_camera0, float)
+        self.map = Map()
+        self.state = TrackingState.NOT_INITIALIZED
+        self.frames: list[FrameRecord] = []
+        self.timings: dict[str, float] = defaultdict(float)
+        self.loop_closures = 0
+        self._T_last = self.T0.copy()
+        self._velocity: np.ndarray | None = None
+        self._ref_kf: int | None = None
+        self._fails = 0
+        self._frames_since_kf = 0
+        self._last_t: float | None = None
+        self._tracked_kps: dict[int, int] = {}
+        from toolkit.slam.loop_closing import LoopCloser
+        from toolkit.slam.navmap import NavMap
+
+        self.loop_closer = LoopCloser(self, vocabulary) if self.cfg.loop.enabled else None
+        self.navmap = NavMap(self.cfg.navmap, self.T0) if self.cfg.navmap.enabled else None
+
+    # ---- input -------------------------------------------------------------------------------------
+    def _check(self, rgb: np.ndarray, depth: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+        cam = self.camera
+        if not isinstance(rgb, np.ndarray) or rgb.ndim not in (2, 3) or (rgb.ndim == 3 and rgb.shape[2] not in (3, 4)):
+            raise SlamInputError(f"rgb must be an HxWx3 (or HxW) array, got {getattr(rgb, 'shape', type(rgb))}")
+        if rgb.shape[:2] != (cam.height, cam.width):
+            raise SlamInputError(f"rgb is {rgb.shape[1]}x{rgb.shape[0]} but the camera is {cam.width}x{cam.height}")
+        if not isinstance(depth, np.ndarray) or depth.shape != rgb.shape[:2]:
+            raise SlamInputError(
+                f"depth must be an HxW array of the rgb's size {rgb.shape[1]}x{rgb.shape[0]}, got "
+                f"{getattr(depth, 'shape', type(depth))}"
+            )
+        if not np.isfinite(t):
+            raise SlamInputError(f"timestamp {t} is not a finite number")
+        if self._last_t is not None and t <= self._last_t:
+            raise SlamInputError(
+                f"timestamp {t} is not after the previous frame's {self._last_t}: frames must come in time order"
+            )
+        if rgb.dtype != np.uint8:
+            rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+        gray = rgb if rgb.ndim == 2 else cv2.cvtColor(rgb[..., :3], cv2.COLOR_RGB2GRAY)
+        d = (
+            depth.astype(np.float32) / cam.depth_scale
+            if np.issubdtype(depth.dtype, np.integer)
+            else depth.astype(np.float32)
+        )
+        tc = self.cfg.tracking
+        d = np.where(np.isfinite(d) & (d >= tc.min_depth) & (d <= tc.max_depth), d, 0.0).astype(np.float32)
+        return gray, d
+
+    # ---- the main entry point ------------------------------------------------------------------------
+    def track(self, rgb: np.ndarray, depth: np.ndarray, t: float) -> TrackResult:
+        """Track one RGB-D frame (depth in metres as float, or raw 16-bit scaled by ``depth_scale``)."""
+        t0 = time.perf_counter()
+        gray, d = self._check(rgb, depth, t)
+        self._last_t = t
+        feats = self.extractor.detect(gray, d)
+        self._tick("orb", t0)
+        is_kf, loop = False, False
+        if self.state == TrackingState.NOT_INITIALIZED:
+            if int((feats.depth > 0).sum()) >= self.cfg.tracking.init_min_features:
+                self._create_keyframe(feats, d, self.T0, {}, t)
+                self.state, inliers, T_wc, is_kf = TrackingState.OK, int((feats.depth > 0).sum()), self.T0.copy(), True
+            else:
+                inliers, T_wc = 0, self.T0.copy()
+        else:
+            T_wc, inliers, matches = self._track_frame(feats)
+            self._tracked_kps = matches
+            if self.state == TrackingState.OK:
+                self._velocity = inv(self._T_last) @ T_wc
+                self._T_last = T_wc
+                self._frames_since_kf += 1
+                if self._need_keyframe(inliers, feats):
+                    t1 = time.perf_counter()
+                    kf = self._create_keyframe(feats, d, T_wc, matches, t)
+                    is_kf = True
+                    loop = self._after_keyframe(kf)
+                    self._tick("keyframe", t1)
+                    T_wc = self.map.keyframes[kf.id].T_wc.copy() if not loop else T_wc
+                    self._T_last = self.map.keyframes[kf.id].T_wc.copy()
+            else:
+                T_wc = self._T_last @ self._velocity if self._velocity is not None else self._T_last
+        ref = self._ref_kf if self._ref_kf is not None else -1
+        T_ref_c = inv(self.map.keyframes[ref].T_wc) @ T_wc if ref >= 0 else np.eye(4)
+        self.frames.append(FrameRecord(t, self.state, T_wc.copy(), len(feats), inliers, ref, T_ref_c))
+        self._tick("total", t0)
+        return TrackResult(self.state, T_wc.copy(), len(feats), inliers, t, is_kf, loop, feats)
+
+    def _tick(self, key: str, t0: float) -> None:
+        self.timings[key] += time.perf_counter() - t0
+
+    # ---- tracking ----------------------------------------------------------------------------------------
+    def _local_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        kfs = self.map.local_keyframes(self._ref_kf, self.cfg.tracking.local_keyframes)
+        ids = np.array(self.map.points_of(kfs), int)
+        self._local_angles = np.array([self.map.points[i].angle for i in ids], np.float32)
+        if len(ids) == 0:
+            return ids, np.zeros((0, 3)), np.zeros((0, 32), np.uint8)
+        pts = self.map.points
+        return ids, np.array([pts[i].position for i in ids]), np.array([pts[i].descriptor for i in ids])
+
+    def _consistent(self, pairs: np.ndarray, angles: np.ndarray, feats: Features) -> np.ndarray:
+        """Keep (point row, keypoint) pairs passing the orientation-histogram check."""
+        if len(pairs) == 0 or feats.angle is None:
+            return pairs
+        return pairs[rotation_consistent(angles[pairs[:, 0]], feats.angle[pairs[:, 1]])]
+
+    def _project(self, T_wc: np.ndarray, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pc = transform(inv(T_wc), P)
+        cam = self.camera
+        z = pc[:, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = np.stack([cam.fx * pc[:, 0] / z + cam.cx, cam.fy * pc[:, 1] / z + cam.cy], 1)
+        visible = (z > 0.05) & (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
+        return uv, visible
+
+    def _refine(self, T_wc: np.ndarray, pairs: np.ndarray, P: np.ndarray, feats: Features):
+        """pairs: (point row, keypoint) -> (T_wc, inlier pairs)."""
+        if len(pairs) < 6:
+            return T_wc, pairs[:0]
+        obs = observations(
+            P[pairs[:, 0]],
+            feats.uv[pairs[:, 1]],
+            feats.depth[pairs[:, 1]],
+            feats.octave[pairs[:, 1]],
+            self.camera,
+            self.cfg.orb.scale_factor,
+        )
+        T_cw, inl = refine_pose(inv(T_wc), obs, self.camera)
+        if not np.all(np.isfinite(T_cw)):
+            return T_wc, pairs[:0]
+        return inv(T_cw), pairs[inl]
+
+    def _pnp(self, points_w: np.ndarray, uv: np.ndarray):
+        if self.cfg.tracking.pnp == "colmap":
+            return pnp_ransac_colmap(points_w, uv, self.camera)
+        return pnp_ransac_opencv(points_w, uv, self.camera)
+
+    def _match_projection(self, T_wc, P, D, feats, radius, exclude=None) -> np.ndarray:
+        uv, vis = self._project(T_wc, P)
+        rows = np.flatnonzero(vis)
+        if exclude is not None:
+            rows = rows[~np.isin(rows, exclude)]
+        if len(rows) == 0:
+            return np.zeros((0, 2), int)
+        m = search_by_projection(uv[rows], D[rows], np.full(len(rows), radius), feats.uv, feats.desc)
+        m[:, 0] = rows[m[:, 0]]
+        return self._consistent(m, self._local_angles, feats)
+
+    def _track_frame(self, feats: Features) -> tuple[np.ndarray, int, dict[int, int]]:
+        tc = self.cfg.tracking
+        t0 = time.perf_counter()
+        ids, P, D = self._local_map()
+        T_pred = self._T_last @ self._velocity if self._velocity is not None else self._T_last
+        best_T, best = T_pred, np.zeros((0, 2), int)
+        if len(ids) and len(feats):
+            for radius in (tc.motion_radius_px, 2 * tc.motion_radius_px):  # ORB-SLAM widens the search once
+                pairs = self._match_projection(T_pred, P, D, feats, radius)
+                best_T, best = self._refine(T_pred, pairs, P, feats)
+                if len(best) >= tc.min_inliers:
+                    break
+            if len(best) < tc.min_inliers:  # the motion model failed (e.g. the action changed): match by descriptor
+                m = self._consistent(
+                    match_ratio(feats.desc, D, ratio=tc.match_ratio)[:, ::-1], self._local_angles, feats
+                )[:, ::-1]
+                T_cw, mask = self._pnp(P[m[:, 1]], feats.uv[m[:, 0]]) if len(m) >= 6 else (None, None)
+                if T_cw is not None:
+                    T2, inl2 = self._refine(inv(T_cw), m[mask][:, ::-1], P, feats)
+                    if len(inl2) > len(best):
+                        best_T, best = T2, inl2
+            if len(best) >= tc.min_inliers // 2:  # track the local map around the estimate
+                more = self._match_projection(best_T, P, D, feats, tc.local_radius_px)
+                T3, inl3 = self._refine(best_T, more, P, feats)
+                if len(inl3) >= len(best):
+                    best_T, best = T3, inl3
+            _, vis = self._project(best_T, P)
+            for i in ids[vis]:
+                self.map.points[int(i)].n_visible += 1
+            for i in ids[best[:, 0]]:
+                self.map.points[int(i)].n_found += 1
+        self._tick("track", t0)
+        inliers = len(best)
+        if inliers >= tc.min_inliers and np.all(np.isfinite(best_T)) and self._plausible(T_pred, best_T):
+            self.state, self._fails = TrackingState.OK, 0
+            return best_T, inliers, {int(k): int(ids[p]) for p, k in best}
+        self._fails += 1
+        self.state = TrackingState.RECENTLY_LOST if self._fails < tc.lost_after else TrackingState.LOST
+        if self.state == TrackingState.LOST:
+            reloc = self._relocalize(feats)
+            if reloc is not None:
+                return reloc
+        return T_pred, inliers, {}
+
+    def _plausible(self, T_pred: np.ndarray, T_wc: np.ndarray) -> bool:
+        """Reject an estimate that jumps away from the motion model (a repeated texture can make PnP
+        lock on a pose shifted by one texture period, with many consistent inliers)."""
+        if self._velocity is None:
+            return True
+        d = inv(T_pred) @ T_wc
+        return np.linalg.norm(d[:3, 3]) <= self.cfg.tracking.max_jump_m and rotation_angle(d[:3, :3]) <= np.radians(
+            self.cfg.tracking.max_jump_deg
+        )
+
+    def _relocalize(self, feats: Features):
+        tc = self.cfg.tracking
+        if len(feats) < tc.relocalization_inliers:
+            return None
+        candidates = self.loop_closer.candidates(feats.desc, exclude=()) if self.loop_closer else []
+        candidates += sorted(self.map.keyframes, reverse=True)[:10]
+        for k in dict.fromkeys(candidates):
+            kf = self.map.keyframes[k]
+            ids = np.array([i for i in kf.point_ids if i >= 0 and i in self.map.points], int)
+            if len(ids) < tc.relocalization_inliers:
+                continue
+            P = np.array([self.map.points[i].position for i in ids])
+            D = np.array([self.map.points[i].descriptor for i in ids])
+            angles = np.array([self.map.points[i].angle for i in ids], np.float32)
+            m = self._consistent(match_ratio(feats.desc, D, ratio=tc.match_ratio)[:, ::-1], angles, feats)[:, ::-1]
+            if len(m) < tc.relocalization_inliers:
+                continue
+            T_cw, mask = self._pnp(P[m[:, 1]], feats.uv[m[:, 0]])
+            if T_cw is None:
+                continue
+            T_wc, inl = self._refine(inv(T_cw), m[mask][:, ::-1], P, feats)
+            if len(inl) >= tc.relocalization_inliers:
+                self.state, self._fails, self._ref_kf, self._velocity = TrackingState.OK, 0, k, None
+                self._T_last = T_wc
+                return T_wc, len(inl), {int(kp): int(ids[p]) for p, kp in inl}
+        return None
+
+    # ---- keyframes ------------------------------------------------------------------------------------------
+    def _need_keyframe(self, inliers: int, feats: Features) -> bool:
+        kc = self.cfg.keyframes
+        if inliers < kc.min_tracked:
+            return False
+        ref = self.map.keyframes[self._ref_kf]
+        # ORB-SLAM counts the reference keyframe's points seen by >= 2 keyframes (all, early in the map)
+        min_obs = 2 if len(self.map.keyframes) > 2 else 1
+        pts = self.map.points
+        ref_points = sum(
+            1 for pid in ref.point_ids if pid >= 0 and pid in pts and len(pts[pid].observations) >= min_obs
+        )
+        # ORB-SLAM2's RGB-D criterion: few close points tracked but many could be created
+        close = (feats.depth > 0) & (feats.depth <= kc.close_depth)
+        tracked_close = int(close[list(self._tracked_kps)].sum()) if self._tracked_kps else 0
+        need_close = tracked_close < 100 and int(close.sum()) - tracked_close > 70
+        return self._frames_since_kf >= kc.max_frames or inliers < kc.ref_ratio * ref_points or need_close
+
+    def _create_keyframe(
+        self, feats: Features, depth: np.ndarray, T_wc: np.ndarray, matches: dict[int, int], t: float
+    ) -> KeyFrame:
+        kid = len(self.map.keyframes) and max(self.map.keyframes) + 1
+        nav = self.cfg.navmap
+        s = nav.pixel_stride
+        vv, uu = np.mgrid[0 : depth.shape[0] : s, 0 : depth.shape[1] : s]
+        z = depth[::s, ::s]
+        ok = z > 0
+        cloud = self.camera.backproject(np.stack([uu[ok], vv[ok]], 1).astype(np.float32), z[ok]).astype(np.float32)
+        kf = KeyFrame(kid, len(self.frames), t, T_wc.copy(), feats, np.full(len(feats), -1, int), cloud)
+        self.map.keyframes[kid] = kf
+        for kp, pid in matches.items():
+            if pid in self.map.points:
+                self.map.add_observation(pid, kf, kp)
+        kc = self.cfg.keyframes
+        free = np.flatnonzero((kf.point_ids < 0) & (feats.depth > 0) & (feats.depth <= kc.max_point_depth))
+        free = free[np.argsort(feats.depth[free], kind="stable")][: kc.max_new_points]
+        if len(free):
+            pw = transform(T_wc, self.camera.backproject(feats.uv[free], feats.depth[free]))
+            for kp, p in zip(free, pw, strict=True):
+                self.map.new_point(p, feats.desc[kp], kf, int(kp))
+        self._ref_kf = kid
+        self._frames_since_kf = 0
+        return kf
+
+    def _cull_points(self, kf: KeyFrame) -> None:
+        for pid in list(self.map.points):
+            p = self.map.points[pid]
+            age = kf.id - p.ref_kf
+            if (p.n_visible > 4 and p.found_ratio < 0.25) or (age >= 3 and len(p.observations) < 2):
+                self.map.erase_point(pid)
+
+    def _after_keyframe(self, kf: KeyFrame) -> bool:
+        """Local mapping, loop closing and the navigation map, run when a keyframe is inserted."""
+        t0 = time.perf_counter()
+        self._cull_points(kf)
+        if self.cfg.ba.enabled and len(self.map.keyframes) >= 2:
+            window = self.map.local_keyframes(kf.id, self.cfg.ba.window)
+            local_bundle_adjustment(
+                self.map,
+                window,
+                self.camera,
+                self.cfg.orb.scale_factor,
+                self.cfg.ba.pixel_sigma,
+                self.cfg.ba.iterations,
+            )
+        self._tick("local_ba", t0)
+        closed = False
+        if self.loop_closer is not None:
+            t1 = time.perf_counter()
+            closed = self.loop_closer.process(kf)
+            self._tick("loop", t1)
+        if self.navmap is not None:
+            t2 = time.perf_counter()
+            if closed:
+                self.navmap.rebuild(self.map.keyframes.values())
+            else:
+                self.navmap.insert(kf)
+            self._tick("navmap", t2)
+        return closed
+
+    # ---- results -----------------------------------------------------------------------------------------
+    def trajectory(self) -> tuple[np.ndarray, np.ndarray, list[TrackingState]]:
+        """Timestamps, camera poses (n, 4, 4) of every frame (re-anchored to corrected keyframes), states."""
+        T = []
+        for f in self.frames:
+            kf = self.map.keyframes.get(f.keyframe)
+            T.append(kf.T_wc @ f.T_ref_c if kf is not None and f.state == TrackingState.OK else f.T_wc)
+        return np.array([f.timestamp for f in self.frames]), np.array(T), [f.state for f in self.frames]
