@@ -92,9 +92,14 @@ def _tour(out: Path, cfg: EnvConfig, seed: int) -> Path:
 
     spec = generate_scene(SceneGenConfig(), seed, f"tour_{seed}", FeaturelessLevels(0.0, 0.0, 0.0))
     grid = compute_occupancy(spec, cfg.robot.height)
-    rooms = [r for r in spec.rooms if r.kind == "room"]
-    centres = [((r.bounds[0] + r.bounds[2]) / 2, (r.bounds[1] + r.bounds[3]) / 2) for r in rooms]
-    goals = [c for c in centres if grid.clearance_at(*c) > 0.35] or centres
+    goals = []
+    xs, ys = grid.cell_centers()
+    for r in spec.rooms:  # the most open spot of every room and corridor
+        inside = (xs > r.bounds[0]) & (xs < r.bounds[2]) & (ys > r.bounds[1]) & (ys < r.bounds[3])
+        clearance = np.where(inside, grid.clearance, 0.0)
+        row, col = np.unravel_index(int(np.argmax(clearance)), clearance.shape)
+        if clearance[row, col] > cfg.robot.radius + 0.15:
+            goals.append(tuple(float(v) for v in grid.cell_to_world(row, col)))
     start = goals[0]
     plan = (goals[1:] + goals[:1]) * 4
     state = {"k": 0, "oracle": None}
@@ -117,7 +122,7 @@ def _loop(out: Path, cfg: EnvConfig) -> Path:
     spec = box_room(
         6.0,
         5.0,
-        walls=("gravel", "terrazzo", "gravel", "terrazzo"),
+        walls=("brick", "terrazzo", "gravel", "terrazzo2"),
         floor="wood",
         block=(2.2, 1.6),
         scene_id="loop_room",
@@ -136,7 +141,7 @@ def _loop(out: Path, cfg: EnvConfig) -> Path:
 
 def _featureless_turn(out: Path, cfg: EnvConfig) -> Path:
     spec = box_room(
-        4.0, 4.0, walls=("white", "brick", "page", "gravel"), floor="plain_floor", scene_id="white_wall_room"
+        4.0, 4.0, walls=("white", "brick", "terrazzo", "gravel"), floor="plain_floor", scene_id="white_wall_room"
     )
     # start at (2, 1.5) looking north at the textured wall, turn right on the spot towards the white south wall
     r = cfg.robot
@@ -150,7 +155,9 @@ def _featureless_turn(out: Path, cfg: EnvConfig) -> Path:
 
 
 def _rotation(out: Path, cfg: EnvConfig) -> Path:
-    spec = box_room(5.0, 4.0, walls=("brick", "page", "gravel", "terrazzo"), floor="tiles", scene_id="rotation_room")
+    spec = box_room(
+        5.0, 4.0, walls=("brick", "terrazzo", "gravel", "terrazzo2"), floor="tiles", scene_id="rotation_room"
+    )
     r = cfg.robot
     steps = int(round(2 * math.pi / (r.omega * r.action_duration)))
     state = {"n": 0}

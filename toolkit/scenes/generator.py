@@ -227,7 +227,8 @@ class _MaterialPool:
         texture = options[int(rng.integers(len(options)))]
         if texture.endswith("*"):
             texture = texture[:-1] + str(int(rng.integers(0, 8)))
-        tile = {"wall": (0.8, 1.6), "floor": (0.6, 1.2), "furniture": (0.4, 0.9)}[kind]
+        # large tiles: a repeat period shorter than the view invites false matches one period away
+        tile = {"wall": (1.5, 2.5), "floor": (1.2, 2.0), "furniture": (0.5, 1.0)}[kind]
         tile_m = round(float(rng.uniform(*tile)), 2)
         name = f"{kind}_{texture.replace('/', '_')}_{int(tile_m * 100)}"
         return self._add(Material(name=name, texture=texture, color=tint, tile_m=tile_m))

@@ -5,12 +5,12 @@ from __future__ import annotations
 from toolkit.scenes.spec import Box, Light, Material, Role, Room, SceneSpec
 
 MATERIALS = [
-    Material(name="brick", texture="photo/brick", tile_m=1.0, color=(0.85, 0.55, 0.45)),
-    Material(name="gravel", texture="photo/gravel", tile_m=1.2),
-    Material(name="page", texture="photo/page", tile_m=1.0),
-    Material(name="terrazzo", texture="terrazzo/3", tile_m=1.0),
-    Material(name="tiles", texture="photo/floor_tiles", tile_m=0.8),
-    Material(name="wood", texture="wood/2", tile_m=1.0),
+    Material(name="brick", texture="photo/brick", tile_m=2.0, color=(0.85, 0.55, 0.45)),
+    Material(name="gravel", texture="photo/gravel", tile_m=2.0),
+    Material(name="terrazzo", texture="terrazzo/3", tile_m=2.0),
+    Material(name="terrazzo2", texture="terrazzo/5", tile_m=2.0),
+    Material(name="tiles", texture="photo/floor_tiles", tile_m=1.6),
+    Material(name="wood", texture="wood/2", tile_m=1.6),
     Material(name="white", texture=None, color=(0.95, 0.95, 0.94)),
     Material(name="plain_floor", texture=None, color=(0.8, 0.8, 0.78)),
 ]

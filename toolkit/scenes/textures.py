@@ -28,8 +28,10 @@ from toolkit.errors import DataError
 TEXTURE_SIZE = 512
 PHOTO_MAX_SIZE = 1024
 
-WALL_PHOTOS = ("brick", "gravel", "text", "page")
-FLOOR_PHOTOS = ("floor_tiles", "gravel", "grass", "brick")
+# Photographs whose content does not repeat within one tile. Text pages (skimage "text", "page") would be
+# perfect aliasing traps when tiled: identical paragraphs every metre make a SLAM lock on a shifted pose.
+WALL_PHOTOS = ("brick", "gravel")
+FLOOR_PHOTOS = ("floor_tiles", "gravel", "grass")
 FURNITURE_PHOTOS = ("coffee", "chelsea", "astronaut", "rocket", "coins", "text")
 
 
@@ -188,11 +190,11 @@ def _poster(rng: np.random.Generator) -> np.ndarray:
 
 def _terrazzo(rng: np.random.Generator) -> np.ndarray:
     """Terrazzo / speckled plaster: chips of a few colours on a base, sharp-edged like the real thing."""
-    s = TEXTURE_SIZE
+    s = 2 * TEXTURE_SIZE
     base = _palette(rng, 0.55, 0.95)
     img = _to_u8(_mix(base * 0.9, np.minimum(base * 1.05, 1), _value_noise(rng, s, octaves=4, base=8)))
     chips = [tuple(int(c) for c in rng.integers(20, 236, 3)) for _ in range(4)]
-    for _ in range(int(rng.integers(250, 450))):
+    for _ in range(int(rng.integers(1000, 1800))):
         centre = rng.integers(0, s, 2)
         radius = int(rng.integers(3, 14))
         n = int(rng.integers(3, 7))

@@ -26,9 +26,13 @@ from gtsam.symbol_shorthand import L, X
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.map import Map
 from toolkit.slam.pose import CHI2_MONO, CHI2_STEREO
+from toolkit.slam.se3 import rotation_angle
 
 HUBER_STEREO = math.sqrt(CHI2_STEREO)
 HUBER_MONO = math.sqrt(CHI2_MONO)
+MIN_OBS = 2  # observations a point needs to enter the optimisation
+MIN_SUPPORT = 20  # shared points a window keyframe needs to be optimised (else it is held fixed)
+MAX_STEP_M, MAX_STEP_DEG = 0.15, 8.0  # larger keyframe moves are rejected as divergence
 
 
 def _noise(dim: int, sigma: float, huber: float):
@@ -45,14 +49,25 @@ def local_bundle_adjustment(
     iterations: int = 8,
 ) -> dict:
     """Optimise the window's poses and points in place; returns statistics."""
-    point_ids = slam_map.points_of(window)
     window_set = set(window)
-    fixed = set()
+    # a point seen by one keyframe only constrains its own position, not the poses: leave it out (3x fewer
+    # variables in a typical window); its position follows its keyframe after the optimisation
+    point_ids = [pid for pid in slam_map.points_of(window) if len(slam_map.points[pid].observations) >= MIN_OBS]
+    # a keyframe with few shared points is poorly constrained: hold it fixed rather than let it drift
+    support = {k: 0 for k in window_set}
+    for pid in point_ids:
+        for k in slam_map.points[pid].observations:
+            if k in support:
+                support[k] += 1
+    window_set = {k for k, n in support.items() if n >= MIN_SUPPORT}
+    fixed = {k for k in support if k not in window_set}
     for pid in point_ids:
         fixed.update(k for k in slam_map.points[pid].observations if k not in window_set and k in slam_map.keyframes)
+    if not window_set:
+        return {"keyframes": 0, "points": 0, "removed": 0}
     if not fixed:
-        fixed = {min(window)}
-        window_set.discard(min(window))
+        fixed = {min(window_set)}
+        window_set.discard(min(window_set))
     K_stereo = gtsam.Cal3_S2Stereo(camera.fx, camera.fy, 0.0, camera.cx, camera.cy, camera.baseline)
     K_mono = gtsam.Cal3_S2(camera.fx, camera.fy, 0.0, camera.cx, camera.cy)
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -99,8 +114,20 @@ def local_bundle_adjustment(
         result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
     except RuntimeError:  # an indeterminate system (e.g. a point seen once, far away): keep the map as it was
         return {"keyframes": 0, "points": 0, "removed": 0, "failed": True}
+    for k in window_set:  # a jump this large is a failed optimisation, not a correction: keep the map
+        d = np.linalg.inv(slam_map.keyframes[k].T_wc) @ result.atPose3(X(k)).matrix()
+        if np.linalg.norm(d[:3, 3]) > MAX_STEP_M or rotation_angle(d[:3, :3]) > np.radians(MAX_STEP_DEG):
+            return {"keyframes": 0, "points": 0, "removed": 0, "rejected": True}
+    optimised = set(point_ids)
     for k in window_set:
-        slam_map.keyframes[k].T_wc = result.atPose3(X(k)).matrix()
+        kf = slam_map.keyframes[k]
+        new = result.atPose3(X(k)).matrix()
+        correction = new @ np.linalg.inv(kf.T_wc)
+        kf.T_wc = new
+        for pid in kf.point_ids:  # points left out (seen by this keyframe only) move with it
+            p = slam_map.points.get(int(pid)) if pid >= 0 else None
+            if p is not None and pid not in optimised and p.ref_kf == k:
+                p.position = correction[:3, :3] @ p.position + correction[:3, 3]
     for pid in point_ids:
         if result.exists(L(pid)):
             slam_map.points[pid].position = np.asarray(result.atPoint3(L(pid)))
@@ -115,28 +142,35 @@ def local_bundle_adjustment(
 
 
 def _remove_outliers(slam_map: Map, edges: list, camera: PinholeCamera, scale_factor: float, pixel_sigma: float) -> int:
+    """Drop observations whose chi-square after the optimisation exceeds ORB-SLAM's thresholds."""
+    if not edges:
+        return 0
+    pid, k, i, stereo, octave = (np.array(c) for c in zip(*edges, strict=True))
+    T_cw = {kk: np.linalg.inv(slam_map.keyframes[kk].T_wc) for kk in set(k.tolist())}
+    R = np.array([T_cw[kk][:3, :3] for kk in k])
+    t = np.array([T_cw[kk][:3, 3] for kk in k])
+    P = np.array([slam_map.points[p].position if p in slam_map.points else np.zeros(3) for p in pid])
+    pc = np.einsum("nij,nj->ni", R, P) + t
+    z = np.where(pc[:, 2] > 1e-6, pc[:, 2], np.nan)
+    uv = np.array([slam_map.keyframes[kk].features.uv[ii] for kk, ii in zip(k, i, strict=True)])
+    depth = np.array([slam_map.keyframes[kk].features.depth[ii] for kk, ii in zip(k, i, strict=True)])
+    u = camera.fx * pc[:, 0] / z + camera.cx
+    v = camera.fy * pc[:, 1] / z + camera.cy
+    r2 = (u - uv[:, 0]) ** 2 + (v - uv[:, 1]) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r2 = r2 + np.where(stereo, ((u - camera.bf / z) - (uv[:, 0] - camera.bf / depth)) ** 2, 0.0)
+    chi2 = r2 / (pixel_sigma * scale_factor ** octave.astype(float)) ** 2
+    bad = ~(chi2 <= np.where(stereo, CHI2_STEREO, CHI2_MONO))
     removed = 0
-    for pid, k, i, stereo, octave in edges:
-        p, kf = slam_map.points.get(pid), slam_map.keyframes[k]
+    for p_, k_, i_ in zip(pid[bad], k[bad], i[bad], strict=True):
+        p = slam_map.points.get(int(p_))
         if p is None:
             continue
-        T_cw = np.linalg.inv(kf.T_wc)
-        pc = T_cw[:3, :3] @ p.position + T_cw[:3, 3]
-        if pc[2] <= 0:
-            chi2 = np.inf
-        else:
-            u = camera.fx * pc[0] / pc[2] + camera.cx
-            v = camera.fy * pc[1] / pc[2] + camera.cy
-            f = kf.features
-            r = [u - f.uv[i, 0], v - f.uv[i, 1]]
-            if stereo:
-                r.append((u - camera.bf / pc[2]) - (f.uv[i, 0] - camera.bf / f.depth[i]))
-            chi2 = float(np.dot(r, r)) / (pixel_sigma * scale_factor**octave) ** 2
-        if chi2 > (CHI2_STEREO if stereo else CHI2_MONO):
-            p.observations.pop(k, None)
-            if kf.point_ids[i] == pid:
-                kf.point_ids[i] = -1
-            removed += 1
-            if not p.observations:
-                slam_map.erase_point(pid)
+        p.observations.pop(int(k_), None)
+        kf = slam_map.keyframes[int(k_)]
+        if kf.point_ids[i_] == p_:
+            kf.point_ids[i_] = -1
+        removed += 1
+        if not p.observations:
+            slam_map.erase_point(int(p_))
     return removed

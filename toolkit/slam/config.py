@@ -18,6 +18,13 @@ class ORBConfig(StrictModel):
 
 class TrackingConfig(StrictModel):
     min_depth: float = Field(0.1, gt=0, description="m; nearer depth is invalid")
+    virtual_baseline: float = Field(
+        0.6,
+        gt=0,
+        description="m; depth enters as a virtual stereo coordinate u - b f / z (ORB-SLAM2's RGB-D "
+        "trick), so b sets its weight: sigma_z = z^2 / (b f) per pixel of sigma (0.6 m: 2.8 mm at 1 m, 1.8 cm at "
+        "2.5 m, right for rendered depth; ORB-SLAM2 uses 0.08 for a Kinect)",
+    )
     max_depth: float = Field(8.0, gt=0, description="m; farther depth is treated as missing")
     init_min_features: int = Field(300, ge=10, description="features with depth needed to initialise")
     min_inliers: int = Field(30, ge=6, description="pose inliers for OK (ORB-SLAM's TrackLocalMap threshold)")
@@ -32,8 +39,8 @@ class TrackingConfig(StrictModel):
     local_radius_px: float = Field(4.0, gt=0, description="search radius when tracking the local map")
     local_keyframes: int = Field(10, ge=1, description="covisible keyframes whose points form the local map")
     match_ratio: float = Field(0.8, gt=0, le=1, description="Lowe ratio for brute-force matching")
-    max_jump_m: float = Field(0.3, gt=0, description="largest accepted deviation from the motion model, m")
-    max_jump_deg: float = Field(30.0, gt=0, description="largest accepted deviation from the motion model, deg")
+    max_jump_m: float = Field(0.15, gt=0, description="largest accepted deviation from the motion model, m")
+    max_jump_deg: float = Field(20.0, gt=0, description="largest accepted deviation from the motion model, deg")
     pnp: str = Field(
         "colmap",
         pattern="^(colmap|opencv)$",
@@ -45,7 +52,12 @@ class KeyframeConfig(StrictModel):
     max_frames: int = Field(8, ge=1, description="insert a keyframe at least every this many frames")
     ref_ratio: float = Field(0.75, gt=0, le=1, description="insert when tracked < ratio x reference KF points")
     min_tracked: int = Field(15, ge=0, description="never insert with fewer inliers")
-    max_new_points: int = Field(400, ge=0, description="new map points per keyframe")
+    max_new_points: int = Field(
+        1000,
+        ge=0,
+        description="new map points per keyframe (closest first; ORB-SLAM2 "
+        "RGB-D creates every point with depth in the first keyframe and all close ones later)",
+    )
     max_point_depth: float = Field(6.0, gt=0, description="m; farther keypoints create no map point")
     close_depth: float = Field(3.2, gt=0, description="m; ORB-SLAM's 'close' points (40 x the 0.08 m baseline)")
 
@@ -62,6 +74,9 @@ class LoopConfig(StrictModel):
     min_keyframe_gap: int = Field(10, ge=1, description="candidates must be this many keyframes older")
     min_score: float = Field(0.05, ge=0, description="BoW L1 similarity needed to consider a candidate")
     min_inliers: int = Field(40, ge=10, description="PnP inliers to accept a loop")
+    max_drift_ratio: float = Field(
+        0.1, gt=0, description="largest accepted correction per metre (and degree) travelled since the matched keyframe"
+    )
     vocabulary: str | None = Field(None, description="DBoW2 text vocabulary; default: the shipped one")
 
 

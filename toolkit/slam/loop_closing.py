@@ -26,7 +26,7 @@ from gtsam.symbol_shorthand import X
 
 from toolkit.slam.map import KeyFrame
 from toolkit.slam.matching import match_ratio
-from toolkit.slam.se3 import inv, transform
+from toolkit.slam.se3 import inv, rotation_angle, transform
 from toolkit.slam.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 
 BETWEEN_SIGMAS = np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02])  # rad, rad, rad, m, m, m
@@ -69,7 +69,7 @@ class LoopCloser:
         ]
         for cand in cands[:3]:
             verified = self._verify(kf, cand)
-            if verified is not None:
+            if verified is not None and self._plausible_correction(kf, cand, verified[0]):
                 T_wc_loop, fused, inliers = verified
                 self._correct(kf, cand, T_wc_loop)
                 self._fuse(kf, fused)
@@ -101,6 +101,24 @@ class LoopCloser:
         if len(inl) < cfg.loop.min_inliers:
             return None
         return T_wc, [(int(kp), int(ids[row])) for row, kp in inl], len(inl)
+
+    def _plausible_correction(self, kf: KeyFrame, cand: int, T_wc_loop: np.ndarray) -> bool:
+        """Drift grows with the distance travelled: a loop that asks for a correction far larger than
+        ``max_drift_ratio`` x that distance is a false match (repeated texture), not drift."""
+        cfg = self.slam.cfg.loop
+        ids = [k for k in sorted(self.slam.map.keyframes) if cand <= k <= kf.id]
+        pos = np.array([self.slam.map.keyframes[k].T_wc[:3, 3] for k in ids])
+        travelled = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if len(pos) > 1 else 0.0
+        d = inv(kf.T_wc) @ T_wc_loop
+        angle = np.degrees(rotation_angle(d[:3, :3]))
+        turned = sum(
+            np.degrees(rotation_angle((inv(self.slam.map.keyframes[a].T_wc) @ self.slam.map.keyframes[b].T_wc)[:3, :3]))
+            for a, b in zip(ids[:-1], ids[1:], strict=True)
+        )
+        return (
+            np.linalg.norm(d[:3, 3]) <= 0.05 + cfg.max_drift_ratio * travelled
+            and angle <= 2.0 + cfg.max_drift_ratio * turned
+        )
 
     def _correct(self, kf: KeyFrame, cand: int, T_wc_loop: np.ndarray) -> None:
         m = self.slam.map

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from toolkit.slam.camera import PinholeCamera
-from toolkit.slam.se3 import exp_se3, inv, skew
+from toolkit.slam.se3 import exp_se3, inv
 
 CHI2_MONO = 5.991  # 95 % chi-square quantiles, 2 and 3 degrees of freedom (ORB-SLAM's thresholds)
 CHI2_STEREO = 7.815
@@ -68,6 +68,7 @@ def pnp_ransac_colmap(
     )
     opts = pycolmap.AbsolutePoseEstimationOptions()
     opts.ransac.max_error = reproj_px
+    opts.ransac.random_seed = 0  # every call deterministic, whatever ran before (tracking must not depend on history)
     # pycolmap's pixel convention puts pixel centres at +0.5
     result = pycolmap.estimate_and_refine_absolute_pose(
         uv.astype(np.float64) + 0.5, points_w.astype(np.float64), cam, estimation_options=opts
@@ -112,6 +113,14 @@ def _residuals(T_cw: np.ndarray, obs: Observations, camera: PinholeCamera):
     return pc, z, r, stereo
 
 
+def _skew_batch(p: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) cross-product matrices of (n, 3) vectors."""
+    S = np.zeros((len(p), 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = p[:, 2], -p[:, 1], p[:, 0]
+    return S
+
+
 def refine_pose(
     T_cw: np.ndarray, obs: Observations, camera: PinholeCamera, rounds: int = 4, iterations: int = 10
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -138,7 +147,7 @@ def refine_pose(
             J_proj[:, 2] = np.stack([camera.fx * iz, 0 * z, -(camera.fx * x - camera.bf) * iz2], 1)
             J_proj[~stereo, 2] = 0.0
             J_pose = np.zeros((n, 3, 6))
-            J_pose[:, :, :3] = -np.stack([skew(p) for p in pc])
+            J_pose[:, :, :3] = -_skew_batch(pc)
             J_pose[:, :, 3:] = np.eye(3)
             J = J_proj @ J_pose  # (n, 3, 6)
             H = np.einsum("nij,n,nik->jk", J, w, J)

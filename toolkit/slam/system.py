@@ -16,6 +16,7 @@ The pose is never NaN: a frame whose estimate is not finite counts as failed.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -83,7 +84,8 @@ class NavSLAM:
         T_world_camera0: np.ndarray | None = None,
         vocabulary=None,
     ):
-        self.camera, self.cfg = camera, config or SlamConfig()
+        self.cfg = config or SlamConfig()
+        self.camera = dataclasses.replace(camera, baseline=self.cfg.tracking.virtual_baseline)
         o = self.cfg.orb
         self.extractor = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
         self.T0 = np.eye(4) if T_world_camera0 is None else np.asarray(T_world_camera0, float)
@@ -99,6 +101,7 @@ class NavSLAM:
         self._frames_since_kf = 0
         self._last_t: float | None = None
         self._tracked_kps: dict[int, int] = {}
+        self._peak_inliers = 0
         from toolkit.slam.loop_closing import LoopCloser
         from toolkit.slam.navmap import NavMap
 
@@ -241,24 +244,30 @@ class NavSLAM:
         T_pred = self._T_last @ self._velocity if self._velocity is not None else self._T_last
         best_T, best = T_pred, np.zeros((0, 2), int)
         if len(ids) and len(feats):
+            candidates = []
             for radius in (tc.motion_radius_px, 2 * tc.motion_radius_px):  # ORB-SLAM widens the search once
                 pairs = self._match_projection(T_pred, P, D, feats, radius)
-                best_T, best = self._refine(T_pred, pairs, P, feats)
-                if len(best) >= tc.min_inliers:
+                candidates.append(self._refine(T_pred, pairs, P, feats))
+                if len(candidates[-1][1]) >= tc.min_inliers:
                     break
-            if len(best) < tc.min_inliers:  # the motion model failed (e.g. the action changed): match by descriptor
+            if max(len(c[1]) for c in candidates) < 2 * tc.min_inliers:
+                # the motion model may have failed (e.g. the action changed): also match by descriptor
                 m = self._consistent(
                     match_ratio(feats.desc, D, ratio=tc.match_ratio)[:, ::-1], self._local_angles, feats
                 )[:, ::-1]
                 T_cw, mask = self._pnp(P[m[:, 1]], feats.uv[m[:, 0]]) if len(m) >= 6 else (None, None)
                 if T_cw is not None:
-                    T2, inl2 = self._refine(inv(T_cw), m[mask][:, ::-1], P, feats)
-                    if len(inl2) > len(best):
-                        best_T, best = T2, inl2
-            if len(best) >= tc.min_inliers // 2:  # track the local map around the estimate
-                more = self._match_projection(best_T, P, D, feats, tc.local_radius_px)
-                T3, inl3 = self._refine(best_T, more, P, feats)
-                if len(inl3) >= len(best):
+                    candidates.append(self._refine(inv(T_cw), m[mask][:, ::-1], P, feats))
+            # judge every candidate by tracking the whole local map around it: a pose locked one texture
+            # period off explains its own matches but far fewer of the map's points than the true pose
+            for T_c, inl_c in candidates:
+                if len(inl_c) < tc.min_inliers // 2 or not self._plausible(T_pred, T_c):
+                    continue
+                more = self._match_projection(T_c, P, D, feats, tc.local_radius_px)
+                T3, inl3 = self._refine(T_c, more, P, feats)
+                if len(inl3) < len(inl_c) or not self._plausible(T_pred, T3):
+                    T3, inl3 = T_c, inl_c
+                if len(inl3) > len(best):
                     best_T, best = T3, inl3
             _, vis = self._project(best_T, P)
             for i in ids[vis]:
@@ -320,18 +329,14 @@ class NavSLAM:
         kc = self.cfg.keyframes
         if inliers < kc.min_tracked:
             return False
-        ref = self.map.keyframes[self._ref_kf]
-        # ORB-SLAM counts the reference keyframe's points seen by >= 2 keyframes (all, early in the map)
-        min_obs = 2 if len(self.map.keyframes) > 2 else 1
-        pts = self.map.points
-        ref_points = sum(
-            1 for pid in ref.point_ids if pid >= 0 and pid in pts and len(pts[pid].observations) >= min_obs
-        )
+        # ORB-SLAM compares with the points the reference keyframe tracks; ours gain their later observations
+        # only through keyframes, so we compare with the most inliers tracked since the last keyframe
+        self._peak_inliers = max(self._peak_inliers, inliers)
         # ORB-SLAM2's RGB-D criterion: few close points tracked but many could be created
         close = (feats.depth > 0) & (feats.depth <= kc.close_depth)
         tracked_close = int(close[list(self._tracked_kps)].sum()) if self._tracked_kps else 0
         need_close = tracked_close < 100 and int(close.sum()) - tracked_close > 70
-        return self._frames_since_kf >= kc.max_frames or inliers < kc.ref_ratio * ref_points or need_close
+        return self._frames_since_kf >= kc.max_frames or inliers < kc.ref_ratio * self._peak_inliers or need_close
 
     def _create_keyframe(
         self, feats: Features, depth: np.ndarray, T_wc: np.ndarray, matches: dict[int, int], t: float
@@ -357,6 +362,7 @@ class NavSLAM:
                 self.map.new_point(p, feats.desc[kp], kf, int(kp))
         self._ref_kf = kid
         self._frames_since_kf = 0
+        self._peak_inliers = 0
         return kf
 
     def _cull_points(self, kf: KeyFrame) -> None:
