@@ -38,7 +38,8 @@ def test_scene_json_roundtrip(tmp_path):
 def test_apartment_is_connected_for_the_robot(seed):
     spec = generate_scene(CFG, seed, "s", FeaturelessLevels(0.3, 0.3, 0.3))
     grid = compute_occupancy(spec, 0.55)
-    _, n = ndimage.label(grid.navigable(0.18 + 0.04), structure=np.ones((3, 3)))
+    # the generator keeps the free space for its robot_clearance (0.23 m) in one piece
+    _, n = ndimage.label(grid.navigable(CFG.robot_clearance - 1e-4), structure=np.ones((3, 3)))
     assert n == 1
     assert len(spec.rooms) >= 3 and len(spec.doors) >= len(spec.rooms) - 1
     kinds = {b.name.split("_")[1].rstrip("0123456789") for b in spec.boxes if b.role == Role.FURNITURE}
