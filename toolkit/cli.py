@@ -58,6 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=150, help="maximum number of steps to drive")
     p.set_defaults(func=_cmd_demo)
 
+    from toolkit.slam.cli import add_parser as add_slam_parser
+
+    add_slam_parser(sub)
+
     from toolkit.bench import add_bench_parsers
 
     p = sub.add_parser("bench", help="benchmarks; each prints one JSON line")

@@ -5,10 +5,11 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import render
+from toolkit.bench import render, slam
 
-BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {"render": render.run}
+BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {"render": render.run, "slam": slam.run}
 
 
 def add_bench_parsers(sub) -> None:
     render.add_parser(sub)
+    slam.add_parser(sub)

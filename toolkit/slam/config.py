@@ -50,7 +50,13 @@ class TrackingConfig(StrictModel):
 
 class KeyframeConfig(StrictModel):
     max_frames: int = Field(8, ge=1, description="insert a keyframe at least every this many frames")
-    ref_ratio: float = Field(0.75, gt=0, le=1, description="insert when tracked < ratio x reference KF points")
+    ref_ratio: float = Field(
+        0.6,
+        gt=0,
+        le=1,
+        description="insert when inliers < ratio x the most tracked since "
+        "the last keyframe (ORB-SLAM2 RGB-D: 0.75 of the reference keyframe's points)",
+    )
     min_tracked: int = Field(15, ge=0, description="never insert with fewer inliers")
     max_new_points: int = Field(
         1000,
@@ -63,8 +69,8 @@ class KeyframeConfig(StrictModel):
 
 
 class BAConfig(StrictModel):
-    window: int = Field(8, ge=2, description="keyframes optimised by local bundle adjustment")
-    iterations: int = Field(8, ge=1, description="Levenberg-Marquardt iterations")
+    window: int = Field(6, ge=2, description="keyframes optimised by local bundle adjustment")
+    iterations: int = Field(5, ge=1, description="Levenberg-Marquardt iterations")
     pixel_sigma: float = Field(1.0, gt=0, description="px at octave 0 (scaled by 1.2^octave)")
     enabled: bool = True
 

@@ -74,13 +74,17 @@ class NavMap:
         bmin = np.array([lo[0], lo[1], self.floor_z - 0.2])
         bmax = np.array([hi[0], hi[1], z1])
         xs, ys, zs, sizes, occ = [], [], [], [], []
-        for leaf in self.tree.begin_leafs_bbx(bmin, bmax):
-            x, y, z = leaf.getCoordinate()
-            xs.append(x)
-            ys.append(y)
-            zs.append(z)
+        tree = self.tree
+        for leaf in tree.begin_leafs_bbx(bmin, bmax):
+            c = leaf.getCoordinate()
+            node = tree.search(c)  # the bbx iterator does not expose its node
+            if node is None:
+                continue
+            xs.append(c[0])
+            ys.append(c[1])
+            zs.append(c[2])
             sizes.append(leaf.getSize())
-            occ.append(self.tree.isNodeOccupied(leaf.current_node))
+            occ.append(tree.isNodeOccupied(node))
         r0, c0 = self._cells(np.array([lo[0]]), np.array([lo[1]]))
         r1, c1 = self._cells(np.array([hi[0]]), np.array([hi[1]]))
         n = self.grid.shape[0]
@@ -135,4 +139,4 @@ class NavMap:
             "values": {"unknown": UNKNOWN, "free": FREE, "occupied": OCCUPIED},
         }
         atomic_write_text(stem.with_suffix(".yaml"), yaml.safe_dump(meta, sort_keys=True))
-        self.tree.writeBinary(str(stem.with_suffix(".bt")).encode())
+        self.tree.writeBinary(str(stem.with_suffix(".bt")))

@@ -1,0 +1,240 @@
+"""Nav-SLAM building blocks on synthetic data (fast)."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from toolkit.metrics.trajectory import align, ate, rpe, umeyama_alignment
+from toolkit.record.tum import read_trajectory, write_trajectory
+from toolkit.scenes.textures import load_texture
+from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.features import ORBExtractor
+from toolkit.slam.matching import hamming, hamming_matrix, rotation_consistent, search_by_projection
+from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
+from toolkit.slam.se3 import exp_se3, inv, rotation_angle, transform
+from toolkit.slam.system import NavSLAM, SlamInputError, TrackingState
+from toolkit.slam.vocabulary import Vocabulary
+
+CAM = PinholeCamera(525.0, 525.0, 319.5, 239.5, 640, 480)
+
+
+def random_trajectory(n=60, seed=0):
+    rng = np.random.default_rng(seed)
+    T, poses = np.eye(4), []
+    for _ in range(n):
+        T = T @ exp_se3(np.r_[rng.normal(0, 0.03, 3), rng.normal(0, 0.05, 3)])
+        poses.append(T.copy())
+    return np.array(poses)
+
+
+def noisy(poses, seed=1, offset=True):
+    rng = np.random.default_rng(seed)
+    out = np.array([T @ exp_se3(np.r_[rng.normal(0, 0.01, 3), rng.normal(0, 0.02, 3)]) for T in poses])
+    if offset:  # a rigid offset that alignment must remove
+        out = np.einsum("ij,njk->nik", exp_se3(np.array([0.1, -0.2, 0.3, 1.0, 2.0, -0.5])), out)
+    return out
+
+
+def evo_traj(poses):
+    from evo.core.trajectory import PoseTrajectory3D
+
+    return PoseTrajectory3D(poses_se3=list(poses), timestamps=np.arange(len(poses), dtype=float))
+
+
+@pytest.mark.parametrize("mode", ["se3", "origin"])
+def test_ate_equals_evo(mode):
+    from evo.core import metrics, sync  # noqa: F401
+
+    gt, est = random_trajectory(), noisy(random_trajectory())
+    ref, e = evo_traj(gt), evo_traj(est)
+    if mode == "se3":
+        e.align(ref, correct_scale=False)
+    else:
+        e.align_origin(ref)
+    ape = metrics.APE(metrics.PoseRelation.translation_part)
+    ape.process_data((ref, e))
+    assert ate(est, gt, mode)["rmse"] == pytest.approx(ape.get_statistic(metrics.StatisticsType.rmse), rel=1e-9)
+
+
+def test_rpe_equals_evo():
+    from evo.core import metrics
+
+    gt, est = random_trajectory(), noisy(random_trajectory())
+    r = metrics.RPE(metrics.PoseRelation.translation_part, delta=1, delta_unit=metrics.Unit.frames, all_pairs=False)
+    r.process_data((evo_traj(gt), evo_traj(est)))
+    assert rpe(est, gt)["trans_rmse"] == pytest.approx(r.get_statistic(metrics.StatisticsType.rmse), rel=1e-9)
+
+
+def test_umeyama_recovers_a_known_transform():
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(50, 3))
+    R = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix()
+    R_est, t_est, s = umeyama_alignment(x, x @ R.T + [1, 2, 3])
+    assert np.allclose(R_est, R) and np.allclose(t_est, [1, 2, 3]) and s == 1.0
+    poses = random_trajectory()
+    assert ate(align(noisy(poses, offset=True), poses), poses, "none")["rmse"] < 0.05
+
+
+def test_tum_trajectory_roundtrip_and_evo_reads_it(tmp_path):
+    from evo.tools import file_interface
+
+    poses = random_trajectory(10)
+    path = write_trajectory(tmp_path / "t.txt", np.arange(10) * 0.5, poses)
+    t, back = read_trajectory(path)
+    assert np.allclose(back, poses, atol=1e-8) and np.allclose(t, np.arange(10) * 0.5)
+    traj = file_interface.read_tum_trajectory_file(str(path))
+    assert np.allclose(traj.poses_se3[3], poses[3], atol=1e-8)
+
+
+def textured_image(seed=0):
+    img = load_texture("terrazzo/3")[:480, :640]
+    return cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2GRAY)
+
+
+def test_orb_features_are_spread_over_the_image():
+    ex = ORBExtractor(n_features=1000)
+    f = ex.detect(textured_image())
+    assert 900 <= len(f) <= 1000 and f.desc.shape == (len(f), 32)
+    cells = {(int(u) // 80, int(v) // 80) for u, v in f.uv}
+    assert len(cells) >= 0.9 * (640 // 80) * (480 // 80)
+    fpm = ex.feature_point_image(f, (480, 640))
+    assert set(np.unique(fpm)) <= {0, 1} and fpm.sum() <= len(f) and fpm.sum() > 0.8 * len(f)
+
+
+def test_plain_image_gives_no_features():
+    assert len(ORBExtractor().detect(np.full((480, 640), 200, np.uint8))) == 0
+
+
+def test_hamming_helpers_agree():
+    rng = np.random.default_rng(0)
+    a, b = rng.integers(0, 256, (20, 32), dtype=np.uint8), rng.integers(0, 256, (30, 32), dtype=np.uint8)
+    M = hamming_matrix(a, b)
+    assert M[3, 7] == hamming(a[3:4], b[7:8])[0] == int(np.unpackbits(a[3] ^ b[7]).sum())
+    rng = np.random.default_rng(1)
+    true_diff = 10 + rng.uniform(-2, 2, 30)  # 30 matches rotated by about 10 degrees ...
+    outlier_diff = np.array([100.0, 170, 250, 320])  # ... and 4 scattered wrong ones
+    keep = rotation_consistent(np.r_[true_diff, outlier_diff], np.zeros(34))
+    assert keep[:30].all() and not keep[30:].any()
+
+
+def synthetic_scene(seed=0, n=300, outliers=0.3):
+    rng = np.random.default_rng(seed)
+    P = rng.uniform([-2, -1.5, 2], [2, 1.5, 6], (n, 3))
+    T_cw = exp_se3(np.array([0.05, -0.1, 0.02, 0.2, -0.1, 0.3]))
+    uv = CAM.project(transform(T_cw, P)) + rng.normal(0, 0.5, (n, 2))
+    bad = rng.random(n) < outliers
+    uv[bad] = rng.uniform([0, 0], [640, 480], (bad.sum(), 2))
+    return P, uv, T_cw, bad
+
+
+def test_opencv_and_pycolmap_pnp_agree():
+    P, uv, T_cw, bad = synthetic_scene()
+    T1, m1 = pnp_ransac_opencv(P, uv, CAM)
+    T2, m2 = pnp_ransac_colmap(P, uv, CAM)
+    for T in (T1, T2):
+        assert (
+            np.linalg.norm(T[:3, 3] - T_cw[:3, 3]) < 0.02
+            and math.degrees(rotation_angle(T[:3, :3] @ T_cw[:3, :3].T)) < 0.3
+        )
+    assert np.linalg.norm(T1[:3, 3] - T2[:3, 3]) < 0.02
+    assert (m1 & ~bad).sum() > 0.9 * (~bad).sum() and (m2 & bad).sum() < 0.05 * bad.sum() + 1
+
+
+def test_motion_only_refinement_rejects_outliers_and_converges():
+    P, uv, T_cw, bad = synthetic_scene(seed=1)
+    depth = transform(T_cw, P)[:, 2]
+    obs = observations(P, uv, depth, np.zeros(len(P), int), CAM, 1.2)
+    start = exp_se3(np.array([0.01, 0.01, -0.01, 0.03, 0.02, -0.02])) @ T_cw
+    T, inl = refine_pose(start, obs, CAM)
+    assert np.linalg.norm(T[:3, 3] - T_cw[:3, 3]) < 0.01
+    assert (inl & bad).sum() <= 2 and (inl & ~bad).sum() > 0.9 * (~bad).sum()
+
+
+def test_search_by_projection_finds_the_true_keypoints():
+    rng = np.random.default_rng(2)
+    kp = rng.uniform([0, 0], [640, 480], (200, 2))
+    desc = rng.integers(0, 256, (200, 32), dtype=np.uint8)
+    proj = kp[:50] + rng.normal(0, 1.0, (50, 2))
+    m = search_by_projection(proj, desc[:50], np.full(50, 5.0), kp, desc)
+    assert len(m) >= 48 and (m[:, 0] == m[:, 1]).all()
+
+
+def test_vocabulary_dbow2_text_roundtrip(tmp_path):
+    rng = np.random.default_rng(0)
+    docs = [rng.integers(0, 256, (200, 32), dtype=np.uint8) for _ in range(8)]
+    voc = Vocabulary.build(docs, k=4, levels=3)
+    path = voc.save(tmp_path / "voc.txt")
+    text = path.read_text()
+    lines = text.split("\n")
+    assert lines[0] == "4 3 0 0" and not text.endswith("\n")
+    assert all(len(ln.split()) == 35 for ln in lines[1:])
+    back = Vocabulary.load(path)
+    assert np.array_equal(back.words(docs[0]), voc.words(docs[0]))
+    a = voc.transform(docs[0])
+    assert Vocabulary.score(a, a) == pytest.approx(1.0)
+    assert Vocabulary.score(a, voc.transform(docs[1])) < 0.9
+    assert sum(a.values()) == pytest.approx(1.0)
+
+
+# ---- bad input ----------------------------------------------------------------------------------------
+def make_slam():
+    return NavSLAM(CAM)
+
+
+def good_depth():
+    return np.full((480, 640), 2.0, np.float32)
+
+
+@pytest.mark.parametrize("frame", ["black", "white", "noise"])
+def test_degenerate_frames_never_give_nan_or_ok(frame):
+    slam = make_slam()
+    rng = np.random.default_rng(0)
+    img = {
+        "black": np.zeros((480, 640, 3), np.uint8),
+        "white": np.full((480, 640, 3), 255, np.uint8),
+        "noise": rng.integers(0, 256, (480, 640, 3), dtype=np.uint8),
+    }[frame]
+    rgb = cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB)
+    slam.track(rgb, good_depth(), 0.0)  # initialise on a textured frame
+    states = []
+    for i in range(5):
+        r = slam.track(img, good_depth(), 1.0 + i)
+        assert np.all(np.isfinite(r.T_world_camera))
+        states.append(r.state)
+    assert states[-1] == TrackingState.LOST and TrackingState.OK not in states[1:]
+
+
+@pytest.mark.parametrize("depth", ["nan", "zero", "negative"])
+def test_invalid_depth_is_ignored_not_fatal(depth):
+    slam = make_slam()
+    d = {
+        "nan": np.full((480, 640), np.nan, np.float32),
+        "zero": np.zeros((480, 640), np.float32),
+        "negative": np.full((480, 640), -1.0, np.float32),
+    }[depth]
+    rgb = cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB)
+    r = slam.track(rgb, d, 0.0)
+    assert r.state == TrackingState.NOT_INITIALIZED and np.all(np.isfinite(r.T_world_camera))
+
+
+def test_wrong_sizes_and_time_order_raise_clear_errors():
+    slam = make_slam()
+    rgb = cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB)
+    with pytest.raises(SlamInputError, match="camera is 640x480"):
+        slam.track(rgb[:240, :320], good_depth()[:240, :320], 0.0)
+    with pytest.raises(SlamInputError, match="depth must be"):
+        slam.track(rgb, good_depth()[:240], 0.0)
+    slam.track(rgb, good_depth(), 1.0)
+    with pytest.raises(SlamInputError, match="not after the previous"):
+        slam.track(rgb, good_depth(), 0.5)
+
+
+def test_integer_depth_is_scaled():
+    slam = make_slam()
+    rgb = cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB)
+    r = slam.track(rgb, np.full((480, 640), 10000, np.uint16), 0.0)  # 2 m at the TUM scale of 5000
+    assert r.state == TrackingState.OK and abs(r.features.depth[r.features.depth > 0].mean() - 2.0) < 1e-6
+    assert inv(r.T_world_camera).shape == (4, 4)

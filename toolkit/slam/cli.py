@@ -1,0 +1,64 @@
+"""``safenav slam``: run Nav-SLAM on a TUM folder, render the test sequences, build a vocabulary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "slam",
+        help="Nav-SLAM: `slam SEQUENCE_DIR --out DIR`, `slam sequences`, `slam vocab`",
+        description="safenav slam SEQUENCE_DIR --out DIR | safenav slam sequences --out DIR | "
+        "safenav slam vocab SEQUENCE_DIR... --out FILE",
+    )
+    p.add_argument("target", help="a TUM RGB-D folder, or the word 'sequences' or 'vocab'")
+    p.add_argument("more", nargs="*", help="vocab: more TUM folders; sequences: names to render")
+    p.add_argument("--out", required=True, help="output folder (run, sequences) or file (vocab)")
+    p.add_argument("--config", help="SLAM YAML (see docs/slam.md); default: built-in defaults")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a SLAM config value")
+    p.add_argument("--camera", help="camera.yaml, or a preset (tum1, tum2, tum3) for real TUM sequences")
+    p.add_argument("--max-frames", type=int)
+    p.add_argument("--k", type=int, default=10, help="vocab: branching factor")
+    p.add_argument("--levels", type=int, default=3, help="vocab: depth (ORB-SLAM3 works with 4 or more)")
+    p.set_defaults(func=run)
+
+
+def _config(args: argparse.Namespace):
+    from toolkit.config import load_yaml_model, parse_override, validate_model
+    from toolkit.slam.config import SlamConfig
+
+    overrides = dict(parse_override(o) for o in args.set)
+    if args.config:
+        return load_yaml_model(args.config, SlamConfig, overrides)
+    data: dict = {}
+    for dotted, value in overrides.items():
+        cur = data
+        keys = dotted.split(".")
+        for k in keys[:-1]:
+            cur = cur.setdefault(k, {})
+        cur[keys[-1]] = value
+    return validate_model(data, SlamConfig, "--set")
+
+
+def run(args: argparse.Namespace) -> None:
+    if args.target == "sequences":
+        from toolkit.record.sequences import SEQUENCES, render_sequence
+
+        for name in args.more or SEQUENCES:
+            out = render_sequence(name, Path(args.out) / name)
+            print(f"wrote {name} to {out}")
+        return
+    if args.target == "vocab":
+        from toolkit.slam.vocab_build import build_vocabulary
+
+        voc = build_vocabulary(args.more, args.out, k=args.k, levels=args.levels)
+        print(f"wrote a {voc.k}^{voc.levels} vocabulary ({voc.n_words} words) to {args.out}")
+        return
+    from toolkit.slam.run import run_slam
+
+    metrics = run_slam(args.target, args.out, _config(args), camera=args.camera, max_frames=args.max_frames)
+    print(json.dumps(metrics, sort_keys=True))
+    print(f"wrote SLAM outputs to {args.out}")
