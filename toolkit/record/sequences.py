@@ -115,19 +115,19 @@ def _tour(out: Path, cfg: EnvConfig, seed: int) -> Path:
         a = int(state["oracle"].act(x, y, yaw))
         return cfg.robot.velocities(a)
 
-    return _drive(spec, (*start, 0.0), controller, out, cfg, max_steps=260)
+    return _drive(spec, (*start, 0.0), controller, out, cfg, max_steps=320)
 
 
 def _loop(out: Path, cfg: EnvConfig) -> Path:
     spec = box_room(
-        6.0,
-        5.0,
+        7.0,
+        5.5,
         walls=("brick", "terrazzo", "gravel", "terrazzo2"),
         floor="wood",
-        block=(2.2, 1.6),
+        block=(3.0, 1.8),
         scene_id="loop_room",
     )
-    x0, y0, x1, y1 = 1.0, 1.0, 5.0, 4.0  # a 14 m rectangle around the block, rounded at the corners
+    x0, y0, x1, y1 = 1.0, 1.0, 6.0, 4.5  # a 17 m rectangle around the block, rounded at the corners
     pts = []
     for (ax, ay), (bx, by) in zip(
         [(x0, y0), (x1, y0), (x1, y1), (x0, y1)], [(x1, y0), (x1, y1), (x0, y1), (x0, y0)], strict=True
@@ -136,7 +136,7 @@ def _loop(out: Path, cfg: EnvConfig) -> Path:
             pts.append((ax + s * (bx - ax), ay + s * (by - ay)))
     pts = np.array(pts[1:] + pts[:2] + [pts[2]], float)  # once around, and on past the start to overlap
     r = cfg.robot
-    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=240)
+    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=300)
 
 
 def _featureless_turn(out: Path, cfg: EnvConfig) -> Path:

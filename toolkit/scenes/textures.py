@@ -189,24 +189,28 @@ def _poster(rng: np.random.Generator) -> np.ndarray:
 
 
 def _terrazzo(rng: np.random.Generator) -> np.ndarray:
-    """Terrazzo / speckled plaster: chips of a few colours on a base, sharp-edged like the real thing."""
+    """Terrazzo / stone: chips of many sizes (log-uniform) and colours on a mottled base.
+
+    The size and colour spread matters: equal small chips make every patch look alike to ORB, and a
+    SLAM then explains a wrong pose with hundreds of plausible matches."""
     s = 2 * TEXTURE_SIZE
-    base = _palette(rng, 0.55, 0.95)
-    img = _to_u8(_mix(base * 0.9, np.minimum(base * 1.05, 1), _value_noise(rng, s, octaves=4, base=8)))
-    chips = [tuple(int(c) for c in rng.integers(20, 236, 3)) for _ in range(4)]
-    for _ in range(int(rng.integers(1000, 1800))):
+    base = _palette(rng, 0.5, 0.9)
+    img = _to_u8(_mix(base * 0.8, np.minimum(base * 1.1, 1), _value_noise(rng, s, octaves=5, base=4)))
+    chips = [tuple(int(c) for c in rng.integers(10, 246, 3)) for _ in range(10)]
+    for _ in range(int(rng.integers(500, 800))):
         centre = rng.integers(0, s, 2)
-        radius = int(rng.integers(3, 14))
-        n = int(rng.integers(3, 7))
+        radius = float(np.exp(rng.uniform(np.log(3), np.log(45))))
+        n = int(rng.integers(3, 9))
         ang = np.sort(rng.uniform(0, 2 * np.pi, n))
         pts = np.stack(
             [
-                centre[0] + radius * np.cos(ang) * rng.uniform(0.6, 1.2, n),
-                centre[1] + radius * np.sin(ang) * rng.uniform(0.6, 1.2, n),
+                centre[0] + radius * np.cos(ang) * rng.uniform(0.5, 1.3, n),
+                centre[1] + radius * np.sin(ang) * rng.uniform(0.5, 1.3, n),
             ],
             1,
         ).astype(np.int32)
-        cv2.fillPoly(img, [pts], chips[int(rng.integers(len(chips)))], cv2.LINE_AA)
+        colour = np.array(chips[int(rng.integers(len(chips)))]) * rng.uniform(0.8, 1.2)
+        cv2.fillPoly(img, [pts], tuple(int(c) for c in np.clip(colour, 0, 255)), cv2.LINE_AA)
     return img
 
 

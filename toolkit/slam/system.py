@@ -250,7 +250,8 @@ class NavSLAM:
                 candidates.append(self._refine(T_pred, pairs, P, feats))
                 if len(candidates[-1][1]) >= tc.min_inliers:
                     break
-            if max(len(c[1]) for c in candidates) < 2 * tc.min_inliers:
+            plausible = [len(c[1]) for c in candidates if self._plausible(T_pred, c[0])]
+            if max(plausible, default=0) < 2 * tc.min_inliers:
                 # the motion model may have failed (e.g. the action changed): also match by descriptor
                 m = self._consistent(
                     match_ratio(feats.desc, D, ratio=tc.match_ratio)[:, ::-1], self._local_angles, feats

@@ -1,0 +1,62 @@
+"""Nav-SLAM end to end on rendered sequences (SAPIEN on the CPU): marked slow."""
+
+import json
+
+import numpy as np
+import pytest
+
+from toolkit.record.sequences import render_sequence
+from toolkit.record.tum import read_sequence, read_trajectory
+from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.config import SlamConfig
+from toolkit.slam.run import run_slam
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def sequences(tmp_path_factory):
+    root = tmp_path_factory.mktemp("seq")
+    return {name: render_sequence(name, root / name) for name in ("rotation", "featureless_turn")}
+
+
+def test_sequences_are_tum_folders_with_camera_and_groundtruth(sequences):
+    seq = sequences["rotation"]
+    frames = read_sequence(seq)
+    t, T = read_trajectory(seq / "groundtruth.txt")
+    assert len(frames) == len(t) >= 30
+    rgb, depth = frames[0].load()
+    assert rgb.shape == (480, 640, 3) and depth.dtype == np.float32 and 0.3 < np.median(depth[depth > 0]) < 6
+    cam = PinholeCamera.from_yaml(seq / "camera.yaml")
+    assert cam.cx == 319.5 and abs(cam.fx - 589.37) < 0.01
+    # a pure rotation: the camera stays put
+    assert np.ptp(T[:, :3, 3], axis=0).max() < 1e-6
+
+
+def test_pure_rotation_tracks_without_loss(sequences, tmp_path):
+    m = run_slam(sequences["rotation"], tmp_path / "out", SlamConfig())
+    assert m["lost_frames"] == 0 and m["states"]["OK"] == m["frames"]
+    assert m["ate_rmse_m"] < 0.03
+    for name in (
+        "trajectory.txt",
+        "keyframes.txt",
+        "frames.csv",
+        "navmap.npy",
+        "navmap.png",
+        "navmap.yaml",
+        "navmap.bt",
+        "metrics.json",
+    ):
+        assert (tmp_path / "out" / name).is_file()
+    assert json.loads((tmp_path / "out" / "metrics.json").read_text())["frames"] == m["frames"]
+    grid = np.load(tmp_path / "out" / "navmap.npy")
+    assert (grid == 0).sum() > 500 and (grid == 100).sum() > 100  # free floor and walls were mapped
+
+
+def test_turning_to_a_white_wall_is_reported_lost_quickly_and_never_wrong(sequences, tmp_path):
+    m = run_slam(sequences["featureless_turn"], tmp_path / "out", SlamConfig())
+    rows = [r.split(",") for r in (tmp_path / "out" / "frames.csv").read_text().splitlines()[1:]]
+    featureless = next(i for i, r in enumerate(rows) if int(r[2]) < 20)
+    lost = next(i for i, r in enumerate(rows) if r[1] == "LOST")
+    assert 0 <= lost - featureless <= 2  # LOST within 3 frames of the view becoming featureless
+    assert m["max_error_while_ok_m"] < 0.3
