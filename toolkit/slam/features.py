@@ -51,22 +51,18 @@ class ORBExtractor:
     ):
         self.n_features, self.cell = n_features, cell
         self.scale_factor, self.n_levels = scale_factor, n_levels
-        self.strong = cv2.ORB_create(
-            nfeatures=3 * n_features,
-            scaleFactor=scale_factor,
-            nlevels=n_levels,
-            fastThreshold=ini_fast,
-            edgeThreshold=19,
-            patchSize=31,
-        )
-        self.weak = cv2.ORB_create(
-            nfeatures=3 * n_features,
-            scaleFactor=scale_factor,
-            nlevels=n_levels,
-            fastThreshold=min_fast,
-            edgeThreshold=19,
-            patchSize=31,
-        )
+
+        def orb(fast_threshold: int):  # over-detect 3x: the grid keeps n_features of them
+            return cv2.ORB_create(
+                nfeatures=3 * n_features,
+                scaleFactor=scale_factor,
+                nlevels=n_levels,
+                fastThreshold=fast_threshold,
+                edgeThreshold=19,
+                patchSize=31,
+            )
+
+        self.strong, self.weak = orb(ini_fast), orb(min_fast)
         self.scales = scale_factor ** np.arange(n_levels)
 
     def _distribute(self, kps: list, shape: tuple[int, int]) -> list:
