@@ -49,6 +49,11 @@ def test_pure_rotation_tracks_without_loss(sequences, tmp_path):
     ):
         assert (tmp_path / "out" / name).is_file()
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["frames"] == m["frames"]
+    import pycolmap
+
+    rec = pycolmap.Reconstruction(str(tmp_path / "out" / "colmap"))  # the map opens as a COLMAP model
+    assert rec.num_images() == m["keyframes"] and rec.num_points3D() > 1000
+    assert rec.compute_mean_reprojection_error() < 2.0
     grid = np.load(tmp_path / "out" / "navmap.npy")
     assert (grid == 0).sum() > 500 and (grid == 100).sum() > 100  # free floor and walls were mapped
 

@@ -1,7 +1,8 @@
 """Run Nav-SLAM on a TUM RGB-D folder and write its outputs (``safenav slam SEQUENCE_DIR --out DIR``).
 
 Outputs: ``trajectory.txt`` (every frame, TUM), ``keyframes.txt`` (TUM), ``frames.csv`` (timestamp,
-state, features, inliers per frame), ``navmap.{npy,png,yaml,bt}``, and ``metrics.json`` with
+state, features, inliers per frame), ``navmap.{npy,png,yaml,bt}``, ``colmap/`` (keyframes and map points
+as a COLMAP model), and ``metrics.json`` with
 ``ate_rmse_m`` (SE(3)-aligned), ``ate_origin_rmse_m`` (both in their first frame), ``rpe_*``, ``fps``,
 ``frames``, ``lost_frames``, ``keyframes``, ``loop_closures`` and the time per stage.
 """
@@ -64,6 +65,9 @@ def run_slam(
     atomic_write_text(out / "frames.csv", "\n".join(rows) + "\n")
     if slam.navmap is not None:
         slam.navmap.save(out / "navmap")
+    from toolkit.slam.colmap_export import export_colmap
+
+    export_colmap(slam.map, slam.camera, out / "colmap")
     n = max(len(frames), 1)
     metrics = {
         "sequence": str(sequence),
