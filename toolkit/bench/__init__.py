@@ -5,11 +5,12 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import render, slam
+from toolkit.bench import plan, render, slam
 
-BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {"render": render.run, "slam": slam.run}
+BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {"render": render.run, "slam": slam.run, "plan": plan.run}
 
 
 def add_bench_parsers(sub) -> None:
     render.add_parser(sub)
     slam.add_parser(sub)
+    plan.add_parser(sub)

@@ -13,6 +13,7 @@ import numpy as np
 
 from toolkit.episodes.geodesic import GridGraph, string_pull
 from toolkit.geometry import wrap_angle
+from toolkit.planning.path import point_along
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
 from toolkit.sim.robot import Action, RobotConfig
@@ -37,16 +38,6 @@ def descend(dist: np.ndarray, start: tuple[int, int], max_len: int = 100_000) ->
         r, c = best_rc
         path.append(best_rc)
     return path
-
-
-def point_along(points: np.ndarray, distance: float) -> np.ndarray:
-    """The point ``distance`` metres along a polyline (its end if shorter)."""
-    for a, b in zip(points[:-1], points[1:], strict=True):
-        seg = float(np.linalg.norm(b - a))
-        if seg >= distance:
-            return a + (b - a) * (distance / max(seg, 1e-9))
-        distance -= seg
-    return points[-1]
 
 
 class Oracle:

@@ -1,0 +1,127 @@
+import math
+
+import numpy as np
+import pytest
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from toolkit.geometry import wrap_angle
+from toolkit.planning.astar import astar, costs_from_map, plan_on_map
+from toolkit.planning.dwa import DWA, rollout
+from toolkit.planning.local import LocalPlannerInput, NavMapView
+from toolkit.planning.path import local_waypoint, point_along
+from toolkit.sim.robot import RobotConfig
+
+
+def dijkstra_cost(cost: np.ndarray, start, goal) -> float:
+    """The same metric as astar(): entering a cell costs cost x step length, no corner cutting."""
+    rows, cols = cost.shape
+    src, dst, w = [], [], []
+    for r in range(rows):
+        for c in range(cols):
+            if not np.isfinite(cost[r, c]):
+                continue
+            for dr in (-1, 0, 1):
+                for dc in (-1, 0, 1):
+                    nr, nc = r + dr, c + dc
+                    if (dr or dc) and 0 <= nr < rows and 0 <= nc < cols and np.isfinite(cost[nr, nc]):
+                        if dr and dc and not (np.isfinite(cost[r, nc]) and np.isfinite(cost[nr, c])):
+                            continue
+                        src.append(r * cols + c)
+                        dst.append(nr * cols + nc)
+                        w.append((math.sqrt(2) if dr and dc else 1.0) * cost[nr, nc])
+    g = csr_matrix((w, (src, dst)), shape=(rows * cols, rows * cols))
+    return float(dijkstra(g, indices=start[0] * cols + start[1])[goal[0] * cols + goal[1]])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_astar_costs_equal_dijkstra_on_random_grids(seed):
+    rng = np.random.default_rng(seed)
+    cost = rng.choice([1.0, 1.0, 1.0, 2.5, np.inf], size=(30, 40))
+    free = np.argwhere(np.isfinite(cost))
+    for _ in range(5):
+        a, b = (tuple(free[i]) for i in rng.integers(len(free), size=2))
+        total, path = astar(cost, a, b)
+        expected = dijkstra_cost(cost, a, b)
+        assert total == pytest.approx(expected) if np.isfinite(expected) else path is None
+        if path is not None:
+            assert path[0] == a and path[-1] == b
+            assert all(np.isfinite(cost[p]) for p in path)
+            assert all(max(abs(p[0] - q[0]), abs(p[1] - q[1])) == 1 for p, q in zip(path, path[1:], strict=False))
+
+
+def test_no_path_is_reported():
+    cost = np.ones((20, 20))
+    cost[:, 10] = np.inf
+    total, path = astar(cost, (5, 2), (5, 15))
+    assert path is None and total == math.inf
+
+
+def test_inflation_keeps_the_path_away_from_obstacles():
+    grid = np.zeros((60, 60), np.int8)
+    grid[20:40, 28:32] = 100  # a pillar
+    res = plan_on_map(grid, (0.0, 0.0), 0.05, (0.5, 1.5), (2.5, 1.5), inflation_m=0.23)
+    assert res.found
+    occ = np.argwhere(grid == 100) * 0.05 + 0.025
+    d = np.min(np.linalg.norm(res.path[1:-1, None, ::-1] - occ[None], axis=2), axis=1)
+    assert d.min() > 0.23 - 0.05  # within a cell of the inflation radius
+    cost = costs_from_map(grid, 0.05, 0.23)
+    assert not np.isfinite(cost[30, 30]) and not np.isfinite(cost[30, 26]) and np.isfinite(cost[30, 20])
+
+
+def test_unknown_cells_are_traversable_but_dearer():
+    grid = np.full((40, 40), -1, np.int8)
+    grid[:, :3] = 0
+    cost = costs_from_map(grid, 0.05, 0.1, unknown_cost=3.0)
+    assert cost[10, 1] == 1.0 and cost[10, 20] == 3.0
+    assert plan_on_map(grid, (0, 0), 0.05, (0.05, 0.05), (1.5, 1.5), 0.1).found
+
+
+def test_waypoint_is_0_6_m_along_the_path_or_the_goal():
+    path = np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 2.0]])
+    w = local_waypoint(path, 0.0, 0.0, 0.0, (0.4, 2.0))
+    assert w.xy == pytest.approx([0.4, 0.2]) and not w.is_goal
+    assert w.distance == pytest.approx(math.hypot(0.4, 0.2))
+    near = local_waypoint(path, 0.4, 1.6, math.pi / 2, (0.4, 2.0))
+    assert near.is_goal and near.xy == pytest.approx([0.4, 2.0]) and near.angle == pytest.approx(0.0, abs=1e-9)
+    assert point_along(path, 10.0) == pytest.approx([0.4, 2.0])
+
+
+def test_angles_wrap_to_minus_pi_pi():
+    assert wrap_angle(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert wrap_angle(-3 * math.pi / 2) == pytest.approx(math.pi / 2)
+    w = local_waypoint(np.array([[0, 0], [-1.0, -0.01]]), 0.0, 0.0, math.pi - 0.01, (-1.0, -0.01))
+    assert -math.pi <= w.angle < math.pi and abs(w.angle) < 0.05
+
+
+def test_rollout_matches_the_env_kinematics():
+    from toolkit.sim.kinematics import Pose2D, integrate_arc
+
+    traj = rollout(1.0, 2.0, 0.3, np.array([0.1]), np.array([0.4]), 0.5, 0.1)
+    env = integrate_arc(Pose2D(1.0, 2.0, 0.3), 0.1, 0.4, 0.5, 5)
+    assert traj[0] == pytest.approx(env)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_dwa_never_picks_a_colliding_velocity(seed):
+    rng = np.random.default_rng(seed)
+    grid = np.zeros((80, 80), np.int8)
+    for _ in range(12):  # random boxes around the robot at (2, 2)
+        r, c = rng.integers(5, 75, 2)
+        grid[r : r + rng.integers(2, 8), c : c + rng.integers(2, 8)] = 100
+    grid[36:45, 36:45] = 0
+    robot = RobotConfig()
+    dwa = DWA(robot)
+    nav = NavMapView(grid, (0.0, 0.0), 0.05)
+    yaw = float(rng.uniform(-math.pi, math.pi))
+    goal = np.array([2.0, 2.0]) + rng.uniform(-1.5, 1.5, 2)
+    wp = local_waypoint(None, 2.0, 2.0, yaw, goal)
+    inp = LocalPlannerInput(obs={}, pose=(2.0, 2.0, yaw), waypoint=wp, navmap=nav, velocity=(0.1, 0.0))
+    e = dwa.evaluate(inp)
+    v, w = dwa.act(inp)
+    occ = np.argwhere(grid == 100)[:, ::-1] * 0.05 + 0.025
+    traj = rollout(2.0, 2.0, yaw, np.array([v]), np.array([w]), dwa.cfg.horizon, dwa.cfg.sim_dt)[0]
+    d = np.linalg.norm(traj[:, None, :2] - occ[None], axis=2).min()
+    assert d > robot.radius  # the chosen trajectory never touches an occupied cell
+    bad = ~e["admissible"]
+    assert np.all(e["score"][bad] == -np.inf)

@@ -1,0 +1,43 @@
+"""The local-planner interface: DWA, the oracle and the PPO mode policies all answer ``act``."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from toolkit.planning.path import Waypoint
+
+
+@dataclass
+class NavMapView:
+    """A 2D navigation map: int8 cells (-1 unknown, 0 free, 100 occupied), rows = y; origin = lower-left."""
+
+    grid: np.ndarray
+    origin: tuple[float, float]
+    resolution: float
+
+
+@dataclass
+class LocalPlannerInput:
+    obs: dict[str, np.ndarray]  # the env observation (rgb, depth, pointgoal)
+    pose: tuple[float, float, float]  # (x, y, yaw) in the map frame, from the SLAM (or ground truth)
+    waypoint: Waypoint
+    navmap: NavMapView | None = None
+    slam: Any = None  # the SLAM's TrackResult, when a SLAM runs
+    velocity: tuple[float, float] = (0.0, 0.0)  # the last commanded (v, omega)
+
+
+class LocalPlanner(ABC):
+    """Maps what the robot knows to an action of the env's ``action_mode``."""
+
+    action_mode: str = "discrete"
+
+    def reset(self) -> None:
+        """Called at the start of every PointGoal episode."""
+
+    @abstractmethod
+    def act(self, inp: LocalPlannerInput) -> Any:
+        """The next action: an ``Action`` (discrete mode) or ``(v, omega)`` (velocity mode)."""
