@@ -35,7 +35,7 @@ class LocalPlanner(ABC):
 
     action_mode: str = "discrete"
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 (an optional hook: most planners keep no episode state)
         """Called at the start of every PointGoal episode."""
 
     @abstractmethod
