@@ -27,6 +27,17 @@ def _cmd_demo(args: argparse.Namespace) -> None:
     print(f"wrote demo outputs to {out}")
 
 
+def _cmd_navigate(args: argparse.Namespace) -> None:
+    import json
+
+    from toolkit.config import load_yaml_model, parse_override
+    from toolkit.planning.navigate import NavigateConfig, navigate
+
+    cfg = load_yaml_model(args.config, NavigateConfig, dict(parse_override(o) for o in args.set))
+    print(json.dumps(navigate(cfg), sort_keys=True))
+    print(f"wrote episode outcomes to {cfg.out_dir}")
+
+
 def _cmd_bench(args: argparse.Namespace) -> None:
     import json
 
@@ -57,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/demo", help="output folder")
     p.add_argument("--steps", type=int, default=150, help="maximum number of steps to drive")
     p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("navigate", help="run PointGoal episodes: SLAM -> A* -> local planner -> env")
+    p.add_argument("config", help="navigation YAML, e.g. evaluation/navigate-demo.yaml")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.set_defaults(func=_cmd_navigate)
 
     from toolkit.slam.cli import add_parser as add_slam_parser
 
