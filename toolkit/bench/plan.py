@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -23,6 +24,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser("plan", help="A* median time on a 400x400 apartment map; DWA decision time")
     p.add_argument("--config", default="datasets/pointnav-safenav.yaml", help="dataset config of the apartment")
     p.add_argument("--queries", type=int, default=200)
+    p.add_argument("--nav-steps", type=int, default=60, help="steps of the navigation loop to time (0: skip)")
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -69,5 +71,23 @@ def run(args: argparse.Namespace) -> dict:
         "paths_found": found,
         "dwa_median_ms": round(float(np.median(dwa_times)) * 1000, 3),
         "dwa_samples": dwa.cfg.v_samples * dwa.cfg.omega_samples,
-        "nav_loop_steps_per_s": None,
+        "nav_loop_steps_per_s": _nav_loop_rate(args.nav_steps) if args.nav_steps else None,
+        "nav_loop": "DWA + Nav-SLAM at 640x480, first test episode of datasets/demo.yaml",
     }
+
+
+def _nav_loop_rate(steps: int) -> float:
+    """Steps/s of the whole loop (render, SLAM, nav map, A*, DWA, env step) on a demo episode."""
+    import tempfile
+
+    from toolkit.episodes.dataset import generate_dataset
+    from toolkit.planning.navigate import NavigateConfig, navigate
+
+    demo = load_yaml_model("datasets/demo.yaml", DatasetConfig)
+    with tempfile.TemporaryDirectory() as tmp:
+        data = generate_dataset(demo, Path(tmp) / "demo")
+        cfg = NavigateConfig(
+            dataset=str(data), planner="dwa", pose="slam", max_episodes=1, out_dir=str(Path(tmp) / "nav")
+        )
+        cfg.env.max_episode_steps = steps
+        return navigate(cfg)["steps_per_s"]
