@@ -40,6 +40,10 @@ def descend(dist: np.ndarray, start: tuple[int, int], max_len: int = 100_000) ->
     return path
 
 
+STUCK_STEPS = 12  # moved less than 0.1 m in this many steps: stuck
+BACKUP_STEPS = 3
+
+
 class Oracle:
     """Shortest-path follower on the ground-truth map (reads ground-truth pose: evaluation only).
 
@@ -59,6 +63,8 @@ class Oracle:
     ):
         self.map, self.robot, self.goal, self.lookahead = gt_map, robot, np.asarray(goal_xy, float), lookahead
         self.collision = collision
+        self._history: list[tuple[float, float]] = []
+        self._backing = 0
         goal_cell = gt_map.world_to_cell(*goal_xy)
         self.fields = []
         for m in (margin, 0.02):
@@ -77,6 +83,20 @@ class Oracle:
         return np.array([[x, y], self.goal])
 
     def act(self, x: float, y: float, yaw: float) -> Action:
+        # stuck (e.g. the turn needed at a door jamb keeps failing): back up a few steps to make room
+        self._history.append((x, y))
+        if self._backing:
+            self._backing -= 1
+            if self._free(x, y, yaw, Action.BACKWARD):
+                return Action.BACKWARD
+        if (
+            len(self._history) >= STUCK_STEPS
+            and np.hypot(*np.subtract(self._history[-1], self._history[-STUCK_STEPS])) < 0.1
+        ):
+            self._history.clear()
+            self._backing = BACKUP_STEPS - 1
+            if self._free(x, y, yaw, Action.BACKWARD):
+                return Action.BACKWARD
         target = point_along(self.path(x, y), self.lookahead)
         angle = float(wrap_angle(math.atan2(target[1] - y, target[0] - x) - yaw))
         toward = Action.TURN_LEFT if angle > 0 else Action.TURN_RIGHT
@@ -88,8 +108,12 @@ class Oracle:
         if self.collision is None:
             return order[0]
         for action in order:
-            v, w = self.robot.velocities(action)
-            _, hit, _ = self.collision.move(Pose2D(x, y, yaw), v, w, self.robot.action_duration, self.robot.radius)
-            if not hit:
+            if self._free(x, y, yaw, action):
                 return action
         return order[0]
+
+    def _free(self, x: float, y: float, yaw: float, action: Action) -> bool:
+        if self.collision is None:
+            return True
+        v, w = self.robot.velocities(action)
+        return not self.collision.move(Pose2D(x, y, yaw), v, w, self.robot.action_duration, self.robot.radius)[1]
