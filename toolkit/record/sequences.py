@@ -13,7 +13,7 @@ Each is rendered by the environment (so with its camera model and ground truth) 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -182,7 +182,3 @@ def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None,
     if name not in makers:
         raise ValueError(f"unknown sequence '{name}'; use one of {SEQUENCES}")
     return makers[name]()
-
-
-def iter_names(names: list[str] | None) -> Iterator[str]:
-    yield from (names or SEQUENCES)

@@ -63,7 +63,6 @@ class ORBExtractor:
             )
 
         self.strong, self.weak = orb(ini_fast), orb(min_fast)
-        self.scales = scale_factor ** np.arange(n_levels)
 
     def _distribute(self, kps: list, shape: tuple[int, int]) -> list:
         """Keep the strongest keypoints per grid cell, round-robin over cells until n_features."""

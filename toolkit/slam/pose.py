@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from toolkit.slam.camera import PinholeCamera
-from toolkit.slam.se3 import exp_se3, inv
+from toolkit.slam.se3 import exp_se3
 
 CHI2_MONO = 5.991  # 95 % chi-square quantiles, 2 and 3 degrees of freedom (ORB-SLAM's thresholds)
 CHI2_STEREO = 7.815
@@ -167,8 +167,3 @@ def refine_pose(
     pc, _, _, _ = _residuals(T, obs, camera)
     inlier &= pc[:, 2] > 0
     return T, inlier
-
-
-def relative_motion(T_wc_prev: np.ndarray, T_wc: np.ndarray) -> np.ndarray:
-    """Velocity of the constant-velocity model: T_prev_current."""
-    return inv(T_wc_prev) @ T_wc

@@ -163,14 +163,4 @@ def _kmajority(data: np.ndarray, k: int, rng: np.random.Generator, iterations: i
     return centres[keep], np.array([remap[c] for c in labels])
 
 
-def idf_sanity(voc: Vocabulary) -> float:
-    """Share of words with a positive weight (a vocabulary built on too few images has many zeros)."""
-    leaves = voc.is_leaf[1:]
-    return float((voc.weight[1:][leaves] > 0).mean()) if leaves.any() else 0.0
-
-
-def expected_size(k: int, levels: int) -> int:
-    return int(sum(k**i for i in range(1, levels + 1)))
-
-
-__all__ = ["DEFAULT_VOCABULARY", "Vocabulary", "expected_size", "idf_sanity"]
+__all__ = ["DEFAULT_VOCABULARY", "Vocabulary"]
