@@ -39,6 +39,12 @@ class DWAConfig(StrictModel):
     heading_weight: float = 0.8
     clearance_weight: float = 0.2
     velocity_weight: float = 0.1
+    progress_weight: float = Field(
+        0.6,
+        ge=0,
+        description="weight of getting nearer the waypoint (a common "
+        "DWA extension: without it a stop facing the waypoint can win forever)",
+    )
     clearance_cap: float = Field(1.0, gt=0, description="m")
     allow_reverse: bool = Field(False, description="sample negative linear velocities")
 
@@ -114,6 +120,10 @@ class DWA(LocalPlanner):
         )
         clearance = np.minimum(free, c.clearance_cap)
         velocity = np.abs(v) / r.v_max
+        progress = -np.hypot(target[0] - final[:, 0], target[1] - final[:, 1])
+        standing = (np.abs(v) < 1e-9) & (np.abs(w) < 1e-9)
+        if (admissible & ~standing).any():
+            admissible &= ~standing
 
         def norm(a):
             a = np.where(admissible, a, np.nan)
@@ -121,7 +131,10 @@ class DWA(LocalPlanner):
             return np.nan_to_num((a - lo) / (hi - lo) if hi > lo else np.zeros_like(a))
 
         score = (
-            c.heading_weight * norm(heading) + c.clearance_weight * norm(clearance) + c.velocity_weight * norm(velocity)
+            c.heading_weight * norm(heading)
+            + c.clearance_weight * norm(clearance)
+            + c.velocity_weight * norm(velocity)
+            + c.progress_weight * norm(progress)
         )
         score = np.where(admissible, score, -np.inf)
         return {
