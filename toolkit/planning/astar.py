@@ -88,13 +88,25 @@ class PlanResult:
         return self.path is not None
 
 
-def costs_from_map(grid: np.ndarray, resolution: float, inflation_m: float, unknown_cost: float = 2.0) -> np.ndarray:
-    """Cell costs: inf within ``inflation_m`` of an occupied cell, ``unknown_cost`` on unknown cells, else 1."""
+def clearance_map(grid: np.ndarray, resolution: float) -> np.ndarray:
+    """Distance (m) from every cell to the nearest occupied one (inf when there is none)."""
     occupied = grid == OCCUPIED
-    if occupied.any():
-        clearance = ndimage.distance_transform_edt(~occupied) * resolution
-    else:
-        clearance = np.full(grid.shape, np.inf)
+    if not occupied.any():
+        return np.full(grid.shape, np.inf)
+    return ndimage.distance_transform_edt(~occupied) * resolution
+
+
+def costs_from_map(
+    grid: np.ndarray,
+    resolution: float,
+    inflation_m: float,
+    unknown_cost: float = 2.0,
+    clearance: np.ndarray | None = None,
+) -> np.ndarray:
+    """Cell costs: inf within ``inflation_m`` of an occupied cell, ``unknown_cost`` on unknown cells, else 1.
+    Pass ``clearance`` (:func:`clearance_map`) when it is already computed."""
+    if clearance is None:
+        clearance = clearance_map(grid, resolution)
     cost = np.where(grid == UNKNOWN, unknown_cost, 1.0)
     cost[clearance <= inflation_m] = np.inf
     return cost
@@ -108,9 +120,10 @@ def plan_on_map(
     goal_xy,
     inflation_m: float,
     unknown_cost: float = 2.0,
+    clearance: np.ndarray | None = None,
 ) -> PlanResult:
     """A* between world points on a navigation map (rows = y, cols = x; ``origin`` = lower-left corner)."""
-    cost = costs_from_map(grid, resolution, inflation_m, unknown_cost)
+    cost = costs_from_map(grid, resolution, inflation_m, unknown_cost, clearance)
 
     def cell(p):
         return (

@@ -18,14 +18,11 @@ import math
 
 import numpy as np
 from pydantic import Field
-from scipy import ndimage
 
 from toolkit.config import StrictModel
 from toolkit.geometry import wrap_angle
-from toolkit.planning.local import LocalPlanner, LocalPlannerInput, NavMapView
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.sim.robot import RobotConfig
-
-OCCUPIED = 100
 
 
 class DWAConfig(StrictModel):
@@ -49,14 +46,6 @@ class DWAConfig(StrictModel):
     allow_reverse: bool = Field(False, description="sample negative linear velocities")
 
 
-def clearance_field(nav: NavMapView) -> np.ndarray:
-    """Distance (m) from every cell to the nearest occupied one (inf when none)."""
-    occ = nav.grid == OCCUPIED
-    if not occ.any():
-        return np.full(nav.grid.shape, np.inf)
-    return ndimage.distance_transform_edt(~occ) * nav.resolution
-
-
 def rollout(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, horizon: float, dt: float) -> np.ndarray:
     """Poses (n_samples, n_steps, 3) of constant (v, w) trajectories, exact arcs."""
     t = np.arange(1, int(round(horizon / dt)) + 1) * dt
@@ -74,14 +63,6 @@ class DWA(LocalPlanner):
 
     def __init__(self, robot: RobotConfig, config: DWAConfig | None = None):
         self.robot, self.cfg = robot, config or DWAConfig()
-        self._field_key = None
-        self._field = None
-
-    def _clearance(self, nav: NavMapView) -> np.ndarray:
-        key = (id(nav.grid), nav.grid.sum(dtype=np.int64))
-        if key != self._field_key:
-            self._field, self._field_key = clearance_field(nav), key
-        return self._field
 
     def candidates(self, velocity: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
         """The sampled (v, omega) grid of the dynamic window."""
@@ -101,7 +82,7 @@ class DWA(LocalPlanner):
         v, w = self.candidates(inp.velocity)
         traj = rollout(x, y, yaw, v, w, c.horizon, c.sim_dt)
         if inp.navmap is not None:
-            field = self._clearance(inp.navmap)
+            field = inp.navmap.clearance
             nav = inp.navmap
             rows = np.clip(((traj[..., 1] - nav.origin[1]) // nav.resolution).astype(int), 0, field.shape[0] - 1)
             cols = np.clip(((traj[..., 0] - nav.origin[0]) // nav.resolution).astype(int), 0, field.shape[1] - 1)

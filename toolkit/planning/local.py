@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from toolkit.planning.astar import clearance_map
 from toolkit.planning.path import Waypoint
 
 
@@ -18,6 +20,11 @@ class NavMapView:
     grid: np.ndarray
     origin: tuple[float, float]
     resolution: float
+
+    @cached_property
+    def clearance(self) -> np.ndarray:
+        """Distance (m) to the nearest occupied cell; computed once per view, shared by A* and DWA."""
+        return clearance_map(self.grid, self.resolution)
 
 
 @dataclass

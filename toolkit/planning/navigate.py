@@ -132,7 +132,7 @@ def run_episode(env, episode_index: int, cfg: NavigateConfig) -> EpisodeOutcome:
             path = None
             if slam is not None and slam.navmap is not None:
                 nav = _crop(slam.navmap, (x, y), goal_map)
-                plan = plan_on_map(
+                plan = plan_on_map(  # one distance transform per step, shared with DWA through nav.clearance
                     nav.grid,
                     nav.origin,
                     nav.resolution,
@@ -140,6 +140,7 @@ def run_episode(env, episode_index: int, cfg: NavigateConfig) -> EpisodeOutcome:
                     goal_map,
                     robot.radius + cfg.inflation_margin,
                     cfg.unknown_cost,
+                    clearance=nav.clearance,
                 )
                 path = plan.path
             wp = local_waypoint(path, x, y, yaw, goal_map)
