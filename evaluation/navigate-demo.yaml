@@ -2,6 +2,6 @@
 dataset: data/demo
 split: test
 planner: dwa
-pose: slam
+stack: {pose: slam}
 out_dir: out/navigate-demo
 max_episodes: 2

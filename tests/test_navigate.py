@@ -36,7 +36,7 @@ def test_navigate_runs_episodes_and_writes_outcomes(dataset, tmp_path, planner, 
         {
             "dataset": str(dataset),
             "planner": planner,
-            "pose": "slam",
+            "stack": {"pose": "slam"},
             "max_episodes": 1,
             "out_dir": str(tmp_path),
             "env": {"action_mode": mode, "max_episode_steps": 40},

@@ -86,8 +86,6 @@ def _nav_loop_rate(steps: int) -> float:
     demo = load_yaml_model("datasets/demo.yaml", DatasetConfig)
     with tempfile.TemporaryDirectory() as tmp:
         data = generate_dataset(demo, Path(tmp) / "demo")
-        cfg = NavigateConfig(
-            dataset=str(data), planner="dwa", pose="slam", max_episodes=1, out_dir=str(Path(tmp) / "nav")
-        )
+        cfg = NavigateConfig(dataset=str(data), planner="dwa", max_episodes=1, out_dir=str(Path(tmp) / "nav"))
         cfg.env.max_episode_steps = steps
         return navigate(cfg)["steps_per_s"]

@@ -33,14 +33,37 @@ class LocalPlannerInput:
     pose: tuple[float, float, float]  # (x, y, yaw) in the map frame, from the SLAM (or ground truth)
     waypoint: Waypoint
     navmap: NavMapView | None = None
-    slam: Any = None  # the SLAM's TrackResult, when a SLAM runs
+    perception: Any = None  # the stack's Perception of this frame (features, tracking state)
     velocity: tuple[float, float] = (0.0, 0.0)  # the last commanded (v, omega)
+    goal: tuple[float, float] | None = None  # the PointGoal in the map frame (end-to-end policies)
+
+
+@dataclass
+class StepFeedback:
+    """What followed the last action, seen from the new frame (read by learning planners)."""
+
+    perception: Any  # the stack's Perception of the new frame
+    obs: dict[str, np.ndarray]
+    waypoint: Waypoint  # the held waypoint, re-expressed from the new pose
+    reached: bool  # within the waypoint radius of the held waypoint
+    collided: bool
+    tracking_failure: bool
+    local_end: bool  # the local-planner episode ended: reached, k steps, or the PointGoal task ended
+    task_end: bool
+    env_reward: float = 0.0  # the env's own (habitat-style) reward of the step
 
 
 class LocalPlanner(ABC):
-    """Maps what the robot knows to an action of the env's ``action_mode``."""
+    """Maps what the robot knows to an action of the env's ``action_mode``.
+
+    The navigation loop keeps a waypoint for up to ``waypoint_hold`` steps (a *local-planner episode*,
+    paper: k = 15 for the PPO modes) or until the robot is within ``waypoint_radius`` of it; 1 means
+    replanning every step (DWA).
+    """
 
     action_mode: str = "discrete"
+    waypoint_hold: int = 1
+    waypoint_radius: float = 0.2
 
     def reset(self) -> None:  # noqa: B027 (an optional hook: most planners keep no episode state)
         """Called at the start of every PointGoal episode."""
@@ -48,3 +71,10 @@ class LocalPlanner(ABC):
     @abstractmethod
     def act(self, inp: LocalPlannerInput) -> Any:
         """The next action: an ``Action`` (discrete mode) or ``(v, omega)`` (velocity mode)."""
+
+    def feedback(self, fb: StepFeedback) -> None:  # noqa: B027 (only learning planners listen)
+        """Called after every step with its consequences (before the next ``act``)."""
+
+    def stats(self) -> dict[str, Any]:
+        """Per-episode statistics for the outcome record (e.g. steps per mode)."""
+        return {}

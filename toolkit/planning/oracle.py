@@ -13,6 +13,7 @@ import numpy as np
 
 from toolkit.episodes.geodesic import GridGraph, string_pull
 from toolkit.geometry import wrap_angle
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.path import point_along
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
@@ -117,3 +118,20 @@ class Oracle:
             return True
         v, w = self.robot.velocities(action)
         return not self.collision.move(Pose2D(x, y, yaw), v, w, self.robot.action_duration, self.robot.radius)[1]
+
+
+class OraclePlanner(LocalPlanner):
+    """The oracle behind the local-planner interface: it ignores the waypoint and reads the env's
+    ground-truth pose (an upper bound by definition)."""
+
+    def __init__(self, env):
+        self.env = env
+        self.oracle: Oracle | None = None
+
+    def reset(self) -> None:  # after env.reset: the episode's goal is known
+        base = self.env.unwrapped
+        self.oracle = Oracle(base.gt_map, base.cfg.robot, base.episode.goal.position[:2], base.collision_world)
+
+    def act(self, inp: LocalPlannerInput) -> Action:
+        p = self.env.unwrapped.pose
+        return self.oracle.act(p.x, p.y, p.yaw)

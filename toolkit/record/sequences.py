@@ -72,8 +72,7 @@ def _drive(
     base = env.unwrapped
     obs, info = env.reset(options={"episode_index": 0})
     cam = cfg.robot.camera
-    K = cam.intrinsic_opencv
-    writer = SequenceWriter(out, PinholeCamera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], cam.width, cam.height))
+    writer = SequenceWriter(out, PinholeCamera.from_config(cam))
     for step in range(max_steps + 1):
         writer.add(step * cfg.robot.action_duration, obs["rgb"], obs["depth"], info["T_world_camera"])
         cmd = controller(base.pose.x, base.pose.y, base.pose.yaw)

@@ -29,6 +29,12 @@ class PinholeCamera:
     depth_scale: float = 5000.0  # s of eq. (1): stored 16-bit depth / s = metres (TUM convention)
     baseline: float = 0.08  # virtual stereo baseline (m) for the RGB-D "right" coordinate, as ORB-SLAM2
 
+    @classmethod
+    def from_config(cls, camera) -> PinholeCamera:
+        """The SLAM's model of a simulated ``CameraConfig`` (OpenCV pixel convention)."""
+        K = camera.intrinsic_opencv
+        return cls(K[0, 0], K[1, 1], K[0, 2], K[1, 2], camera.width, camera.height)
+
     @property
     def K(self) -> np.ndarray:
         return np.array([[self.fx, 0, self.cx], [0, self.fy, self.cy], [0, 0, 1.0]])
@@ -42,6 +48,13 @@ class PinholeCamera:
         x = (uv[:, 0] - self.cx) * z / self.fx
         y = (uv[:, 1] - self.cy) * z / self.fy
         return np.stack([x, y, z], axis=1)
+
+    def depth_cloud(self, depth: np.ndarray, stride: int = 1) -> np.ndarray:
+        """Camera-frame points (m, 3) of every ``stride``-th pixel with valid (> 0) depth, metres."""
+        vv, uu = np.mgrid[0 : depth.shape[0] : stride, 0 : depth.shape[1] : stride]
+        z = depth[::stride, ::stride]
+        ok = z > 0
+        return self.backproject(np.stack([uu[ok], vv[ok]], 1).astype(np.float32), z[ok]).astype(np.float32)
 
     def project(self, p_cam: np.ndarray) -> np.ndarray:
         """Pixel coordinates (n, 2) of camera-frame points (n, 3) with z > 0."""

@@ -343,12 +343,7 @@ class NavSLAM:
         self, feats: Features, depth: np.ndarray, T_wc: np.ndarray, matches: dict[int, int], t: float
     ) -> KeyFrame:
         kid = len(self.map.keyframes) and max(self.map.keyframes) + 1
-        nav = self.cfg.navmap
-        s = nav.pixel_stride
-        vv, uu = np.mgrid[0 : depth.shape[0] : s, 0 : depth.shape[1] : s]
-        z = depth[::s, ::s]
-        ok = z > 0
-        cloud = self.camera.backproject(np.stack([uu[ok], vv[ok]], 1).astype(np.float32), z[ok]).astype(np.float32)
+        cloud = self.camera.depth_cloud(depth, self.cfg.navmap.pixel_stride)
         kf = KeyFrame(kid, len(self.frames), t, T_wc.copy(), feats, np.full(len(feats), -1, int), cloud)
         self.map.keyframes[kid] = kf
         for kp, pid in matches.items():

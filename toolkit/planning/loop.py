@@ -1,0 +1,140 @@
+"""One PointGoal episode of the navigation loop: SLAM -> nav map -> A* -> waypoint -> local planner -> env.
+
+Everything the planner sees is in the robot's *map frame*: the base frame at the episode start (z up),
+where the goal is given relative to the start pose, as in PointGoal. Only the metrics (and the oracle,
+an upper bound by definition) read ground truth.
+
+A waypoint is held for a *local-planner episode* of up to ``planner.waypoint_hold`` steps (paper: k)
+or until the robot is within ``planner.waypoint_radius`` of it (D_wp), then A* gives the next one.
+The PointGoal episode ends on success (the base within the goal radius; no STOP action), a collision,
+a tracking failure (the stack reports LOST) or the step limit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from toolkit.geometry import relative_distance_angle
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
+from toolkit.planning.path import Waypoint
+from toolkit.planning.stack import NavStack, StackConfig
+
+OUTCOMES = ("success", "collision", "tracking_failure", "timeout")
+
+
+@dataclass
+class EpisodeOutcome:
+    episode_id: str
+    scene_id: str
+    outcome: str  # success | collision | tracking_failure | timeout
+    success: bool
+    steps: int
+    path_length: float
+    geodesic_distance: float
+    spl: float
+    final_distance: float
+    lost_frames: int
+    seconds: float
+    pose_source: str
+    extra: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class StepRecord:
+    """One frame of the loop, for recorders and viewers."""
+
+    step: int
+    t: float
+    obs: dict
+    info: dict
+    perception: Any
+    waypoint: Waypoint | None
+    path: np.ndarray | None
+    navmap: Any
+    action: Any
+    planner_info: dict[str, Any]
+
+
+def _held(wp: Waypoint, pose: tuple[float, float, float]) -> Waypoint:
+    d, a = relative_distance_angle(*pose, float(wp.xy[0]), float(wp.xy[1]))
+    return Waypoint(wp.xy, d, a, wp.is_goal)
+
+
+def run_episode(
+    env,
+    episode_index: int,
+    planner: LocalPlanner,
+    stack_cfg: StackConfig,
+    observer: Callable[[StepRecord], None] | None = None,
+) -> EpisodeOutcome:
+    """Run one PointGoal episode of the env's episode list; ``observer`` sees every frame."""
+    base = env.unwrapped
+    obs, info = env.reset(options={"episode_index": episode_index})
+    ep = base.episode
+    robot = base.cfg.robot
+    stack = NavStack.for_episode(stack_cfg, robot, ep)
+    planner.reset()
+    velocity, lost, t0, outcome = (0.0, 0.0), 0, time.perf_counter(), "timeout"
+    wp: Waypoint | None = None
+    held_steps, terminated, collided, env_reward = 0, False, False, 0.0
+    max_steps = base.cfg.max_episode_steps
+    step = 0
+    while True:
+        p = stack.perceive(obs, info, step * robot.action_duration)
+        lost += p.state.value != "OK"
+        task_end = terminated or p.tracking_failure or step >= max_steps
+        if p.tracking_failure and not terminated:
+            outcome = "tracking_failure"
+        if wp is not None:
+            wp = _held(wp, p.pose)
+            reached = wp.distance < planner.waypoint_radius
+            local_end = task_end or reached or held_steps >= planner.waypoint_hold
+            planner.feedback(
+                StepFeedback(p, obs, wp, reached, collided, p.tracking_failure, local_end, task_end, env_reward)
+            )
+            if local_end:
+                wp = None
+        if task_end:
+            break
+        path, nav = None, None
+        if wp is None:
+            wp, nav, path = stack.waypoint(p)
+            held_steps = 0
+        inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal))
+        action = planner.act(inp)
+        if planner.action_mode == "velocity":
+            velocity = tuple(float(a) for a in action)
+            action = np.array(velocity, np.float32)
+        else:
+            action = int(action)
+        if observer is not None:
+            observer(StepRecord(step, step * robot.action_duration, obs, info, p, wp, path, nav, action, {}))
+        obs, reward, terminated, truncated, info = env.step(action)
+        env_reward, collided = float(reward), bool(info["collision"])
+        held_steps += 1
+        step += 1
+        if terminated or truncated:
+            terminated = True
+            outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
+    p_len, geo = float(info["path_length"]), ep.info.geodesic_distance
+    success = outcome == "success"
+    return EpisodeOutcome(
+        ep.episode_id,
+        ep.scene_id,
+        outcome,
+        success,
+        step,
+        round(p_len, 4),
+        geo,
+        round(geo / max(p_len, geo), 4) if success else 0.0,  # eq. (25)
+        round(float(info["distance_to_goal"]), 4),
+        lost,
+        round(time.perf_counter() - t0, 2),
+        stack.label,
+        planner.stats(),
+    )
