@@ -38,6 +38,17 @@ def _cmd_navigate(args: argparse.Namespace) -> None:
     print(f"wrote episode outcomes to {cfg.out_dir}")
 
 
+def _cmd_train(args: argparse.Namespace) -> None:
+    import json
+
+    from toolkit.config import load_yaml_model, parse_override
+    from toolkit.rl.train import TrainConfig, train
+
+    cfg = load_yaml_model(args.config, TrainConfig, dict(parse_override(o) for o in args.set))
+    print(json.dumps(train(cfg), sort_keys=True))
+    print(f"wrote the run to {Path(cfg.runs_dir) / cfg.name} (policy: policy.pt, curves: curves.png)")
+
+
 def _cmd_bench(args: argparse.Namespace) -> None:
     import json
 
@@ -73,6 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="navigation YAML, e.g. evaluation/navigate-demo.yaml")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_navigate)
+
+    p = sub.add_parser("train", help="train PPO mode policies (normal, collision/tracking-failure avoidance)")
+    p.add_argument("config", help="training YAML, e.g. policies/normal.yaml; a restarted run resumes")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.set_defaults(func=_cmd_train)
 
     from toolkit.slam.cli import add_parser as add_slam_parser
 

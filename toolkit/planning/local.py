@@ -50,6 +50,7 @@ class StepFeedback:
     tracking_failure: bool
     local_end: bool  # the local-planner episode ended: reached, k steps, or the PointGoal task ended
     task_end: bool
+    success: bool = False  # the PointGoal task ended in success
     env_reward: float = 0.0  # the env's own (habitat-style) reward of the step
 
 

@@ -94,9 +94,10 @@ def run_episode(
             wp = _held(wp, p.pose)
             reached = wp.distance < planner.waypoint_radius
             local_end = task_end or reached or held_steps >= planner.waypoint_hold
-            planner.feedback(
-                StepFeedback(p, obs, wp, reached, collided, p.tracking_failure, local_end, task_end, env_reward)
-            )
+            success = outcome == "success"
+            tf = p.tracking_failure
+            fb = StepFeedback(p, obs, wp, reached, collided, tf, local_end, task_end, success, env_reward)
+            planner.feedback(fb)
             if local_end:
                 wp = None
         if task_end:

@@ -1,0 +1,122 @@
+"""Training from config files: a smoke run on a trivial scene writes its run folder and resumes."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from toolkit.config import load_yaml_model, validate_model
+from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.errors import ConfigError
+from toolkit.rl.modes import Mode
+from toolkit.rl.networks import ModeNetwork, NetworkConfig
+from toolkit.rl.observations import batch
+from toolkit.rl.planner import load_policy_planner
+from toolkit.rl.ppo import PPOConfig, PPOLearner, RolloutBuffer
+from toolkit.rl.train import TrainConfig, Trainer, train
+
+TRIVIAL = """name: trivial
+seed: 4
+output_dir: {out}
+scenes:
+  apartment: {{size_x: [5, 5.5], size_y: [4, 4.5], rooms: [1, 1]}}
+  furniture: {{density: 0.0}}
+featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
+episodes: {{min_geodesic: 1.0, max_geodesic: 2.5}}
+splits:
+  train: {{scenes: 1, episodes_per_scene: 8}}
+"""
+
+
+def test_ppo_and_the_normal_network_learn_to_turn_towards_the_waypoint():
+    """A contextual bandit on the normal mode's inputs: turn left when the waypoint is left (random images)."""
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    net = ModeNetwork(Mode.NORMAL, NetworkConfig())
+    learner = PPOLearner(net, PPOConfig(rollout_steps=64, minibatches=2, reward_scale=1.0))
+    buf, rates = RolloutBuffer(), []
+    for _ in range(15):
+        correct = 0
+        for _ in range(64):
+            angle = rng.uniform(-np.pi, np.pi)
+            x = {
+                "rgb": rng.random((3, 30, 40), dtype=np.float32),
+                "depth": rng.random((1, 30, 40), dtype=np.float32),
+                "fpm": (rng.random((1, 30, 40)) < 0.05).astype(np.float32),
+                "nonspatial": np.array([0.6, angle], np.float32),
+            }
+            with torch.no_grad():
+                logits, v = net(batch([x]))
+            p = torch.softmax(logits[0], -1)
+            a = int(torch.multinomial(p, 1))
+            r = float(a == (1 if angle > 0 else 2))
+            correct += r
+            buf.add(x, a, float(torch.log(p[a])), float(v[0]))
+            buf.close(r, terminal=True)
+        learner.update_from_buffer(buf, 0.0)
+        rates.append(correct / 64)
+    assert np.mean(rates[:2]) < 0.5 and np.mean(rates[-3:]) > 0.8, rates
+
+
+@pytest.fixture(scope="module")
+def trivial(tmp_path_factory):
+    root = tmp_path_factory.mktemp("trivial")
+    (root / "d.yaml").write_text(TRIVIAL.format(out=root / "data"))
+    return generate_dataset(load_yaml_model(root / "d.yaml", DatasetConfig))
+
+
+def _cfg(dataset, runs, tasks: int, **kw) -> TrainConfig:
+    return validate_model(
+        {
+            "name": "smoke",
+            "dataset": str(dataset),
+            "runs_dir": str(runs),
+            "phases": [{"name": "normal", "tasks": tasks, "act": ["normal"], "learn": ["normal"]}],
+            "policy": {"observation": {"size": [48, 64]}},
+            "ppo": {"rollout_steps": 16, "minibatches": 2, "epochs": 1},
+            "env": {"max_episode_steps": 20},
+            "stack": {"pose": "ground_truth"},
+            "tasks_per_scene": 4,
+            "checkpoint_every": 2,
+            **kw,
+        },
+        TrainConfig,
+    )
+
+
+@pytest.mark.slow
+def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp_path):
+    first = train(_cfg(trivial, tmp_path, 2))
+    run = tmp_path / "smoke"
+    for name in ("config.yaml", "tasks.jsonl", "policy.pt", "last.pt", "curves.png", "checkpoints/task_00002.pt"):
+        assert (run / name).is_file(), name
+    assert any((run / "tb").iterdir())
+    rows = [json.loads(ln) for ln in (run / "tasks.jsonl").read_text().splitlines()]
+    assert [r["task"] for r in rows] == [1, 2] and not first["resumed"]
+    assert all(r["outcome"] in {"success", "collision", "tracking_failure", "timeout"} for r in rows)
+    planner = load_policy_planner(run / "policy.pt")
+    assert set(planner.networks) == {Mode.NORMAL}
+    # more tasks in the same run: it resumes at task 2 with the same task sequence
+    second = train(_cfg(trivial, tmp_path, 3))
+    assert second["resumed"] and second["tasks"] == 3
+    rows2 = [json.loads(ln) for ln in (run / "tasks.jsonl").read_text().splitlines()]
+    assert rows2[:2] == rows and rows2[2]["task"] == 3
+    fresh = Trainer(_cfg(trivial, tmp_path / "other", 3))
+    assert (
+        rows2[2]["episode"].endswith(f"-{fresh.task_episode(2)[1]}") or fresh.task_episode(2)[0] in rows2[2]["episode"]
+    )
+
+
+def test_a_mode_that_learns_must_act(trivial, tmp_path):
+    cfg = _cfg(trivial, tmp_path, 1)
+    cfg.phases[0].learn = (Mode.COLLISION_AVOIDANCE,)
+    with pytest.raises(ConfigError, match="learn but do not act"):
+        train(cfg)
+
+
+def test_missing_init_checkpoint_names_the_training_command(trivial, tmp_path):
+    from toolkit.errors import DataError
+
+    with pytest.raises(DataError, match="safenav train"):
+        Trainer(_cfg(trivial, tmp_path, 1, init_from=str(tmp_path / "runs/normal/policy.pt")))

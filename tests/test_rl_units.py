@@ -1,0 +1,213 @@
+"""PPO mode policies: rewards (eq. 7-24), switching, networks, observations, GAE and the PPO loss."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from toolkit.errors import DataError
+from toolkit.rl.modes import MODE_ACTIONS, Mode, ModeSwitch, SwitchConfig
+from toolkit.rl.networks import ModeNetwork, NetworkConfig, NonLocalAttention, ResNet18
+from toolkit.rl.observations import ObservationConfig, feature_point_image, mode_inputs
+from toolkit.rl.planner import PolicyConfig, PolicyPlanner, load_policy_planner, read_checkpoint
+from toolkit.rl.ppo import PPOConfig, RolloutBuffer, compute_gae, ppo_loss
+from toolkit.rl.rewards import (
+    RewardConfig,
+    Signals,
+    collision_avoidance_reward,
+    depth_stats,
+    normal_reward,
+    tracking_failure_reward,
+)
+from toolkit.sim.robot import Action
+
+C = RewardConfig()
+
+
+def sig(d=1.0, a=0.0, dmin=1.0, davg=2.0, n=500):
+    return Signals(d, a, dmin, davg, n)
+
+
+# ---- rewards ------------------------------------------------------------------------------------
+def test_normal_reward_terms_by_hand():
+    r = normal_reward(sig(d=0.5, a=0.3), sig(d=0.4, a=-0.1), collided=False, tracking_failure=False, c=C)
+    assert r["ds"] == pytest.approx(50 * 0.1)  # eq. 9-10
+    assert r["ag"] == pytest.approx(1 * (0.3 - 0.1))  # eq. 11 on |angle|
+    assert r["wp"] == 0 and r["o"] == 0 and r["tr"] == 0
+    r = normal_reward(sig(d=0.3), sig(d=0.15), collided=True, tracking_failure=True, c=C)
+    assert r["wp"] == 20 and r["o"] == -20 and r["tr"] == -20  # eq. 8, 12, 13
+    assert sum(r.values()) == pytest.approx(20 + 50 * 0.15 - 40)
+
+
+def test_collision_avoidance_rewards_increasing_depth_and_clips_the_sum():
+    r = collision_avoidance_reward(sig(dmin=0.25, davg=1.00), sig(dmin=0.27, davg=1.02), collided=False, c=C)
+    assert r["mindepth"] == pytest.approx(50 * 0.02) and r["avgdepth"] == pytest.approx(60 * 0.02)  # intent
+    r = collision_avoidance_reward(sig(dmin=0.2, davg=1.0), sig(dmin=0.4, davg=1.5), collided=False, c=C)
+    assert r["mindepth"] + r["avgdepth"] == pytest.approx(5.0)  # clipped to [-5, 5]
+    r = collision_avoidance_reward(sig(dmin=0.4, davg=1.5), sig(dmin=0.2, davg=1.0), collided=False, c=C)
+    assert r["mindepth"] + r["avgdepth"] == pytest.approx(-5.0)
+    r = collision_avoidance_reward(sig(d=0.3), sig(d=0.1), collided=True, c=C)
+    assert r["o"] == -20 and r["wp"] == 0 and r["ds"] == pytest.approx(10)  # no waypoint bonus with a collision
+
+
+def test_tracking_failure_reward_features_back_and_failures():
+    r = tracking_failure_reward(sig(n=200), sig(n=230), False, False, backward_run=0, c=C)
+    assert r == {"po": pytest.approx(3.0), "tr": 0.0, "back": 0.0}
+    r = tracking_failure_reward(sig(n=200), sig(n=400), False, False, backward_run=2, c=C)
+    assert r["po"] == 6.0 and r["back"] == 0.0  # clipped; two backward steps are still allowed
+    r = tracking_failure_reward(sig(n=400), sig(n=0), False, True, backward_run=3, c=C)
+    assert r == {"po": -6.0, "tr": -20.0, "back": -5.0}
+    assert tracking_failure_reward(sig(), sig(), True, True, 0, C)["tr"] == -20.0  # eq. 24: collision first
+
+
+def test_depth_stats_ignore_invalid_pixels():
+    d = np.array([[0.0, 0.5], [2.0, 0.0]], np.float32)
+    assert depth_stats(d, 10.0) == (0.5, 1.25)
+    assert depth_stats(np.zeros((2, 2), np.float32), 10.0) == (10.0, 10.0)
+
+
+# ---- switching ----------------------------------------------------------------------------------
+def test_switching_needs_two_steps_and_prefers_collision_avoidance():
+    modes = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)
+    s = ModeSwitch(SwitchConfig(), modes)
+    assert s.update(0.2, 500, False) == Mode.NORMAL  # one step below Th_depth is not enough
+    assert s.update(0.2, 500, False) == Mode.COLLISION_AVOIDANCE
+    assert s.update(0.5, 500, False) == Mode.NORMAL  # the run is broken at once
+    assert s.update(0.5, 100, False) == Mode.NORMAL
+    assert s.update(0.5, 100, False) == Mode.TRACKING_FAILURE_AVOIDANCE
+    assert s.update(0.5, 100, True) == Mode.NORMAL  # not while the waypoint is the goal
+    s.reset()
+    s.update(0.2, 100, False)
+    assert s.update(0.2, 100, False) == Mode.COLLISION_AVOIDANCE  # both hold: avoid the collision
+    baseline = ModeSwitch(SwitchConfig(), (Mode.NORMAL,))
+    assert [baseline.update(0.1, 0, False) for _ in range(3)] == [Mode.NORMAL] * 3
+
+
+def test_mode_actions_follow_the_paper():
+    assert MODE_ACTIONS[Mode.TRACKING_FAILURE_AVOIDANCE][-1] == Action.BACKWARD
+    assert Action.BACKWARD not in MODE_ACTIONS[Mode.NORMAL] + MODE_ACTIONS[Mode.COLLISION_AVOIDANCE]
+
+
+# ---- networks and observations ------------------------------------------------------------------
+def _inputs(b=2, h=60, w=80):
+    return {
+        "rgb": torch.rand(b, 3, h, w),
+        "depth": torch.rand(b, 1, h, w),
+        "fpm": torch.rand(b, 1, h, w),
+        "nonspatial": torch.rand(b, 2),
+    }
+
+
+@pytest.mark.parametrize("mode", list(Mode))
+def test_network_shapes_and_attention(mode):
+    torch.manual_seed(0)
+    net = ModeNetwork(mode, NetworkConfig(width=0.125, pool=(2, 2)))
+    logits, value = net(_inputs())
+    assert logits.shape == (2, len(MODE_ACTIONS[mode])) and value.shape == (2,)
+    for branch in net.spatial.values():
+        att = branch.attention.last_attention
+        assert att.shape == (2, 4, 4) and torch.allclose(att.sum(-1), torch.ones(2, 4))
+    if net.nonspatial is not None:
+        assert torch.allclose(net.nonspatial.last_weights.sum(-1), torch.ones(2))
+    assert (net.nonspatial is None) == (mode == Mode.TRACKING_FAILURE_AVOIDANCE)
+
+
+def test_resnet18_has_eight_basic_blocks_and_width_scales_channels():
+    full = ResNet18(3, width=1.0)
+    assert len(full.layers) == 8 and full.out_channels == 512
+    assert ResNet18(3, width=0.25).out_channels == 128
+
+
+def test_nonlocal_block_starts_as_identity():
+    x = torch.rand(1, 16, 3, 3)
+    assert torch.equal(NonLocalAttention(16)(x), x)  # gamma = 0 at initialisation (SAGAN)
+
+
+def test_feature_point_image_is_binary_and_pooled():
+    uv = np.array([[0.0, 0.0], [3.9, 3.9], [639.0, 479.0], [320.0, 240.0]])
+    img = feature_point_image(uv, (480, 640), (120, 160))
+    assert img.shape == (120, 160) and set(np.unique(img)) == {0.0, 1.0}
+    assert img[0, 0] == 1 and img.sum() == 3  # the first two fall in the same 4x4 cell
+
+
+def test_mode_inputs_per_mode():
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    depth = np.full((480, 640), 5.0, np.float32)
+    cfg = ObservationConfig(size=(60, 80))
+    x = mode_inputs(Mode.COLLISION_AVOIDANCE, rgb, depth, np.zeros((0, 2)), (0.6, 0.1), 10.0, cfg)
+    assert set(x) == {"depth", "nonspatial"} and x["depth"].shape == (1, 60, 80) and np.allclose(x["depth"], 0.5)
+    x = mode_inputs(Mode.TRACKING_FAILURE_AVOIDANCE, rgb, depth, np.zeros((0, 2)), None, 10.0, cfg)
+    assert set(x) == {"rgb", "depth", "fpm"}
+    with pytest.raises(ValueError, match="waypoint"):
+        mode_inputs(Mode.NORMAL, rgb, depth, np.zeros((0, 2)), None, 10.0, cfg)
+
+
+# ---- PPO ----------------------------------------------------------------------------------------
+def test_gae_matches_the_recursion_and_respects_terminal_and_cut():
+    g, lam = 0.9, 0.8
+    r = np.array([1.0, 2.0, 3.0])
+    v = np.array([0.5, 1.0, 1.5])
+    none = np.zeros(3, bool)
+    adv, ret = compute_gae(r, v, none, none, np.zeros(3), 4.0, g, lam)
+    d2 = 3 + g * 4.0 - 1.5
+    d1 = 2 + g * 1.5 - 1.0
+    d0 = 1 + g * 1.0 - 0.5
+    expect = [d0 + g * lam * (d1 + g * lam * d2), d1 + g * lam * d2, d2]
+    assert np.allclose(adv, expect) and np.allclose(ret, np.array(expect) + v)
+    terminal = np.array([False, True, False])
+    cut = np.array([True, False, False])
+    adv, _ = compute_gae(r, v, terminal, cut, np.array([10.0, 0, 0]), 4.0, g, lam)
+    assert np.allclose(adv, [1 + g * 10.0 - 0.5, 2 - 1.0, d2])  # no bootstrap past a terminal; boot at a cut
+
+
+def test_ppo_loss_by_hand():
+    cfg = PPOConfig(clip=0.2, value_coef=0.5, entropy_coef=0.01, normalize_advantages=False, clip_value_loss=False)
+    logits = torch.tensor([[0.0, math.log(3.0)], [0.0, 0.0]])  # p = (0.25, 0.75), (0.5, 0.5)
+    actions = torch.tensor([1, 0])
+    old_logp = torch.log(torch.tensor([0.5, 0.5]))
+    adv = torch.tensor([1.0, -1.0])
+    values, returns = torch.tensor([0.0, 1.0]), torch.tensor([1.0, 1.0])
+    loss, stats = ppo_loss(logits, values, actions, old_logp, values, adv, returns, cfg)
+    ratio0 = 0.75 / 0.5  # 1.5: clipped to 1.2 for a positive advantage
+    policy = -(min(ratio0 * 1, 1.2 * 1) + min(1.0 * -1, 1.0 * -1)) / 2
+    value = 0.5 * ((0 - 1) ** 2 + 0) / 2
+    ent = (-(0.25 * math.log(0.25) + 0.75 * math.log(0.75)) + math.log(2)) / 2
+    assert stats["policy_loss"] == pytest.approx(policy)
+    assert stats["value_loss"] == pytest.approx(value)
+    assert loss.item() == pytest.approx(policy + 0.5 * value - 0.01 * ent, rel=1e-5)
+    assert stats["clipfrac"] == pytest.approx(0.5)
+
+
+def test_rollout_buffer_open_close_and_cut():
+    b = RolloutBuffer()
+    b.add({"x": np.zeros(1)}, 1, -0.5, 0.2)
+    assert b.open and len(b) == 0
+    b.close(1.0, terminal=False)
+    b.cut_last(3.0)
+    assert not b.open and b.cut == [True] and b.boot == [3.0]
+    b.add({"x": np.zeros(1)}, 0, -0.5, 0.2)
+    b.close(1.0, terminal=True)
+    b.cut_last(5.0)
+    assert b.cut == [True, False]  # a terminal step is never cut
+
+
+# ---- checkpoints --------------------------------------------------------------------------------
+def test_checkpoint_round_trip_and_clear_errors(tmp_path):
+    cfg = PolicyConfig(observation=ObservationConfig(size=(60, 80)))
+    planner = PolicyPlanner(cfg, seed=1)
+    planner.save(tmp_path / "p.pt", {"tasks": 3})
+    loaded = load_policy_planner(tmp_path / "p.pt")
+    for m, net in planner.networks.items():
+        for (k, a), b in zip(net.state_dict().items(), loaded.networks[m].state_dict().values(), strict=True):
+            assert torch.equal(a, b), k
+    assert read_checkpoint(tmp_path / "p.pt")["meta"] == {"tasks": 3}
+    with pytest.raises(DataError, match="safenav train"):
+        read_checkpoint(tmp_path / "missing.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes((tmp_path / "p.pt").read_bytes()[:1000])
+    with pytest.raises(DataError, match="not a readable"):
+        read_checkpoint(bad)
+    torch.save({"weights": torch.zeros(1)}, tmp_path / "other.pt")
+    with pytest.raises(DataError, match="not a Safe-Nav policy"):
+        read_checkpoint(tmp_path / "other.pt")

@@ -1,0 +1,252 @@
+"""The PPO mode policies behind the local-planner interface, for evaluation and for training.
+
+:class:`PolicyPlanner` switches mode every step (``ModeSwitch``), builds that mode's inputs, and acts
+with its network. With ``learners`` it also trains: each step's inputs, action, log-probability and
+value go into the buffer of the mode that acted, its reward (the mode's own equations) is computed
+from the next frame in :meth:`feedback`, and a mode's PPO update runs when its buffer is full.
+
+Checkpoints (``policy.pt``) are plain dicts of tensors and builtins, loaded with ``weights_only=True``:
+``{"format", "config" (PolicyConfig as JSON types), "networks" {mode: state_dict}, "meta"}``.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from pydantic import Field
+
+from toolkit.config import StrictModel
+from toolkit.errors import DataError
+from toolkit.geometry import relative_distance_angle
+from toolkit.io import atomic_write_bytes, sha256_file
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
+from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode, ModeSwitch, SwitchConfig
+from toolkit.rl.networks import ModeNetwork, NetworkConfig
+from toolkit.rl.observations import ObservationConfig, batch, mode_inputs
+from toolkit.rl.ppo import PPOLearner, RolloutBuffer
+from toolkit.rl.rewards import (
+    RewardConfig,
+    Signals,
+    collision_avoidance_reward,
+    depth_stats,
+    normal_reward,
+    tracking_failure_reward,
+)
+from toolkit.sim.robot import Action
+
+CHECKPOINT_FORMAT = "safenav-policy/1"
+SAFE_NAV_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)
+
+
+class PolicyConfig(StrictModel):
+    """Everything a checkpoint needs to act: modes, inputs, networks, switching, rewards."""
+
+    modes: tuple[Mode, ...] = Field(SAFE_NAV_MODES, description="the modes that act (the first is the default)")
+    observation: ObservationConfig = ObservationConfig()
+    network: NetworkConfig = NetworkConfig()
+    switch: SwitchConfig = SwitchConfig()
+    rewards: RewardConfig = RewardConfig()
+    k: int = Field(15, ge=1, description="steps of a local-planner episode (Table 1)")
+    far: float = Field(10.0, gt=0, description="m: depth normalisation (the camera's far plane)")
+
+
+@dataclass
+class _Pending:
+    mode: Mode
+    signals: Signals
+    action: Action
+
+
+def _signals(inp_obs: dict, perception, target: tuple[float, float], far: float) -> Signals:
+    d_min, d_avg = depth_stats(inp_obs["depth"], far)
+    return Signals(target[0], target[1], d_min, d_avg, perception.n_features)
+
+
+class PolicyPlanner(LocalPlanner):
+    """Safe-Nav (three modes), Baseline (normal only) or end-to-end PPO, as a local planner."""
+
+    def __init__(
+        self,
+        cfg: PolicyConfig,
+        networks: dict[Mode, ModeNetwork] | None = None,
+        deterministic: bool = True,
+        seed: int = 0,
+        learners: dict[Mode, PPOLearner] | None = None,
+        on_update: Callable[[Mode, dict], None] | None = None,
+    ):
+        self.cfg = cfg
+        self.networks = networks or {m: ModeNetwork(m, cfg.network) for m in cfg.modes}
+        missing = [m.value for m in cfg.modes if m not in self.networks]
+        if missing:
+            raise DataError(f"the policy has no network for mode(s) {missing}")
+        self.deterministic = deterministic
+        self.generator = torch.Generator().manual_seed(seed)
+        self.learners = learners or {}
+        self.buffers = {m: RolloutBuffer() for m in self.learners}
+        self.on_update = on_update
+        self.end_to_end = Mode.END_TO_END in cfg.modes
+        self.waypoint_hold = 10**9 if self.end_to_end else cfg.k
+        self.waypoint_radius = 0.0 if self.end_to_end else cfg.rewards.d_wp
+        self.switch = ModeSwitch(cfg.switch, tuple(cfg.modes))
+        self.reset()
+
+    # ---- episode state ---------------------------------------------------------------------------
+    def reset(self) -> None:
+        self.switch.reset()
+        self._pending: _Pending | None = None
+        self._goal: tuple[float, float] | None = None
+        self._backward_run = 0
+        self._mode_steps = {m.value: 0 for m in self.cfg.modes}
+        self._mode_rewards = {m.value: 0.0 for m in self.cfg.modes}
+        self.last_mode: Mode | None = None
+        self.last_terms: dict[str, float] = {}
+        self.last_probs: np.ndarray | None = None
+
+    def stats(self) -> dict[str, Any]:
+        return {
+            "mode_steps": dict(self._mode_steps),
+            "mode_rewards": {k: round(v, 3) for k, v in self._mode_rewards.items()},
+        }
+
+    def set_learners(self, learners: dict[Mode, PPOLearner], modes: tuple[Mode, ...]) -> None:
+        """Change which modes act and which learn (the phases of the training schedule)."""
+        self.learners = learners
+        self.buffers = {m: self.buffers.get(m, RolloutBuffer()) for m in learners}
+        self.switch = ModeSwitch(self.cfg.switch, modes)
+        self.cfg = self.cfg.model_copy(update={"modes": modes})
+        self.reset()
+
+    # ---- acting ----------------------------------------------------------------------------------
+    def _target(self, inp_pose, waypoint, goal) -> tuple[float, float]:
+        if self.end_to_end:
+            return relative_distance_angle(*inp_pose, float(goal[0]), float(goal[1]))
+        return waypoint.distance, waypoint.angle
+
+    def _inputs(self, mode: Mode, obs: dict, perception, target) -> dict[str, np.ndarray]:
+        uv = perception.features.uv if "fpm" in MODE_INPUTS[mode][0] else np.zeros((0, 2))
+        return mode_inputs(mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, self.cfg.observation)
+
+    def _value(self, mode: Mode, x: dict[str, np.ndarray]) -> float:
+        with torch.no_grad():
+            return float(self.networks[mode](batch([x]))[1][0])
+
+    def act(self, inp: LocalPlannerInput) -> Action:
+        p = inp.perception
+        self._goal = inp.goal
+        target = self._target(inp.pose, inp.waypoint, inp.goal)
+        sig = _signals(inp.obs, p, target, self.cfg.far)
+        mode = self.switch.update(sig.d_min, sig.n_features, inp.waypoint.is_goal)
+        x = self._inputs(mode, inp.obs, p, target)
+        prev = self._pending
+        if prev is not None and prev.mode != mode and prev.mode in self.buffers:
+            self.buffers[prev.mode].cut_last(self._value(prev.mode, self._inputs(prev.mode, inp.obs, p, target)))
+        buf = self.buffers.get(mode)
+        if buf is not None and len(buf) >= self.learners[mode].cfg.rollout_steps and not buf.open:
+            stats = self.learners[mode].update_from_buffer(buf, self._value(mode, x))
+            if self.on_update is not None:
+                self.on_update(mode, stats)
+        net = self.networks[mode]
+        net.eval()
+        with torch.no_grad():
+            logits, value = net(batch([x]))
+        probs = torch.softmax(logits[0], -1)
+        a = int(probs.argmax()) if self.deterministic else int(torch.multinomial(probs, 1, generator=self.generator))
+        if buf is not None:
+            buf.add(x, a, float(torch.log(probs[a] + 1e-12)), float(value[0]))
+        action = MODE_ACTIONS[mode][a]
+        self._backward_run = self._backward_run + 1 if action == Action.BACKWARD else 0
+        self._pending = _Pending(mode, sig, action)
+        self._mode_steps[mode.value] += 1
+        self.last_mode, self.last_probs = mode, probs.numpy()
+        return action
+
+    # ---- learning --------------------------------------------------------------------------------
+    def reward_terms(self, mode: Mode, prev: Signals, cur: Signals, fb: StepFeedback) -> dict[str, float]:
+        """The reward terms of ``mode`` for the step that led to ``fb`` (eq. 7-24; end-to-end: the env's)."""
+        c = self.cfg.rewards
+        if mode == Mode.NORMAL:
+            return normal_reward(prev, cur, fb.collided, fb.tracking_failure, c)
+        if mode == Mode.COLLISION_AVOIDANCE:
+            return collision_avoidance_reward(prev, cur, fb.collided, c)
+        if mode == Mode.TRACKING_FAILURE_AVOIDANCE:
+            return tracking_failure_reward(prev, cur, fb.collided, fb.tracking_failure, self._backward_run, c)
+        return {"env": fb.env_reward}
+
+    def feedback(self, fb: StepFeedback) -> None:
+        pend = self._pending
+        if pend is None:
+            return
+        target = self._target(fb.perception.pose, fb.waypoint, self._goal)
+        cur = _signals(fb.obs, fb.perception, target, self.cfg.far)
+        terms = self.reward_terms(pend.mode, pend.signals, cur, fb)
+        reward = float(sum(terms.values()))
+        self.last_terms = terms
+        self._mode_rewards[pend.mode.value] += reward
+        failed = fb.collided or fb.tracking_failure
+        terminal = failed or fb.success if self.end_to_end else failed or fb.reached
+        buf = self.buffers.get(pend.mode)
+        if buf is not None and buf.open:
+            cut = fb.local_end and not terminal
+            boot = self._value(pend.mode, self._inputs(pend.mode, fb.obs, fb.perception, target)) if cut else 0.0
+            buf.close(reward, terminal, cut, boot)
+        if fb.local_end:
+            self._pending = None
+
+    # ---- persistence -----------------------------------------------------------------------------
+    def state_dict(self, meta: dict | None = None) -> dict:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "config": self.cfg.model_dump(mode="json"),
+            "networks": {m.value: net.state_dict() for m, net in self.networks.items()},
+            "meta": meta or {},
+        }
+
+    def save(self, path: str | Path, meta: dict | None = None) -> None:
+        buf = io.BytesIO()
+        torch.save(self.state_dict(meta), buf)
+        atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    """A policy checkpoint, with clear errors for a missing, foreign or corrupt file."""
+    path = Path(path)
+    if not path.is_file():
+        raise DataError(
+            f"policy checkpoint {path} does not exist: train it with `safenav train policies/<name>.yaml` "
+            "(the run writes runs/<name>/policy.pt) or point `checkpoint:` at an existing file"
+        )
+    try:
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # torch raises several types for truncated / foreign files
+        msg = f"{path} is not a readable torch checkpoint ({type(e).__name__}: {e}); re-train or re-copy it"
+        raise DataError(msg) from e
+    if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
+        raise DataError(f"{path} is not a Safe-Nav policy checkpoint (expected format '{CHECKPOINT_FORMAT}')")
+    return ck
+
+
+def networks_from_checkpoint(ck: dict, cfg: PolicyConfig) -> dict[Mode, ModeNetwork]:
+    nets = {}
+    for name, sd in ck["networks"].items():
+        mode = Mode(name)
+        net = ModeNetwork(mode, cfg.network)
+        net.load_state_dict(sd)
+        nets[mode] = net
+    return nets
+
+
+def load_policy_planner(path: str | Path, deterministic: bool = True, seed: int = 0) -> PolicyPlanner:
+    """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``)."""
+    ck = read_checkpoint(path)
+    cfg = PolicyConfig.model_validate(ck["config"])
+    return PolicyPlanner(cfg, networks_from_checkpoint(ck, cfg), deterministic=deterministic, seed=seed)
+
+
+def checkpoint_digest(path: str | Path) -> str:
+    return sha256_file(Path(path))[:12]

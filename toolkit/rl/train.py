@@ -1,0 +1,313 @@
+"""``safenav train policies/<name>.yaml``: PPO training of the mode policies on PointGoal tasks.
+
+A run is a list of *phases* (paper "Training"): each runs ``tasks`` PointGoal tasks of the training
+split with the modes in ``act`` switching as in Table 1 and the modes in ``learn`` updating (the
+others frozen). The paper's schedule is ``policies/normal.yaml`` (500 tasks, normal mode), then from
+that checkpoint ``policies/safenav.yaml`` (1000 tasks: normal frozen, the two other modes learn) or
+``policies/baseline.yaml`` (1000 more tasks of the normal mode alone).
+
+Each task runs the navigation loop (:func:`toolkit.planning.loop.run_episode`) with a learning
+:class:`PolicyPlanner`. Everything goes to ``runs/<name>/``: ``config.yaml``, ``tasks.jsonl`` (one row
+per task), ``updates.jsonl``, TensorBoard logs in ``tb/``, ``curves.png`` (success / collision /
+tracking-failure rate against tasks, the paper's Fig. 8), ``checkpoints/task_<n>.pt`` every
+``checkpoint_every`` tasks, ``last.pt`` (resume point) and ``policy.pt`` (the policy for evaluation).
+Restarted, a run resumes from ``last.pt``: the same task sequence continues; the partial rollout of
+the interrupted tasks is discarded (on-policy data of an older policy).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from pydantic import Field
+
+from toolkit.config import StrictModel
+from toolkit.episodes.dataset import load_split
+from toolkit.errors import ConfigError, DataError
+from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.planning.loop import run_episode
+from toolkit.planning.navigate import group_by_scene
+from toolkit.planning.stack import StackConfig
+from toolkit.progress import progress
+from toolkit.rl.modes import Mode
+from toolkit.rl.networks import ModeNetwork
+from toolkit.rl.planner import PolicyConfig, PolicyPlanner, networks_from_checkpoint, read_checkpoint
+from toolkit.rl.ppo import PPOConfig, PPOLearner
+from toolkit.scenes.spec import SceneSpec
+from toolkit.sim.env import EnvConfig, make_env
+
+TRAIN_FORMAT = "safenav-train/1"
+
+
+class PhaseConfig(StrictModel):
+    name: str
+    tasks: int = Field(ge=1, description="PointGoal tasks of this phase")
+    act: tuple[Mode, ...] = Field(description="modes that act (the first is the default mode)")
+    learn: tuple[Mode, ...] = Field(description="modes whose networks are updated (the others are frozen)")
+
+
+class TrainConfig(StrictModel):
+    name: str = Field(description="run name: outputs go to <runs_dir>/<name>/")
+    dataset: str = Field(description="a generated dataset (safenav generate) with a training split")
+    split: str = "train"
+    max_geodesic: float | None = Field(None, gt=0, description="train only on tasks up to this geodesic length, m")
+    runs_dir: str = "runs"
+    seed: int = 0
+    init_from: str | None = Field(None, description="policy.pt of an earlier run to start from")
+    phases: list[PhaseConfig]
+    policy: PolicyConfig = PolicyConfig()
+    ppo: PPOConfig = PPOConfig()
+    env: EnvConfig = EnvConfig()
+    stack: StackConfig = StackConfig()
+    tasks_per_scene: int = Field(10, ge=1, description="tasks run in one scene before drawing another")
+    checkpoint_every: int = Field(50, ge=1, description="tasks between checkpoints")
+    torch_threads: int = Field(2, ge=1)
+
+
+def _curves(rows: list[dict], path: Path, window: int = 50) -> None:
+    """Fig. 8: running success, collision and tracking-failure rates against tasks."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.2))
+    x = np.arange(1, len(rows) + 1)
+    for ax, (key, title) in zip(
+        axes,
+        [("success", "success rate"), ("collision", "collision rate"), ("tracking_failure", "TF rate")],
+        strict=True,
+    ):
+        y = np.array([r["outcome"] == key for r in rows], float)
+        run = np.convolve(y, np.ones(window), "full")[: len(y)] / np.minimum(x, window)
+        ax.plot(x, run)
+        ax.set_title(title)
+        ax.set_xlabel("tasks")
+        ax.set_ylim(-0.02, 1.02)
+        for r0 in {r["phase_start"] for r in rows if r["phase_start"] > 0}:
+            ax.axvline(r0, color="grey", ls="--", lw=0.8)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+class Trainer:
+    """One training run; :meth:`run` trains until every phase is done (resuming if a run exists)."""
+
+    def __init__(self, cfg: TrainConfig):
+        self.cfg = cfg
+        self.out = Path(cfg.runs_dir) / cfg.name
+        self.episodes, self.scenes = load_split(cfg.dataset, cfg.split)
+        if cfg.max_geodesic is not None:
+            self.episodes = [e for e in self.episodes if e.info.geodesic_distance <= cfg.max_geodesic]
+        if not self.episodes:
+            raise ConfigError(
+                f"no '{cfg.split}' episodes of {cfg.dataset} are within max_geodesic {cfg.max_geodesic} m"
+            )
+        self.by_scene = group_by_scene(self.episodes)
+        self.env_cfg = cfg.env.model_copy(update={"action_mode": "discrete"})
+        self.rank = int(os.environ.get("RANK", 0))
+        self.world = int(os.environ.get("WORLD_SIZE", 1))
+        torch.set_num_threads(cfg.torch_threads)
+        torch.manual_seed(cfg.seed + self.rank)
+        networks = None
+        if cfg.init_from:
+            ck = read_checkpoint(cfg.init_from)
+            networks = networks_from_checkpoint(ck, cfg.policy)
+        all_modes = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.act))
+        self.policy_cfg = cfg.policy.model_copy(update={"modes": all_modes})
+        nets = dict(networks or {})
+        for m in all_modes:  # modes the initial checkpoint lacks start fresh
+            if m not in nets:
+                nets[m] = ModeNetwork(m, cfg.policy.network)
+        learned = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.learn))
+        self.learners = {m: PPOLearner(nets[m], cfg.ppo, seed=cfg.seed + self.rank) for m in learned}
+        self.planner = PolicyPlanner(
+            self.policy_cfg, nets, deterministic=False, seed=cfg.seed + self.rank, on_update=self._on_update
+        )
+        self.task = 0
+        self.updates: list[dict] = []
+        self._writer = None
+        self._envs: dict[str, object] = {}
+
+    # ---- bookkeeping -----------------------------------------------------------------------------
+    @property
+    def total_tasks(self) -> int:
+        return sum(p.tasks for p in self.cfg.phases)
+
+    def phase_at(self, task: int) -> tuple[PhaseConfig, int]:
+        start = 0
+        for p in self.cfg.phases:
+            if task < start + p.tasks:
+                return p, start
+            start += p.tasks
+        return self.cfg.phases[-1], start - self.cfg.phases[-1].tasks
+
+    def task_episode(self, task: int):
+        """The (scene, episode) of a task: blocks of ``tasks_per_scene`` tasks share a scene; all drawn
+        from the run seed and the block index, so a resumed run continues the same sequence."""
+        block = task // self.cfg.tasks_per_scene
+        rng = np.random.default_rng([self.cfg.seed, self.rank, block])
+        scene_ids = sorted(self.by_scene)
+        scene = scene_ids[int(rng.integers(len(scene_ids)))]
+        eps = self.by_scene[scene]
+        order = rng.permutation(len(eps))
+        return scene, int(order[(task % self.cfg.tasks_per_scene) % len(eps)])
+
+    def env_for(self, scene: str):
+        if scene not in self._envs:
+            if len(self._envs) >= 4:  # keep at most four scenes' renderers open
+                _, old = self._envs.popitem()
+                old.close()
+            self._envs[scene] = make_env(SceneSpec.load(self.scenes[scene]), self.by_scene[scene], config=self.env_cfg)
+        return self._envs[scene]
+
+    def _on_update(self, mode: Mode, stats: dict) -> None:
+        row = {"task": self.task, "mode": mode.value, **{k: round(v, 5) for k, v in stats.items()}}
+        self.updates.append(row)
+        if self.rank == 0:
+            with open(self.out / "updates.jsonl", "a") as f:
+                f.write(json.dumps(row) + "\n")
+            if self.writer is not None:
+                for k, v in stats.items():
+                    self.writer.add_scalar(f"{mode.value}/{k}", v, self.learners[mode].updates)
+
+    @property
+    def writer(self):
+        if self._writer is None and self.rank == 0:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._writer = SummaryWriter(str(self.out / "tb"))
+        return self._writer
+
+    # ---- checkpoints -----------------------------------------------------------------------------
+    def _state(self) -> dict:
+        return {
+            "format": TRAIN_FORMAT,
+            "task": self.task,
+            "policy": self.planner.state_dict(self._meta()),
+            "optimizers": {m.value: lr.optimizer.state_dict() for m, lr in self.learners.items()},
+            "updates": {m.value: lr.updates for m, lr in self.learners.items()},
+            "torch_rng": torch.get_rng_state(),
+            "sample_rng": self.planner.generator.get_state(),
+        }
+
+    def _meta(self) -> dict:
+        return {
+            "run": self.cfg.name,
+            "tasks": self.task,
+            "pose_source": "Nav-SLAM" if self.cfg.stack.pose == "slam" else "ground-truth pose + feature proxy",
+            "dataset": self.cfg.dataset,
+            "seed": self.cfg.seed,
+        }
+
+    def save(self) -> None:
+        """``last.pt`` after every task; every ``checkpoint_every`` tasks (and at the end) also a numbered
+        checkpoint, ``policy.pt`` and the learning curves."""
+        buf = io.BytesIO()
+        torch.save(self._state(), buf)
+        atomic_write_bytes(self.out / "last.pt", buf.getvalue())
+        if self.task % self.cfg.checkpoint_every == 0 or self.task == self.total_tasks:
+            atomic_write_bytes(self.out / "checkpoints" / f"task_{self.task:05d}.pt", buf.getvalue())
+            self.planner.save(self.out / "policy.pt", self._meta())
+            _curves(self._rows(), self.out / "curves.png")
+
+    def resume(self) -> bool:
+        path = self.out / "last.pt"
+        if not path.exists():
+            return False
+        try:
+            st = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:
+            raise DataError(f"{path} is corrupt ({e}); delete it to restart the run from its last checkpoint") from e
+        if st.get("format") != TRAIN_FORMAT:
+            raise DataError(f"{path} is not a Safe-Nav training checkpoint")
+        for name, sd in st["policy"]["networks"].items():
+            self.planner.networks[Mode(name)].load_state_dict(sd)
+        for name, sd in st["optimizers"].items():
+            self.learners[Mode(name)].optimizer.load_state_dict(sd)
+            self.learners[Mode(name)].updates = st["updates"][name]
+        torch.set_rng_state(st["torch_rng"])
+        self.planner.generator.set_state(st["sample_rng"])
+        self.task = int(st["task"])
+        rows = self._rows()[: self.task]  # tasks after the checkpoint are redone
+        atomic_write_text(self.out / "tasks.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+        return True
+
+    def _rows(self) -> list[dict]:
+        p = self.out / "tasks.jsonl"
+        return [json.loads(ln) for ln in p.read_text().splitlines() if ln.strip()] if p.exists() else []
+
+    # ---- the loop --------------------------------------------------------------------------------
+    def run(self) -> dict:
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "checkpoints").mkdir(exist_ok=True)
+        atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False))
+        resumed = self.resume()
+        phase = None
+        t0, steps = time.perf_counter(), 0
+        with progress() as bar:
+            job = bar.add_task(f"train {self.cfg.name}", total=self.total_tasks, completed=self.task)
+            while self.task < self.total_tasks:
+                ph, start = self.phase_at(self.task)
+                if ph is not phase:
+                    phase = ph
+                    self.planner.set_learners({m: self.learners[m] for m in ph.learn}, ph.act)
+                scene, index = self.task_episode(self.task)
+                outcome = run_episode(self.env_for(scene), index, self.planner, self.cfg.stack)
+                steps += outcome.steps
+                self.task += 1
+                row = {
+                    "task": self.task,
+                    "phase": ph.name,
+                    "phase_start": start,
+                    "episode": outcome.episode_id,
+                    "outcome": outcome.outcome,
+                    "steps": outcome.steps,
+                    **outcome.extra,
+                }
+                with open(self.out / "tasks.jsonl", "a") as f:
+                    f.write(json.dumps(row) + "\n")
+                if self.writer is not None:
+                    for k in ("success", "collision", "tracking_failure"):
+                        self.writer.add_scalar(f"tasks/{k}", float(outcome.outcome == k), self.task)
+                    self.writer.add_scalar("tasks/steps", outcome.steps, self.task)
+                rate = steps / max(time.perf_counter() - t0, 1e-9)
+                bar.update(
+                    job, completed=self.task, description=f"train {self.cfg.name} [{ph.name}] {rate:.1f} steps/s"
+                )
+                self.save()
+        for env in self._envs.values():
+            env.close()
+        rows = self._rows()
+        last = rows[-min(len(rows), 50) :]
+        summary = {
+            "run": self.cfg.name,
+            "tasks": self.task,
+            "resumed": resumed,
+            "steps_per_s_this_session": round(steps / max(time.perf_counter() - t0, 1e-9), 2),
+            "last50_success_rate": round(np.mean([r["outcome"] == "success" for r in last]), 3) if last else 0.0,
+            "updates": {m.value: lr.updates for m, lr in self.learners.items()},
+            "pose_source": self._meta()["pose_source"],
+        }
+        atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=1) + "\n")
+        if self._writer is not None:
+            self._writer.close()
+        return summary
+
+
+def train(cfg: TrainConfig) -> dict:
+    for ph in cfg.phases:
+        bad = [m.value for m in ph.learn if m not in ph.act]
+        if bad:
+            raise ConfigError(f"phase '{ph.name}': modes {bad} learn but do not act; add them to 'act'")
+    return Trainer(cfg).run()
