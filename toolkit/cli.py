@@ -49,6 +49,35 @@ def _cmd_train(args: argparse.Namespace) -> None:
     print(f"wrote the run to {Path(cfg.runs_dir) / cfg.name} (policy: policy.pt, curves: curves.png)")
 
 
+def _cmd_record(args: argparse.Namespace) -> None:
+    import json
+
+    from toolkit.config import load_yaml_model, parse_override
+    from toolkit.record.recorder import RecordConfig, record
+
+    cfg = load_yaml_model(args.config, RecordConfig, dict(parse_override(o) for o in args.set))
+    result = record(cfg, args.out)
+    print(json.dumps(result, sort_keys=True))
+    print(f"wrote the recorded dataset to {result['dataset']} (card: README.md, check: safenav dataset verify)")
+
+
+def _cmd_dataset_verify(args: argparse.Namespace) -> None:
+    from toolkit.record.manifest import verify
+
+    problems = verify(args.path)
+    for p in problems:
+        print(p)
+    if problems:
+        raise SystemExit(f"{len(problems)} problem(s) in {args.path}")
+    print(f"{args.path}: every file matches the manifest and the frames schema")
+
+
+def _cmd_view(args: argparse.Namespace) -> None:
+    from toolkit.viz.view import view
+
+    print(view(Path(args.path), args.episode, Path(args.save) if args.save else None))
+
+
 def _cmd_bench(args: argparse.Namespace) -> None:
     import json
 
@@ -89,6 +118,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="training YAML, e.g. policies/normal.yaml; a restarted run resumes")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("record", help="record episodes (RGB-D, poses, ORB counts, tracking state) with a driver")
+    p.add_argument("config", help="recording YAML, e.g. datasets/record-demo.yaml; a restarted run resumes")
+    p.add_argument("--out", help="output folder (default: the config's output_dir)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.set_defaults(func=_cmd_record)
+
+    p = sub.add_parser("dataset", help="recorded-dataset utilities")
+    dsub = p.add_subparsers(dest="dataset_command", required=True)
+    v = dsub.add_parser("verify", help="check every file against the manifest and the frames schema")
+    v.add_argument("path", help="a recorded dataset folder")
+    v.set_defaults(func=_cmd_dataset_verify)
+
+    p = sub.add_parser("view", help="open a recorded episode in the Rerun viewer (or --save an .rrd)")
+    p.add_argument("path", help="a recorded dataset, one of its episode folders, or an .rrd file")
+    p.add_argument("--episode", help="episode id within a dataset (default: the first)")
+    p.add_argument("--save", help="write the recording to this .rrd file instead of opening the viewer")
+    p.set_defaults(func=_cmd_view)
 
     from toolkit.slam.cli import add_parser as add_slam_parser
 

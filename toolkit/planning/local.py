@@ -76,6 +76,10 @@ class LocalPlanner(ABC):
     def feedback(self, fb: StepFeedback) -> None:  # noqa: B027 (only learning planners listen)
         """Called after every step with its consequences (before the next ``act``)."""
 
+    def step_info(self) -> dict[str, Any]:
+        """What the planner decided this step, for recorders (e.g. its mode and the last reward)."""
+        return {}
+
     def stats(self) -> dict[str, Any]:
         """Per-episode statistics for the outcome record (e.g. steps per mode)."""
         return {}

@@ -46,7 +46,11 @@ class EpisodeOutcome:
 
 @dataclass
 class StepRecord:
-    """One frame of the loop, for recorders and viewers."""
+    """One frame of the loop, for recorders and viewers: what the robot saw and did at ``step``.
+
+    ``action`` is None on the last frame (the one that ended the episode); ``path`` and ``navmap`` are
+    set on the frames where A* planned a new waypoint; ``planner_info`` is the planner's
+    ``step_info()`` (mode, reward received on arriving at this frame, ...)."""
 
     step: int
     t: float
@@ -58,6 +62,9 @@ class StepRecord:
     navmap: Any
     action: Any
     planner_info: dict[str, Any]
+    stack: NavStack
+    collided: bool = False
+    outcome: str | None = None  # set on the last frame
 
 
 def _held(wp: Waypoint, pose: tuple[float, float, float]) -> Waypoint:
@@ -100,7 +107,14 @@ def run_episode(
             planner.feedback(fb)
             if local_end:
                 wp = None
+        t = step * robot.action_duration
         if task_end:
+            if observer is not None:
+                observer(
+                    StepRecord(
+                        step, t, obs, info, p, None, None, None, None, planner.step_info(), stack, collided, outcome
+                    )
+                )
             break
         path, nav = None, None
         if wp is None:
@@ -114,7 +128,7 @@ def run_episode(
         else:
             action = int(action)
         if observer is not None:
-            observer(StepRecord(step, step * robot.action_duration, obs, info, p, wp, path, nav, action, {}))
+            observer(StepRecord(step, t, obs, info, p, wp, path, nav, action, planner.step_info(), stack, collided))
         obs, reward, terminated, truncated, info = env.step(action)
         env_reward, collided = float(reward), bool(info["collision"])
         held_steps += 1

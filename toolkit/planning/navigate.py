@@ -6,6 +6,7 @@ import json
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
 from pydantic import Field
 
 from toolkit.config import StrictModel
@@ -14,15 +15,26 @@ from toolkit.episodes.episode import PointNavEpisode
 from toolkit.errors import ConfigError
 from toolkit.io import atomic_write_text
 from toolkit.planning.dwa import DWA, DWAConfig
-from toolkit.planning.local import LocalPlanner
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.loop import EpisodeOutcome, run_episode
 from toolkit.planning.oracle import OraclePlanner
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.env import EnvConfig, make_env
+from toolkit.sim.robot import Action
 
-PLANNERS = ("dwa", "oracle", "policy")
+PLANNERS = ("dwa", "oracle", "random", "policy")
+
+
+class RandomPlanner(LocalPlanner):
+    """Uniformly random forward / left / right actions (seeded): a data-collection driver."""
+
+    def __init__(self, seed: int = 0):
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, inp: LocalPlannerInput) -> Action:
+        return (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)[int(self.rng.integers(3))]
 
 
 class NavigateConfig(StrictModel):
@@ -31,7 +43,7 @@ class NavigateConfig(StrictModel):
     dataset: str = Field(description="a generated dataset folder (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1)
-    planner: str = Field("dwa", pattern="^(dwa|oracle|policy)$")
+    planner: str = Field("dwa", pattern="^(dwa|oracle|random|policy)$")
     checkpoint: str | None = Field(None, description="planner 'policy': a checkpoint of safenav train")
     deterministic: bool = Field(True, description="planner 'policy': take the most likely action")
     seed: int = Field(0, description="planner 'policy' with deterministic: false: action sampling seed")
@@ -41,12 +53,15 @@ class NavigateConfig(StrictModel):
     dwa: DWAConfig = DWAConfig()
 
 
-def make_planner(cfg: NavigateConfig, env) -> LocalPlanner:
-    """The configured local planner for an env (the oracle reads its ground truth)."""
+def make_planner(cfg, env) -> LocalPlanner:
+    """The local planner a config names (``planner``, ``checkpoint``, ``deterministic``, ``seed``,
+    ``dwa``, ``env``) for an env; the oracle reads the env's ground truth."""
     if cfg.planner == "dwa":
         return DWA(cfg.env.robot, cfg.dwa)
     if cfg.planner == "oracle":
         return OraclePlanner(env)
+    if cfg.planner == "random":
+        return RandomPlanner(cfg.seed)
     from toolkit.rl.planner import load_policy_planner
 
     if cfg.checkpoint is None:
@@ -54,8 +69,18 @@ def make_planner(cfg: NavigateConfig, env) -> LocalPlanner:
     return load_policy_planner(cfg.checkpoint, deterministic=cfg.deterministic, seed=cfg.seed)
 
 
-def action_mode_of(cfg: NavigateConfig) -> str:
+def action_mode_of(cfg) -> str:
     return "velocity" if cfg.planner == "dwa" else "discrete"
+
+
+def with_action_mode(cfg):
+    """The config with ``env.action_mode`` set to what its planner drives (an explicit mismatch is an error)."""
+    mode = action_mode_of(cfg)
+    if cfg.env.action_mode == mode:
+        return cfg
+    if cfg.planner != "dwa" and "action_mode" in cfg.env.model_fields_set:
+        raise ConfigError(f"planner '{cfg.planner}' drives the discrete actions: set env.action_mode: discrete")
+    return cfg.model_copy(update={"env": cfg.env.model_copy(update={"action_mode": mode})})
 
 
 def summarize(outcomes: list[EpisodeOutcome]) -> dict:
@@ -79,11 +104,7 @@ def group_by_scene(episodes: list[PointNavEpisode]) -> dict[str, list[PointNavEp
 
 
 def navigate(cfg: NavigateConfig) -> dict:
-    mode = action_mode_of(cfg)
-    if cfg.env.action_mode != mode:
-        if cfg.planner == "oracle" and "action_mode" in cfg.env.model_fields_set:
-            raise ConfigError("planner 'oracle' drives the discrete actions: set env.action_mode: discrete")
-        cfg = cfg.model_copy(update={"env": cfg.env.model_copy(update={"action_mode": mode})})
+    cfg = with_action_mode(cfg)
     episodes, scenes = load_split(cfg.dataset, cfg.split)
     episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes
     out = Path(cfg.out_dir)

@@ -140,6 +140,13 @@ class NavStack:
         self.last = p
         return p
 
+    def T_map_camera(self, p: Perception) -> np.ndarray:
+        """The camera pose (optical frame) in the map frame behind a perception."""
+        if p.slam is not None:
+            return p.slam.T_world_camera
+        x, y, yaw = p.pose
+        return se2_to_matrix(x, y, yaw) @ self.T_base_camera
+
     def map_view(self, *points) -> NavMapView | None:
         """The observed part of the nav map around the given points (None before the first keyframe)."""
         if self.navmap is None:

@@ -114,6 +114,13 @@ class PolicyPlanner(LocalPlanner):
             "mode_rewards": {k: round(v, 3) for k, v in self._mode_rewards.items()},
         }
 
+    def step_info(self) -> dict[str, Any]:
+        return {
+            "mode": self.last_mode.value if self.last_mode is not None else "",
+            "reward": float(sum(self.last_terms.values())) if self.last_terms else float("nan"),
+            "reward_terms": dict(self.last_terms),
+        }
+
     def set_learners(self, learners: dict[Mode, PPOLearner], modes: tuple[Mode, ...]) -> None:
         """Change which modes act and which learn (the phases of the training schedule)."""
         self.learners = learners
@@ -186,7 +193,7 @@ class PolicyPlanner(LocalPlanner):
         cur = _signals(fb.obs, fb.perception, target, self.cfg.far)
         terms = self.reward_terms(pend.mode, pend.signals, cur, fb)
         reward = float(sum(terms.values()))
-        self.last_terms = terms
+        self.last_terms = terms  # the reward received on arriving at fb's frame
         self._mode_rewards[pend.mode.value] += reward
         failed = fb.collided or fb.tracking_failure
         terminal = failed or fb.success if self.end_to_end else failed or fb.reached

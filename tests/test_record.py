@@ -1,0 +1,164 @@
+"""Recorded datasets: TUM layout + frames.parquet, manifest and verify, resume after a kill, Ray, reading."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import yaml
+
+from toolkit.config import load_yaml_model, validate_model
+from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.record.frames import SCHEMA
+from toolkit.record.manifest import verify
+from toolkit.record.reader import FrameDataset, RecordedDataset
+from toolkit.record.recorder import RecordConfig, record
+
+pytestmark = pytest.mark.slow
+
+TINY = """name: tiny
+seed: 4
+output_dir: {out}
+scenes:
+  apartment: {{size_x: [6, 7], size_y: [5, 6], rooms: [3, 3]}}
+featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
+episodes: {{min_geodesic: 1.0, max_geodesic: 3.0}}
+splits:
+  test: {{scenes: 1, episodes_per_scene: 2}}
+"""
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("rec")
+    (root / "tiny.yaml").write_text(TINY.format(out=root / "data"))
+    return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
+
+
+def _cfg(dataset, out, **kw) -> dict:
+    return {
+        "name": "rec",
+        "dataset": str(dataset),
+        "split": "test",
+        "output_dir": str(out),
+        "planner": "oracle",
+        "slam": True,
+        "workers": 1,
+        "env": {"max_episode_steps": 12},
+        **kw,
+    }
+
+
+@pytest.fixture(scope="module")
+def recorded(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("recorded") / "ds"
+    record(validate_model(_cfg(dataset, out), RecordConfig))
+    return out
+
+
+def test_episode_folders_are_tum_and_frames_follow_the_schema(recorded):
+    from evo.tools import file_interface
+
+    from toolkit.record.tum import read_sequence
+
+    eps = sorted((recorded / "episodes").iterdir())
+    assert len(eps) == 2
+    for ep in eps:
+        table = pq.read_table(ep / "frames.parquet")
+        assert table.schema.remove_metadata().equals(SCHEMA)
+        info = json.loads((ep / "episode.json").read_text())
+        assert info["frames"] == table.num_rows == len(read_sequence(ep))
+        assert info["outcome"]["outcome"] in {"success", "collision", "tracking_failure", "timeout"}
+        gt = file_interface.read_tum_trajectory_file(str(ep / "groundtruth.txt"))
+        est = file_interface.read_tum_trajectory_file(str(ep / "estimated.txt"))
+        assert gt.num_poses == est.num_poses == table.num_rows
+        frames = table.to_pandas()
+        assert (frames["n_features"] > 0).all() and set(frames["tracking_state"]) <= {
+            "NOT_INITIALIZED",
+            "OK",
+            "RECENTLY_LOST",
+            "LOST",
+        }
+        assert frames["action"].iloc[-1] == -1 and (frames["action"].iloc[:-1] >= 0).all()
+        assert np.allclose(frames[["gt_tx", "gt_ty", "gt_tz"]].to_numpy(), gt.positions_xyz)
+        assert (ep / "navmap.npy").is_file() and (ep / "navmap.yaml").is_file()
+    assert (recorded / "README.md").read_text().count("![") == 2
+
+
+def test_verify_detects_a_flipped_byte_and_a_missing_file(recorded, tmp_path):
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(recorded, copy)
+    assert verify(copy) == []
+    png = sorted((copy / "episodes").glob("*/rgb/*.png"))[3]
+    data = bytearray(png.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    png.write_bytes(bytes(data))
+    (sorted((copy / "episodes").glob("*/depth.txt"))[0]).unlink()
+    problems = verify(copy)
+    assert any("corrupt" in p and png.name in p for p in problems)
+    assert any(p.startswith("missing:") and p.endswith("depth.txt") for p in problems)
+    assert "manifest.json is missing" in verify(tmp_path / "nothing")[0]
+
+
+def test_resume_after_a_kill_mid_episode_loses_and_duplicates_nothing(dataset, recorded, tmp_path):
+    out = tmp_path / "killed"
+    cfg_path = tmp_path / "rec.yaml"
+    cfg_path.write_text(yaml.safe_dump(_cfg(dataset, out)))
+    proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "record", str(cfg_path)], stdout=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while time.time() < deadline:  # kill once an episode is half written
+        partial = list((out / "episodes").glob(".partial-*/rgb/*.png")) if (out / "episodes").exists() else []
+        if len(partial) >= 4:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (out / "manifest.json").exists()
+    result = record(validate_model(_cfg(dataset, out), RecordConfig))
+    assert not list((out / "episodes").glob(".partial-*"))
+    assert result["episodes"] == 2 and result["recorded_now"] + result["skipped_done"] == 2
+    a = json.loads((recorded / "manifest.json").read_text())
+    b = json.loads((out / "manifest.json").read_text())
+    for m in (a, b):  # what legitimately differs between the two runs: where and how long
+        m.pop("run")
+        m["config"].pop("output_dir")
+    assert a == b  # same files, same bytes: deterministic and nothing lost or duplicated
+
+
+def test_ray_executor_records_the_same_data(dataset, recorded, tmp_path):
+    pytest.importorskip("ray")
+    out = tmp_path / "ray"
+    record(validate_model(_cfg(dataset, out, executor="ray"), RecordConfig))
+    a = json.loads((recorded / "manifest.json").read_text())["files"]
+    b = json.loads((out / "manifest.json").read_text())["files"]
+    assert a == b
+
+
+def test_reading_api_and_torch_dataset(recorded):
+    ds = RecordedDataset(recorded)
+    ep = ds.episodes[0]
+    assert ep.rgb(0).shape == (480, 640, 3) and ep.depth(0).dtype == np.float32
+    assert 0.1 < float(np.median(ep.depth(0)[ep.depth(0) > 0])) < 10
+    frames = FrameDataset(ds, fields=("rgb", "depth", "n_features"))
+    item = frames[len(frames) - 1]
+    assert item["rgb"].shape == (3, 480, 640) and item["depth"].shape == (1, 480, 640)
+    assert len(frames) == len(ds.frames())
+    from toolkit.errors import DataError
+
+    with pytest.raises(DataError, match="unknown frame fields"):
+        FrameDataset(ds, fields=("rgb", "nope"))
+
+
+def test_view_saves_a_rerun_recording(recorded, tmp_path):
+    from toolkit.viz.view import view
+
+    msg = view(recorded, save=tmp_path / "ep.rrd")
+    assert (tmp_path / "ep.rrd").stat().st_size > 10_000 and "wrote" in msg
+    assert Path(tmp_path / "ep.rrd").read_bytes()[:4] == b"RRF2"

@@ -1,0 +1,82 @@
+"""Writes one recorded episode: a TUM RGB-D folder plus ``frames.parquet``, ``episode.json`` and the map.
+
+The writer is the navigation loop's observer. Everything goes into a hidden temporary folder that is
+renamed to the episode's name only when every file is complete, so a killed recording never leaves a
+half-written episode behind (the next run deletes the temporary folder and redoes the episode).
+
+Layout of ``episodes/<episode_id>/``:
+
+* ``rgb/``, ``depth/`` (16-bit PNG, depth x 5000), ``rgb.txt``, ``depth.txt``, ``associations.txt``,
+  ``groundtruth.txt`` (camera in the world frame), ``camera.yaml`` -- the TUM RGB-D layout;
+* ``estimated.txt``: the stack's camera trajectory (TUM format, map frame; SLAM or ground truth);
+* ``frames.parquet`` (see :mod:`toolkit.record.frames`), ``episode.json`` (episode spec and outcome);
+* ``navmap.npy`` / ``navmap.png`` / ``navmap.yaml``: the final 2D navigation map (ROS map_server style);
+* ``episode.rrd`` when ``rerun: true``.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from toolkit.io import atomic_write, atomic_write_text
+from toolkit.planning.loop import EpisodeOutcome, StepRecord
+from toolkit.record.frames import frame_row, to_table
+from toolkit.record.tum import SequenceWriter, write_trajectory
+from toolkit.slam.camera import PinholeCamera
+
+FINAL_FILES = ("frames.parquet", "episode.json")
+
+
+def temporary_folder(episodes_dir: Path, episode_id: str) -> Path:
+    return episodes_dir / f".partial-{episode_id}"
+
+
+class EpisodeWriter:
+    """Observer of one episode; call :meth:`finish` with its outcome to publish the folder."""
+
+    def __init__(self, episodes_dir: Path, episode, camera: PinholeCamera, far: float, with_slam: bool, rerun: bool):
+        self.final = episodes_dir / episode.episode_id
+        self.tmp = temporary_folder(episodes_dir, episode.episode_id)
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.tmp.mkdir(parents=True)
+        self.episode, self.far, self.with_slam = episode, far, with_slam
+        self.tum = SequenceWriter(self.tmp, camera)
+        self.rows: list[dict] = []
+        self.est: list[np.ndarray] = []
+        self.stack = None
+        self.rerun = rerun
+
+    def __call__(self, rec: StepRecord) -> None:
+        self.tum.add(rec.t, rec.obs["rgb"], rec.obs["depth"], np.asarray(rec.info["T_world_camera"]).reshape(4, 4))
+        self.rows.append(frame_row(rec, self.far, self.with_slam))
+        s = rec.stack
+        self.est.append(s.T_map_camera(rec.perception))
+        self.stack = s
+
+    def finish(self, outcome: EpisodeOutcome) -> Path:
+        """Write the tables and rename the folder into place; returns the episode folder."""
+        self.tum.close()
+        ts = [r["timestamp"] for r in self.rows]
+        write_trajectory(self.tmp / "estimated.txt", ts, self.est)
+        table = to_table(self.rows)
+        atomic_write(self.tmp / "frames.parquet", lambda f: pq.write_table(table, f, compression="zstd"))
+        if self.stack is not None and self.stack.navmap is not None:
+            self.stack.navmap.save(self.tmp / "navmap")
+        out = {k: v for k, v in asdict(outcome).items() if k != "seconds"}  # timing is not part of the data
+        record = {"episode": self.episode.model_dump(mode="json"), "outcome": out, "frames": len(self.rows)}
+        atomic_write_text(self.tmp / "episode.json", json.dumps(record, indent=1, sort_keys=True) + "\n")
+        if self.rerun:
+            from toolkit.viz.rerun_log import log_episode
+
+            log_episode(self.tmp, save=self.tmp / "episode.rrd")
+        if self.final.exists():
+            shutil.rmtree(self.final)
+        self.tmp.rename(self.final)
+        return self.final

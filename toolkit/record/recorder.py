@@ -1,0 +1,178 @@
+"""``safenav record datasets/<name>.yaml``: recorded episode datasets, in parallel and resumable.
+
+A driver (``oracle``, ``random``, ``dwa`` or a ``policy`` checkpoint) runs through the navigation loop
+over a split of a generated dataset; every frame is written by :class:`EpisodeWriter`. Work is split
+into jobs of up to ``episodes_per_job`` episodes of one scene (one renderer per job), run by
+``workers`` local processes or, with ``executor: ray``, as Ray tasks on a cluster (the same function).
+
+Resumable: finished episodes (their folder exists) are skipped, partial ones (hidden temporary
+folders) are deleted and redone; ``manifest.json`` (config, version, commit, per-file SHA-256) and the
+dataset card ``README.md`` are rewritten at the end from what is on disk.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import shutil
+import time
+from pathlib import Path
+
+from pydantic import Field
+
+from toolkit.config import StrictModel
+from toolkit.episodes.dataset import load_split
+from toolkit.errors import ConfigError
+from toolkit.planning.dwa import DWAConfig
+from toolkit.planning.stack import StackConfig
+from toolkit.progress import progress
+from toolkit.sim.env import EnvConfig
+
+
+class RecordConfig(StrictModel):
+    """What to record, with which driver, and how to run it."""
+
+    name: str
+    dataset: str = Field(description="a generated dataset (safenav generate)")
+    split: str = "test"
+    max_episodes: int | None = Field(None, ge=1, description="the first N episodes of the split")
+    output_dir: str = Field(description="the recorded dataset's folder")
+    planner: str = Field("oracle", pattern="^(oracle|random|dwa|policy)$", description="the driver")
+    checkpoint: str | None = Field(None, description="driver 'policy': a policy.pt of safenav train")
+    deterministic: bool = True
+    seed: int = Field(0, description="random driver / policy sampling seed")
+    slam: bool = Field(True, description="run Nav-SLAM (pose, tracking state); false: ground-truth pose + proxy")
+    rerun: bool = Field(False, description="also write episode.rrd for `safenav view`")
+    workers: int = Field(2, ge=1, description="local worker processes")
+    executor: str = Field("local", pattern="^(local|ray)$")
+    ray_address: str | None = Field(None, description="executor ray: cluster address (None: start a local Ray)")
+    episodes_per_job: int = Field(4, ge=1)
+    env: EnvConfig = EnvConfig()
+    stack: StackConfig = StackConfig()
+    dwa: DWAConfig = DWAConfig()
+
+
+def _prepared(cfg: RecordConfig) -> RecordConfig:
+    from toolkit.planning.navigate import with_action_mode
+
+    cfg = with_action_mode(cfg)
+    pose = "slam" if cfg.slam else "ground_truth"
+    return cfg.model_copy(update={"stack": cfg.stack.model_copy(update={"pose": pose})})
+
+
+def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: str) -> list[dict]:
+    """Record some episodes of one scene (runs in a worker process or a Ray task)."""
+    import torch
+
+    from toolkit.episodes.episode import PointNavEpisode
+    from toolkit.planning.loop import run_episode
+    from toolkit.planning.navigate import make_planner
+    from toolkit.record.episode_writer import EpisodeWriter
+    from toolkit.scenes.spec import SceneSpec
+    from toolkit.sim.env import make_env
+    from toolkit.slam.camera import PinholeCamera
+
+    torch.set_num_threads(1)
+    cfg = RecordConfig.model_validate(cfg_json)
+    episodes = [PointNavEpisode.model_validate(e) for e in episodes_json]
+    env = make_env(SceneSpec.load(scene_path), episodes, config=cfg.env)
+    planner = make_planner(cfg, env)
+    camera = PinholeCamera.from_config(cfg.env.robot.camera)
+    results = []
+    for i, ep in enumerate(episodes):
+        t0 = time.perf_counter()
+        writer = EpisodeWriter(Path(out) / "episodes", ep, camera, cfg.env.robot.camera.far, cfg.slam, cfg.rerun)
+        outcome = run_episode(env, i, planner, cfg.stack, observer=writer)
+        writer.finish(outcome)
+        results.append({"episode_id": ep.episode_id, "frames": len(writer.rows), "seconds": time.perf_counter() - t0})
+    env.close()
+    return results
+
+
+def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
+    from toolkit.planning.navigate import group_by_scene
+    from toolkit.record.episode_writer import temporary_folder
+
+    episodes, scenes = load_split(cfg.dataset, cfg.split)
+    episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes
+    ep_dir = out / "episodes"
+    ep_dir.mkdir(parents=True, exist_ok=True)
+    done = 0
+    jobs = []
+    # enough jobs to keep every worker busy, at most episodes_per_job (one renderer start each)
+    per_job = max(1, min(cfg.episodes_per_job, -(-len(episodes) // cfg.workers)))
+    for scene_id, eps in group_by_scene(episodes).items():
+        todo = []
+        for e in eps:
+            if (ep_dir / e.episode_id / "episode.json").is_file():
+                done += 1
+                continue
+            tmp = temporary_folder(ep_dir, e.episode_id)
+            if tmp.exists():  # killed mid-episode: redo it
+                shutil.rmtree(tmp)
+            todo.append(e)
+        for k in range(0, len(todo), per_job):
+            jobs.append((str(scenes[scene_id]), [e.model_dump(mode="json") for e in todo[k : k + per_job]]))
+    return jobs, done
+
+
+def _run_local(cfg: RecordConfig, jobs, out: Path, on_done) -> None:
+    cfg_json = cfg.model_dump(mode="json")
+    if cfg.workers == 1:
+        for scene, eps in jobs:
+            on_done(record_job(cfg_json, scene, eps, str(out)))
+        return
+    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited renderer state
+    with ctx.Pool(cfg.workers, maxtasksperchild=1) as pool:
+        pending = [pool.apply_async(record_job, (cfg_json, scene, eps, str(out))) for scene, eps in jobs]
+        for res in pending:
+            on_done(res.get())
+
+
+def _run_ray(cfg: RecordConfig, jobs, out: Path, on_done) -> None:
+    try:
+        import ray
+    except ImportError as e:
+        raise ConfigError("executor 'ray' needs Ray: pip install -e '.[ray]'") from e
+    if not ray.is_initialized():
+        ray.init(address=cfg.ray_address, num_cpus=None if cfg.ray_address else cfg.workers, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(record_job)
+    cfg_json = cfg.model_dump(mode="json")
+    refs = [task.remote(cfg_json, scene, eps, str(out)) for scene, eps in jobs]
+    while refs:
+        ready, refs = ray.wait(refs, num_returns=1)
+        on_done(ray.get(ready[0]))
+
+
+def record(cfg: RecordConfig, out: str | Path | None = None) -> dict:
+    """Record (or finish recording) a dataset; returns a summary with the frame rate."""
+    cfg = _prepared(cfg)
+    if cfg.planner == "policy" and not cfg.checkpoint:
+        raise ConfigError("planner 'policy' needs checkpoint: <policy.pt> (train one with: safenav train CONFIG)")
+    out = Path(out or cfg.output_dir)
+    jobs, skipped = _jobs(cfg, out)
+    total = sum(len(eps) for _, eps in jobs)
+    frames, t0 = 0, time.perf_counter()
+    with progress() as bar:
+        task = bar.add_task(f"record {cfg.name}", total=total)
+
+        def on_done(results: list[dict]) -> None:
+            nonlocal frames
+            frames += sum(r["frames"] for r in results)
+            rate = frames / max(time.perf_counter() - t0, 1e-9)
+            bar.update(task, advance=len(results), description=f"record {cfg.name} ({rate:.1f} frames/s)")
+
+        if jobs:
+            (_run_ray if cfg.executor == "ray" else _run_local)(cfg, jobs, out, on_done)
+    seconds = time.perf_counter() - t0
+    from toolkit.record.manifest import write_card, write_manifest
+
+    manifest = write_manifest(out, cfg, {"seconds": round(seconds, 2), "frames_recorded": frames})
+    write_card(out, manifest)
+    return {
+        "dataset": str(out),
+        "episodes": len(manifest["episodes"]),
+        "recorded_now": total,
+        "skipped_done": skipped,
+        "frames_now": frames,
+        "frames_per_s": round(frames / seconds, 2) if frames else 0.0,
+    }

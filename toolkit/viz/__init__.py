@@ -1,0 +1,1 @@
+"""Viewers: Rerun recordings of episodes."""
