@@ -78,6 +78,18 @@ def _cmd_view(args: argparse.Namespace) -> None:
     print(view(Path(args.path), args.episode, Path(args.save) if args.save else None))
 
 
+def _cmd_eval(args: argparse.Namespace) -> None:
+    from toolkit.config import load_yaml_model, parse_override
+    from toolkit.evaluation.config import EvalConfig
+    from toolkit.evaluation.run import evaluate
+
+    cfg = load_yaml_model(args.config, EvalConfig, dict(parse_override(o) for o in args.set))
+    evaluate(cfg)
+    out = Path(cfg.results_dir) / cfg.name
+    print((out / "results.md").read_text())
+    print(f"wrote results.json, results.md, episodes.csv and figures/ to {out}")
+
+
 def _cmd_bench(args: argparse.Namespace) -> None:
     import json
 
@@ -136,6 +148,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode", help="episode id within a dataset (default: the first)")
     p.add_argument("--save", help="write the recording to this .rrd file instead of opening the viewer")
     p.set_defaults(func=_cmd_view)
+
+    p = sub.add_parser("eval", help="evaluate methods against ground truth: SR, SPL, CR, TFR tables and figures")
+    p.add_argument("config", help="evaluation YAML, e.g. evaluation/demo.yaml; a restarted run resumes")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.set_defaults(func=_cmd_eval)
 
     from toolkit.slam.cli import add_parser as add_slam_parser
 

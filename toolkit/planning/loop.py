@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from toolkit.geometry import relative_distance_angle
+from toolkit.metrics.navigation import spl
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
 from toolkit.planning.path import Waypoint
 from toolkit.planning.stack import NavStack, StackConfig
@@ -146,7 +147,7 @@ def run_episode(
         step,
         round(p_len, 4),
         geo,
-        round(geo / max(p_len, geo), 4) if success else 0.0,  # eq. (25)
+        round(spl(success, geo, p_len), 4),
         round(float(info["distance_to_goal"]), 4),
         lost,
         round(time.perf_counter() - t0, 2),

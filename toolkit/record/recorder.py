@@ -12,7 +12,6 @@ dataset card ``README.md`` are rewritten at the end from what is on disk.
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import shutil
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ from pydantic import Field
 from toolkit.config import StrictModel
 from toolkit.episodes.dataset import load_split
 from toolkit.errors import ConfigError
+from toolkit.parallel import run_jobs
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
@@ -51,7 +51,7 @@ class RecordConfig(StrictModel):
     dwa: DWAConfig = DWAConfig()
 
 
-def _prepared(cfg: RecordConfig) -> RecordConfig:
+def prepared(cfg: RecordConfig) -> RecordConfig:
     from toolkit.planning.navigate import with_action_mode
 
     cfg = with_action_mode(cfg)
@@ -115,37 +115,9 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
     return jobs, done
 
 
-def _run_local(cfg: RecordConfig, jobs, out: Path, on_done) -> None:
-    cfg_json = cfg.model_dump(mode="json")
-    if cfg.workers == 1:
-        for scene, eps in jobs:
-            on_done(record_job(cfg_json, scene, eps, str(out)))
-        return
-    ctx = mp.get_context("spawn")  # a fresh interpreter per worker: no inherited renderer state
-    with ctx.Pool(cfg.workers, maxtasksperchild=1) as pool:
-        pending = [pool.apply_async(record_job, (cfg_json, scene, eps, str(out))) for scene, eps in jobs]
-        for res in pending:
-            on_done(res.get())
-
-
-def _run_ray(cfg: RecordConfig, jobs, out: Path, on_done) -> None:
-    try:
-        import ray
-    except ImportError as e:
-        raise ConfigError("executor 'ray' needs Ray: pip install -e '.[ray]'") from e
-    if not ray.is_initialized():
-        ray.init(address=cfg.ray_address, num_cpus=None if cfg.ray_address else cfg.workers, log_to_driver=False)
-    task = ray.remote(num_cpus=1)(record_job)
-    cfg_json = cfg.model_dump(mode="json")
-    refs = [task.remote(cfg_json, scene, eps, str(out)) for scene, eps in jobs]
-    while refs:
-        ready, refs = ray.wait(refs, num_returns=1)
-        on_done(ray.get(ready[0]))
-
-
 def record(cfg: RecordConfig, out: str | Path | None = None) -> dict:
     """Record (or finish recording) a dataset; returns a summary with the frame rate."""
-    cfg = _prepared(cfg)
+    cfg = prepared(cfg)
     if cfg.planner == "policy" and not cfg.checkpoint:
         raise ConfigError("planner 'policy' needs checkpoint: <policy.pt> (train one with: safenav train CONFIG)")
     out = Path(out or cfg.output_dir)
@@ -161,8 +133,9 @@ def record(cfg: RecordConfig, out: str | Path | None = None) -> dict:
             rate = frames / max(time.perf_counter() - t0, 1e-9)
             bar.update(task, advance=len(results), description=f"record {cfg.name} ({rate:.1f} frames/s)")
 
-        if jobs:
-            (_run_ray if cfg.executor == "ray" else _run_local)(cfg, jobs, out, on_done)
+        cfg_json = cfg.model_dump(mode="json")
+        args = [(cfg_json, scene, eps, str(out)) for scene, eps in jobs]
+        run_jobs(record_job, args, on_done, cfg.workers, cfg.executor, cfg.ray_address)
     seconds = time.perf_counter() - t0
     from toolkit.record.manifest import write_card, write_manifest
 

@@ -1,0 +1,144 @@
+"""Evaluation: metric functions by hand, tables equal to the per-episode CSV, reproducibility, clear errors."""
+
+import csv
+import json
+import shutil
+
+import pytest
+
+from toolkit.config import load_yaml_model, validate_model
+from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.errors import DataError
+from toolkit.evaluation.config import EvalConfig
+from toolkit.evaluation.report import aggregate
+from toolkit.evaluation.run import evaluate, jittered, trial_seed
+from toolkit.metrics.navigation import spl
+
+TINY = """name: tiny
+seed: 5
+output_dir: {out}
+scenes:
+  apartment: {{size_x: [6, 7], size_y: [5, 6], rooms: [3, 3]}}
+featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
+episodes: {{min_geodesic: 1.0, max_geodesic: 2.5}}
+splits:
+  test: {{scenes: 1, episodes_per_scene: 2}}
+"""
+
+
+def test_spl_by_hand():
+    assert spl(True, 4.0, 5.0) == pytest.approx(0.8)
+    assert spl(True, 4.0, 3.0) == 1.0  # a path shorter than the geodesic cannot score above 1
+    assert spl(False, 4.0, 4.0) == 0.0  # failures score 0
+    with pytest.raises(ValueError, match="geodesic"):
+        spl(True, 0.0, 1.0)
+
+
+def _row(outcome, spl_value=0.0, steps=10, modes=None):
+    return {
+        "outcome": outcome,
+        "success": outcome == "success",
+        "spl": spl_value,
+        "ate_cm": 2.0,
+        "steps": steps,
+        "mode_steps": modes or {},
+    }
+
+
+def test_aggregate_by_hand():
+    rows = [
+        _row("success", 0.8, modes={"normal": 6, "collision_avoidance": 2}),
+        _row("success", 0.6, modes={"normal": 2}),
+        _row("collision"),
+        _row("tracking_failure", steps=30),
+    ]
+    a = aggregate(rows)
+    assert a["success_rate"] == 0.5 and a["spl"] == pytest.approx(0.35)
+    assert a["collision_rate"] == 0.25 and a["tracking_failure_rate"] == 0.25 and a["timeout_rate"] == 0.0
+    assert a["steps"] == 15.0 and a["mode_share"] == {"collision_avoidance": 0.2, "normal": 0.8}
+
+
+def test_trial_seeds_are_distinct_and_the_jitter_is_bounded():
+    from toolkit.episodes.episode import EpisodeInfo, Goal, PointNavEpisode
+
+    ep = PointNavEpisode(
+        episode_id="e",
+        scene_id="s",
+        start_position=(0, 0, 0),
+        start_rotation=(0, 0, 0, 1),
+        goals=[Goal(position=(1, 0, 0))],
+        info=EpisodeInfo(geodesic_distance=1, euclidean_distance=1),
+    )
+    seeds = {trial_seed(0, "e", k) for k in range(5)}
+    assert len(seeds) == 5
+    yaws = [jittered(ep, s, 5.0).start_yaw for s in seeds]
+    assert all(abs(y) <= 0.0873 for y in yaws) and len(set(yaws)) == 5
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    (root / "tiny.yaml").write_text(TINY.format(out=root / "data"))
+    return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
+
+
+def _cfg(dataset, results, **kw):
+    return validate_model(
+        {
+            "name": "tiny",
+            "dataset": str(dataset),
+            "trials": 2,
+            "results_dir": str(results),
+            "methods": [{"name": "DWA", "planner": "dwa"}, {"name": "Oracle", "planner": "oracle"}],
+            "compare": [["DWA", "Oracle"]],
+            "env": {"max_episode_steps": 15},
+            "stack": {"pose": "ground_truth"},
+            "workers": 1,
+            "figure_episodes": 1,
+            "rerun_episodes": 0,
+            **kw,
+        },
+        EvalConfig,
+    )
+
+
+@pytest.mark.slow
+def test_tables_equal_the_csv_and_a_rerun_is_identical(dataset, tmp_path):
+    results = evaluate(_cfg(dataset, tmp_path))
+    out = tmp_path / "tiny"
+    rows = list(csv.DictReader((out / "episodes.csv").open()))
+    assert len(rows) == 2 * 2 * 2  # methods x episodes x trials
+    for method in ("DWA", "Oracle"):
+        mine = [r for r in rows if r["method"] == method]
+        agg = results["methods"][method]
+        assert agg["success_rate"] == pytest.approx(sum(r["success"] == "True" for r in mine) / len(mine))
+        assert agg["spl"] == pytest.approx(sum(float(r["spl"]) for r in mine) / len(mine), abs=1e-4)
+        assert agg["collision_rate"] == pytest.approx(sum(r["outcome"] == "collision" for r in mine) / len(mine))
+    md = (out / "results.md").read_text()
+    assert "Table 3: DWA vs Oracle" in md and "| Total |" in md
+    assert (out / "figures" / "metrics_per_scene.png").is_file()
+    assert list((out / "figures").glob("trajectories_*.png"))
+    first = (out / "results.json").read_text()
+    shutil.rmtree(out / "parts")
+    evaluate(_cfg(dataset, tmp_path))
+    assert (out / "results.json").read_text() == first
+    assert json.loads(first)["trials"] == 2
+
+
+def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, tmp_path):
+    cfg = _cfg(
+        dataset,
+        tmp_path,
+        methods=[
+            {
+                "name": "Safe-Nav",
+                "planner": "policy",
+                "checkpoint": str(tmp_path / "nope.pt"),
+                "train_config": "policies/safenav.yaml",
+            }
+        ],
+    )
+    with pytest.raises(
+        DataError, match=r"nope\.pt does not exist; train it with `safenav train policies/safenav\.yaml`"
+    ):
+        evaluate(cfg)

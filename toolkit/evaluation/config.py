@@ -1,0 +1,57 @@
+"""The evaluation config (``evaluation/<name>.yaml``)."""
+
+from __future__ import annotations
+
+from pydantic import Field, model_validator
+
+from toolkit.config import StrictModel
+from toolkit.errors import ConfigError
+from toolkit.planning.dwa import DWAConfig
+from toolkit.planning.stack import StackConfig
+from toolkit.sim.env import EnvConfig
+
+
+class MethodConfig(StrictModel):
+    name: str = Field(description="the row label, e.g. Safe-Nav")
+    planner: str = Field(pattern="^(dwa|oracle|random|policy)$")
+    checkpoint: str | None = Field(None, description="planner policy: policy.pt")
+    train_config: str | None = Field(None, description="the training config that makes the checkpoint (for errors)")
+    deterministic: bool = Field(False, description="policies: most likely action instead of sampling")
+    learning: bool = Field(False, description="list the method in Table 2 (learning methods)")
+    dwa: DWAConfig = DWAConfig()
+
+
+class EvalConfig(StrictModel):
+    name: str = Field(description="outputs go to <results_dir>/<name>/")
+    dataset: str
+    split: str = "test"
+    episodes_per_scene: int | None = Field(None, ge=1, description="the first N episodes of each scene")
+    trials: int = Field(5, ge=1, description="runs of every episode, each with its own recorded seed")
+    seed: int = 0
+    start_yaw_jitter_deg: float = Field(
+        5.0, ge=0, description="each trial turns the start heading by a seeded offset within +-this (all methods alike)"
+    )
+    methods: list[MethodConfig]
+    compare: list[tuple[str, str]] = Field(
+        [("DWA", "Safe-Nav"), ("Baseline", "Safe-Nav")], description="per-scene tables (paper Tables 3 and 4)"
+    )
+    env: EnvConfig = EnvConfig()
+    stack: StackConfig = StackConfig()
+    workers: int = Field(2, ge=1)
+    executor: str = Field("local", pattern="^(local|ray)$")
+    ray_address: str | None = None
+    results_dir: str = "evaluation/results"
+    figure_episodes: int = Field(2, ge=0, description="episodes drawn with every method's trajectory")
+    rerun_episodes: int = Field(1, ge=0, description="episodes (trial 0) recorded for `safenav view`")
+
+    @model_validator(mode="after")
+    def _names(self) -> EvalConfig:
+        names = [m.name for m in self.methods]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"method names must be unique, got {names}")
+        return self
+
+    def comparisons(self) -> list[tuple[str, str]]:
+        """The ``compare`` pairs whose two methods are both evaluated."""
+        names = {m.name for m in self.methods}
+        return [c for c in self.compare if c[0] in names and c[1] in names]

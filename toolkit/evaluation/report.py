@@ -1,0 +1,233 @@
+"""Evaluation outputs: metrics, the paper-shaped tables, the per-episode CSV and the figures.
+
+Metrics (paper "Evaluation metrics", computed against ground truth): success = the goal reached
+within 0.2 m without a collision or a tracking failure; SPL (eq. 25) with l the geodesic distance on
+the ground-truth map and p the path actually driven; CR and TFR = the shares of runs that ended in a
+collision / a tracking failure. All are means over episodes x trials.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from toolkit.io import atomic_write_bytes, atomic_write_text
+
+MODE_COLORS = {  # BGR-free matplotlib colours, as in the paper's Figs. 9-13
+    "normal": "tab:blue",
+    "collision_avoidance": "tab:green",
+    "tracking_failure_avoidance": "magenta",
+    "": "tab:red",
+}
+CSV_FIELDS = [
+    "method",
+    "scene",
+    "episode_id",
+    "trial",
+    "seed",
+    "outcome",
+    "success",
+    "spl",
+    "path_length",
+    "geodesic_distance",
+    "steps",
+    "lost_frames",
+    "ate_cm",
+    "mode_steps",
+    "pose_source",
+]
+
+
+def aggregate(rows: list[dict]) -> dict:
+    """SR, SPL, CR, TFR, mean ATE, steps and mode shares of some runs."""
+    n = len(rows)
+    if n == 0:
+        return {"runs": 0}
+    modes: dict[str, int] = defaultdict(int)
+    for r in rows:
+        for k, v in r["mode_steps"].items():
+            modes[k] += v
+    total_mode = sum(modes.values())
+    return {
+        "runs": n,
+        "success_rate": round(sum(r["success"] for r in rows) / n, 4),
+        "spl": round(sum(r["spl"] for r in rows) / n, 4),
+        "collision_rate": round(sum(r["outcome"] == "collision" for r in rows) / n, 4),
+        "tracking_failure_rate": round(sum(r["outcome"] == "tracking_failure" for r in rows) / n, 4),
+        "timeout_rate": round(sum(r["outcome"] == "timeout" for r in rows) / n, 4),
+        "ate_cm": round(float(np.mean([r["ate_cm"] for r in rows])), 2),
+        "steps": round(float(np.mean([r["steps"] for r in rows])), 1),
+        "mode_share": {k: round(v / total_mode, 4) for k, v in sorted(modes.items())} if total_mode else {},
+    }
+
+
+def _table(header: list[str], body: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in body]
+    return "\n".join(lines) + "\n"
+
+
+def _f(x: float) -> str:
+    return f"{x:.2f}"
+
+
+def markdown(cfg, results: dict, digests: dict) -> str:
+    methods = results["methods"]
+    scenes = results["scenes"]
+    n_eps = results["episodes"]
+    head = [
+        f"# Evaluation `{cfg.name}`\n",
+        f"Split `{cfg.split}` of `{cfg.dataset}`: {len(scenes)} scenes, {n_eps} episodes, {cfg.trials} trials each "
+        f"(seeded start-heading offsets within +-{cfg.start_yaw_jitter_deg} deg, the same for every method). "
+        f"Pose and tracking failure: {results['pose_source']}. Success = goal within 0.2 m with no collision and "
+        "no tracking failure; SPL = eq. 25 with the ground-truth geodesic; CR / TFR = share of runs ending so.\n",
+    ]
+    if digests:
+        head.append("Checkpoints: " + ", ".join(f"{k} `{v}`" for k, v in digests.items()) + ".\n")
+    learning = [m.name for m in cfg.methods if m.learning]
+    parts = head
+    if learning:
+        body = [
+            [m, _f(methods[m]["success_rate"]), _f(methods[m]["spl"]), _f(methods[m]["collision_rate"])]
+            for m in learning
+        ]
+        parts += ["## Table 2: learning methods\n", _table(["Method", "SR", "SPL", "CR"], body)]
+    for k, (a, b) in enumerate(cfg.comparisons()):
+        body = []
+        for s in scenes + ["Total"]:
+            row = [s]
+            for m in (a, b):
+                agg = methods[m] if s == "Total" else results["per_scene"][m][s]
+                row += [_f(agg[x]) for x in ("success_rate", "spl", "collision_rate", "tracking_failure_rate")]
+            body.append(row)
+        hdr = ["Scene"] + [f"{m} {x}" for m in (a, b) for x in ("SR", "SPL", "CR", "TFR")]
+        parts += [f"## Table {3 + k}: {a} vs {b} per scene\n", _table(hdr, body)]
+    body = [
+        [
+            m,
+            _f(v["success_rate"]),
+            _f(v["spl"]),
+            _f(v["collision_rate"]),
+            _f(v["tracking_failure_rate"]),
+            _f(v["timeout_rate"]),
+            f"{v['ate_cm']:.1f}",
+            v["steps"],
+            " ".join(f"{k[:2]}:{s:.2f}" for k, s in v["mode_share"].items()) or "-",
+        ]
+        for m, v in methods.items()
+    ]
+    hdr = ["Method", "SR", "SPL", "CR", "TFR", "timeout", "ATE cm", "steps", "mode share"]
+    parts += ["## All methods\n", _table(hdr, body)]
+    return "\n".join(parts)
+
+
+def _bar_charts(results: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods, scenes = list(results["methods"]), results["scenes"]
+    keys = [("success_rate", "SR"), ("spl", "SPL"), ("collision_rate", "CR"), ("tracking_failure_rate", "TFR")]
+    fig, axes = plt.subplots(1, 4, figsize=(16, 3.5))
+    x = np.arange(len(scenes))
+    w = 0.8 / max(len(methods), 1)
+    for ax, (k, title) in zip(axes, keys, strict=True):
+        for i, m in enumerate(methods):
+            ax.bar(x + i * w, [results["per_scene"][m][s][k] for s in scenes], w, label=m)
+        ax.set_xticks(x + w * (len(methods) - 1) / 2, scenes, rotation=30, fontsize=7)
+        ax.set_ylim(0, 1)
+        ax.set_title(title)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _save(fig, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _trajectory_figure(rows: list[dict], scene_dir: Path, episode_id: str, path: Path) -> None:
+    """Every method's trial-0 path on the ground-truth map; a mode policy's path coloured by mode."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from toolkit.scenes.occupancy import OccupancyGrid
+
+    grid = OccupancyGrid.load(scene_dir / "gt_map")
+    runs = [r for r in rows if r["episode_id"] == episode_id and r["trial"] == 0]
+    fig, axes = plt.subplots(1, len(runs), figsize=(4 * len(runs), 4), squeeze=False)
+    ext = [grid.origin[0], grid.origin[0] + grid.shape[1] * grid.resolution]
+    ext += [grid.origin[1], grid.origin[1] + grid.shape[0] * grid.resolution]
+    for ax, r in zip(axes[0], runs, strict=True):
+        ax.imshow(grid.occupied, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=1.5)
+        xy = np.array(r["trajectory"])
+        if len(xy) > 1:
+            for k in range(len(xy) - 1):
+                ax.plot(xy[k : k + 2, 0], xy[k : k + 2, 1], color=MODE_COLORS.get(r["modes"][k], "tab:red"), lw=2)
+            ax.plot(*xy[0], "ko", ms=5)
+        ax.plot(*r["goal"], "*", color="gold", ms=12, mec="k")
+        ax.set_title(f"{r['method']}: {r['outcome']}", fontsize=9)
+        ax.set_xticks([])
+        ax.set_yticks([])
+    fig.suptitle(
+        f"{episode_id} (blue normal, green collision avoidance, magenta tracking-failure avoidance)", fontsize=9
+    )
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: dict, timing: dict) -> dict:
+    rows = sorted(
+        rows, key=lambda r: ([m.name for m in cfg.methods].index(r["method"]), r["scene"], r["episode_id"], r["trial"])
+    )
+    scenes = sorted({r["scene"] for r in rows})
+    by_method: dict[str, list] = defaultdict(list)
+    for r in rows:
+        by_method[r["method"]].append(r)
+    results = {
+        "name": cfg.name,
+        "dataset": cfg.dataset,
+        "split": cfg.split,
+        "scenes": scenes,
+        "episodes": len({r["episode_id"] for r in rows}),
+        "trials": cfg.trials,
+        "pose_source": rows[0]["pose_source"] if rows else "",
+        "checkpoints": digests,
+        "methods": {m.name: aggregate(by_method[m.name]) for m in cfg.methods},
+        "per_scene": {
+            m.name: {s: aggregate([r for r in by_method[m.name] if r["scene"] == s]) for s in scenes}
+            for m in cfg.methods
+        },
+        "config": cfg.model_dump(mode="json"),
+    }
+    results["config"].pop("workers")
+    results["config"].pop("executor")
+    atomic_write_text(out / "results.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "results.md", markdown(cfg, results, digests))
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, CSV_FIELDS, extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({**r, "mode_steps": json.dumps(r["mode_steps"], sort_keys=True)})
+    atomic_write_text(out / "episodes.csv", buf.getvalue())
+    atomic_write_text(out / "timing.json", json.dumps(timing, indent=1) + "\n")
+    figs = out / "figures"
+    if scenes:
+        _bar_charts(results, figs / "metrics_per_scene.png")
+    chosen = sorted({(r["scene"], r["episode_id"]) for r in rows})[: cfg.figure_episodes]
+    for scene, ep in chosen:
+        _trajectory_figure(rows, Path(scene_files[scene]).parent, ep, figs / f"trajectories_{ep}.png")
+    return results

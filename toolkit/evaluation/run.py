@@ -1,0 +1,215 @@
+"""``safenav eval evaluation/<name>.yaml``: every method on the same episodes and trials, against ground truth.
+
+Jobs are (method, scene, trial) with one renderer each, run on local workers or Ray; each writes its
+rows to ``parts/<method>/<scene>_t<trial>.json`` atomically, so a restarted evaluation skips finished
+jobs. Trial ``k`` of an episode uses the seed ``hash(seed, episode, k)``: it draws the start-heading
+offset (the same for every method) and the policies' action sampling. ``results.json`` depends only on
+the config, the episodes and the checkpoints, so rerunning gives identical files; wall times are
+kept apart in ``timing.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import zlib
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from toolkit.episodes.dataset import load_split
+from toolkit.episodes.episode import PointNavEpisode
+from toolkit.errors import DataError
+from toolkit.evaluation.config import EvalConfig, MethodConfig
+from toolkit.geometry import yaw_to_quat_xyzw
+from toolkit.io import atomic_write_text, sha256_file
+from toolkit.parallel import run_jobs
+from toolkit.planning.navigate import group_by_scene
+from toolkit.progress import progress
+
+
+def trial_seed(seed: int, episode_id: str, trial: int) -> int:
+    return zlib.crc32(f"{seed}/{episode_id}/{trial}".encode()) & 0x7FFFFFFF
+
+
+def jittered(ep: PointNavEpisode, seed: int, max_deg: float) -> PointNavEpisode:
+    """The episode with its start heading turned by a seeded offset in [-max_deg, max_deg]."""
+    if max_deg == 0:
+        return ep
+    offset = math.radians(np.random.default_rng(seed).uniform(-max_deg, max_deg))
+    rot = tuple(float(v) for v in yaw_to_quat_xyzw(ep.start_yaw + offset))
+    return ep.model_copy(update={"start_rotation": rot})
+
+
+def check_methods(cfg: EvalConfig) -> dict[str, str]:
+    """Checkpoint digests; a missing one fails before anything runs, naming the file and the command."""
+    from toolkit.rl.planner import read_checkpoint
+
+    digests = {}
+    for m in cfg.methods:
+        if m.planner != "policy":
+            continue
+        if not m.checkpoint:
+            raise DataError(f"method '{m.name}' (planner policy) needs checkpoint: <policy.pt>")
+        if not Path(m.checkpoint).is_file():
+            how = f"safenav train {m.train_config}" if m.train_config else "safenav train policies/<name>.yaml"
+            raise DataError(f"method '{m.name}': checkpoint {m.checkpoint} does not exist; train it with `{how}`")
+        read_checkpoint(m.checkpoint)
+        digests[m.name] = sha256_file(Path(m.checkpoint))[:16]
+    return digests
+
+
+def eval_job(cfg_json: dict, method_json: dict, scene_path: str, episodes_json: list[dict], trial: int, out: str):
+    """Run one method over some episodes of a scene for one trial; writes and returns the rows."""
+    import torch
+
+    from toolkit.metrics.trajectory import ate
+    from toolkit.planning.loop import run_episode
+    from toolkit.planning.navigate import action_mode_of, make_planner
+    from toolkit.scenes.spec import SceneSpec
+    from toolkit.sim.env import make_env
+
+    torch.set_num_threads(1)
+    cfg = EvalConfig.model_validate(cfg_json)
+    method = MethodConfig.model_validate(method_json)
+    base_eps = [PointNavEpisode.model_validate(e) for e in episodes_json]
+    seeds = [trial_seed(cfg.seed, e.episode_id, trial) for e in base_eps]
+    episodes = [jittered(e, s, cfg.start_yaw_jitter_deg) for e, s in zip(base_eps, seeds, strict=True)]
+
+    env_cfg = cfg.env.model_copy(update={"action_mode": action_mode_of(method)})
+    env = make_env(SceneSpec.load(scene_path), episodes, config=env_cfg)
+    rows = []
+    for i, (ep, seed) in enumerate(zip(episodes, seeds, strict=True)):
+        spec = SimpleNamespace(**dict(method), env=env_cfg, seed=seed)  # what make_planner reads
+        planner = make_planner(spec, env)
+        est, gt, xy, modes = [], [], [], []
+
+        def observe(rec, est=est, gt=gt, xy=xy, modes=modes):
+            est.append(rec.stack.T_map_camera(rec.perception))
+            gt.append(np.asarray(rec.info["T_world_camera"], float).reshape(4, 4))
+            T = np.asarray(rec.info["T_world_base"], float).reshape(4, 4)
+            xy.append([round(float(T[0, 3]), 3), round(float(T[1, 3]), 3)])
+            modes.append(rec.planner_info.get("mode", ""))
+
+        t0 = time.perf_counter()
+        o = run_episode(env, i, planner, cfg.stack, observer=observe)
+        err = ate(np.array(est), np.array(gt), "se3")["rmse"] if len(est) >= 3 else 0.0
+        steps_by_mode = o.extra.get("mode_steps", {})
+        rows.append(
+            {
+                "method": method.name,
+                "scene": ep.scene_id,
+                "episode_id": ep.episode_id,
+                "trial": trial,
+                "seed": seed,
+                "outcome": o.outcome,
+                "success": o.success,
+                "spl": o.spl,
+                "path_length": o.path_length,
+                "geodesic_distance": o.geodesic_distance,
+                "steps": o.steps,
+                "lost_frames": o.lost_frames,
+                "ate_cm": round(100 * err, 2),
+                "mode_steps": steps_by_mode,
+                "pose_source": o.pose_source,
+                "goal": [round(float(v), 3) for v in ep.goal.position[:2]],
+                "trajectory": xy,
+                "modes": modes,
+                "seconds": round(time.perf_counter() - t0, 2),
+            }
+        )
+    env.close()
+    path = Path(out) / "parts" / method.name / f"{Path(scene_path).parent.name}_t{trial}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, json.dumps(rows, sort_keys=True) + "\n")
+    return rows
+
+
+def evaluate(cfg: EvalConfig) -> dict:
+    """Run (or finish) the evaluation and write results.json, results.md, episodes.csv and figures."""
+    from toolkit.evaluation.report import write_report
+
+    digests = check_methods(cfg)
+    out = Path(cfg.results_dir) / cfg.name
+    out.mkdir(parents=True, exist_ok=True)
+    episodes, scenes = load_split(cfg.dataset, cfg.split)
+    by_scene = group_by_scene(episodes)
+    if cfg.episodes_per_scene:
+        by_scene = {s: eps[: cfg.episodes_per_scene] for s, eps in by_scene.items()}
+    cfg_json = cfg.model_dump(mode="json")
+    jobs, total = [], 0
+    for m in cfg.methods:
+        for scene, eps in by_scene.items():
+            for trial in range(cfg.trials):
+                total += len(eps)
+                if (out / "parts" / m.name / f"{scene}_t{trial}.json").is_file():
+                    continue
+                ep_json = [e.model_dump(mode="json") for e in eps]
+                jobs.append((cfg_json, m.model_dump(mode="json"), str(scenes[scene]), ep_json, trial, str(out)))
+    t0 = time.perf_counter()
+    done_now = 0
+    with progress() as bar:
+        task = bar.add_task(f"eval {cfg.name}", total=total, completed=total - sum(len(j[3]) for j in jobs))
+
+        def on_done(rows):
+            nonlocal done_now
+            done_now += len(rows)
+            bar.advance(task, len(rows))
+
+        run_jobs(eval_job, jobs, on_done, cfg.workers, cfg.executor, cfg.ray_address)
+    rows = []
+    for m in cfg.methods:
+        for scene in by_scene:
+            for trial in range(cfg.trials):
+                rows += json.loads((out / "parts" / m.name / f"{scene}_t{trial}.json").read_text())
+    timing = {"seconds_this_run": round(time.perf_counter() - t0, 1), "episodes_run_now": done_now}
+    results = write_report(cfg, rows, digests, out, scenes, timing)
+    record_views(cfg, by_scene, scenes, out)
+    return results
+
+
+def record_views(cfg: EvalConfig, by_scene: dict, scenes: dict, out: Path) -> list[Path]:
+    """Rerun recordings (trial 0) of the first ``rerun_episodes`` episodes for the last compared method
+    (Safe-Nav in the default config), viewable with ``safenav view``."""
+    from toolkit.record.recorder import RecordConfig, prepared, record_job
+    from toolkit.viz.rerun_log import log_episode
+
+    if cfg.rerun_episodes == 0:
+        return []
+    name = cfg.comparisons()[0][1] if cfg.comparisons() else cfg.methods[0].name
+    m = next(x for x in cfg.methods if x.name == name)
+    target = out / "recordings" / m.name
+    done = []
+    for scene, eps in by_scene.items():
+        for ep in eps[: cfg.rerun_episodes - len(done)]:
+            folder = target / "episodes" / ep.episode_id
+            if not (folder / "episode.rrd").is_file():
+                seed = trial_seed(cfg.seed, ep.episode_id, 0)
+                rc = RecordConfig(
+                    name=f"{cfg.name}-{m.name}",
+                    dataset=cfg.dataset,
+                    split=cfg.split,
+                    output_dir=str(target),
+                    planner=m.planner,
+                    checkpoint=m.checkpoint,
+                    deterministic=m.deterministic,
+                    seed=seed,
+                    slam=cfg.stack.pose == "slam",
+                    env=cfg.env,
+                    stack=cfg.stack,
+                    dwa=m.dwa,
+                )
+                episode = jittered(ep, seed, cfg.start_yaw_jitter_deg)
+                record_job(
+                    prepared(rc).model_dump(mode="json"),
+                    str(scenes[scene]),
+                    [episode.model_dump(mode="json")],
+                    str(target),
+                )
+                log_episode(folder, save=folder / "episode.rrd")
+            done.append(folder / "episode.rrd")
+        if len(done) >= cfg.rerun_episodes:
+            break
+    return done

@@ -1,0 +1,49 @@
+"""Run independent jobs on local worker processes or as Ray tasks, with one callback per finished job.
+
+Jobs are ``(args tuple)`` for a top-level function (picklable, importable by a fresh interpreter).
+``workers == 1`` runs them in this process (easy to debug and to kill); local workers are spawned
+interpreters (no renderer state is inherited); ``executor="ray"`` submits the same function as Ray
+tasks to ``ray_address`` (or a local Ray started here).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from toolkit.errors import ConfigError
+
+
+def run_jobs(
+    fn: Callable[..., Any],
+    jobs: Sequence[tuple],
+    on_done: Callable[[Any], None],
+    workers: int = 1,
+    executor: str = "local",
+    ray_address: str | None = None,
+) -> None:
+    if not jobs:
+        return
+    if executor == "ray":
+        try:
+            import ray
+        except ImportError as e:
+            raise ConfigError("executor 'ray' needs Ray: pip install -e '.[ray]'") from e
+        if not ray.is_initialized():
+            ray.init(address=ray_address, num_cpus=None if ray_address else workers, log_to_driver=False)
+        task = ray.remote(num_cpus=1)(fn)
+        refs = [task.remote(*args) for args in jobs]
+        while refs:
+            ready, refs = ray.wait(refs, num_returns=1)
+            on_done(ray.get(ready[0]))
+        return
+    if workers == 1:
+        for args in jobs:
+            on_done(fn(*args))
+        return
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers, maxtasksperchild=1) as pool:
+        pending = [pool.apply_async(fn, args) for args in jobs]
+        for res in pending:
+            on_done(res.get())
