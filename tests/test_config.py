@@ -46,3 +46,29 @@ def test_overrides_apply_and_validate(tmp_path):
     assert cfg.robot.radius == 0.2
     with pytest.raises(ConfigError, match="robot.radius"):
         load_yaml_model(p, DatasetConfig, dict([parse_override("robot.radius=-1")]))
+
+
+def test_every_shipped_config_validates():
+    from pathlib import Path
+
+    from toolkit.episodes.dataset import DatasetConfig
+    from toolkit.evaluation.config import EvalConfig
+    from toolkit.planning.navigate import NavigateConfig
+    from toolkit.record.recorder import RecordConfig
+    from toolkit.rl.train import TrainConfig
+
+    root = Path(__file__).parents[1]
+    checked = 0
+    for path in sorted(root.glob("*/*.yaml")):
+        folder = path.parent.name
+        if folder == "policies":
+            model = TrainConfig
+        elif folder == "evaluation":
+            model = NavigateConfig if path.stem.startswith("navigate") else EvalConfig
+        elif folder == "datasets":
+            model = RecordConfig if path.stem.startswith("record") else DatasetConfig
+        else:
+            continue
+        assert load_yaml_model(path, model), path
+        checked += 1
+    assert checked >= 12

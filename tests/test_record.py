@@ -162,3 +162,10 @@ def test_view_saves_a_rerun_recording(recorded, tmp_path):
     msg = view(recorded, save=tmp_path / "ep.rrd")
     assert (tmp_path / "ep.rrd").stat().st_size > 10_000 and "wrote" in msg
     assert Path(tmp_path / "ep.rrd").read_bytes()[:4] == b"RRF2"
+
+
+def test_docs_list_every_frames_column():
+    from toolkit.record.frames import COLUMNS
+
+    doc = (Path(__file__).parents[1] / "docs" / "datasets.md").read_text()
+    assert all(f"`{name}`" in doc for name, _, _ in COLUMNS)

@@ -120,3 +120,25 @@ def test_missing_init_checkpoint_names_the_training_command(trivial, tmp_path):
 
     with pytest.raises(DataError, match="safenav train"):
         Trainer(_cfg(trivial, tmp_path, 1, init_from=str(tmp_path / "runs/normal/policy.pt")))
+
+
+@pytest.mark.slow
+def test_dd_ppo_with_torchrun_updates_in_lockstep_and_stops_together(trivial, tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import yaml
+
+    cfg = _cfg(trivial, tmp_path, 2).model_dump(mode="json")
+    cfg["name"] = "e2e"
+    cfg["phases"] = [{"name": "e2e", "tasks": 2, "act": ["end_to_end"], "learn": ["end_to_end"]}]
+    cfg["ppo"]["reward_scale"] = 1.0
+    (tmp_path / "e2e.yaml").write_text(yaml.safe_dump(cfg))
+    torchrun = Path(sys.executable).parent / "torchrun"
+    cmd = [str(torchrun), "--nproc_per_node", "2", "-m", "toolkit.cli", "train", str(tmp_path / "e2e.yaml")]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads((tmp_path / "e2e" / "summary.json").read_text())
+    assert summary["processes"] == 2 and summary["updates"]["end_to_end"] >= 1
+    assert set(load_policy_planner(tmp_path / "e2e" / "policy.pt").networks) == {Mode.END_TO_END}

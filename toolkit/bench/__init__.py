@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import plan, ppo, render, slam
+from toolkit.bench import plan, ppo, record, render, slam, train
 
 BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "render": render.run,
     "slam": slam.run,
     "plan": plan.run,
     "ppo-cartpole": ppo.run,
+    "train": train.run,
+    "record": record.run,
 }
 
 
@@ -20,3 +22,5 @@ def add_bench_parsers(sub) -> None:
     slam.add_parser(sub)
     plan.add_parser(sub)
     ppo.add_parser(sub)
+    train.add_parser(sub)
+    record.add_parser(sub)

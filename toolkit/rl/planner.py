@@ -90,6 +90,7 @@ class PolicyPlanner(LocalPlanner):
         self.learners = learners or {}
         self.buffers = {m: RolloutBuffer() for m in self.learners}
         self.on_update = on_update
+        self.frozen = False  # True: keep acting (and sampling), never update again
         self.end_to_end = Mode.END_TO_END in cfg.modes
         self.waypoint_hold = 10**9 if self.end_to_end else cfg.k
         self.waypoint_radius = 0.0 if self.end_to_end else cfg.rewards.d_wp
@@ -154,7 +155,8 @@ class PolicyPlanner(LocalPlanner):
         if prev is not None and prev.mode != mode and prev.mode in self.buffers:
             self.buffers[prev.mode].cut_last(self._value(prev.mode, self._inputs(prev.mode, inp.obs, p, target)))
         buf = self.buffers.get(mode)
-        if buf is not None and len(buf) >= self.learners[mode].cfg.rollout_steps and not buf.open:
+        full = buf is not None and len(buf) >= self.learners[mode].cfg.rollout_steps and not buf.open
+        if full and not self.frozen:
             stats = self.learners[mode].update_from_buffer(buf, self._value(mode, x))
             if self.on_update is not None:
                 self.on_update(mode, stats)

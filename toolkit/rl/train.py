@@ -135,9 +135,51 @@ class Trainer:
             self.policy_cfg, nets, deterministic=False, seed=cfg.seed + self.rank, on_update=self._on_update
         )
         self.task = 0
+        self.stopped = False  # DD-PPO: every process has finished its share of the tasks
+        self._setup_distributed(learned)
         self.updates: list[dict] = []
         self._writer = None
         self._envs: dict[str, object] = {}
+
+    # ---- DD-PPO --------------------------------------------------------------------------------------
+    @property
+    def distributed(self) -> bool:
+        return self.world > 1
+
+    def _setup_distributed(self, learned: tuple[Mode, ...]) -> None:
+        """Under ``torchrun``: gloo process group, one learning mode, identical initial weights.
+
+        Each process runs its own share of the tasks (its own task sequence) and the gradients of every
+        mini-batch are averaged (:mod:`toolkit.rl.ppo`), so updates happen in lockstep; after each update
+        the processes agree whether all have finished their share, and then stop together."""
+        if not self.distributed:
+            return
+        import torch.distributed as dist
+
+        if len(self.cfg.phases) != 1 or len(learned) != 1:
+            raise ConfigError(
+                "DD-PPO (torchrun) needs one phase with one learning mode: the buffers of several modes fill at "
+                "different rates on each process, so their updates could not run in lockstep"
+            )
+        if not dist.is_initialized():
+            dist.init_process_group("gloo")
+        for net in self.planner.networks.values():
+            for p in net.parameters():
+                dist.broadcast(p.data, 0)
+
+    @property
+    def share(self) -> int:
+        """Tasks this process runs (all of them without DD-PPO)."""
+        return -(-self.total_tasks // self.world)
+
+    def _agree_to_stop(self) -> None:
+        import torch.distributed as dist
+
+        flag = torch.tensor([1 if self.task >= self.share else 0])
+        dist.all_reduce(flag, op=dist.ReduceOp.MIN)
+        if flag.item() == 1:
+            self.stopped = True
+            self.planner.frozen = True  # no more updates: they would wait for processes that stopped
 
     # ---- bookkeeping -----------------------------------------------------------------------------
     @property
@@ -174,6 +216,8 @@ class Trainer:
     def _on_update(self, mode: Mode, stats: dict) -> None:
         row = {"task": self.task, "mode": mode.value, **{k: round(v, 5) for k, v in stats.items()}}
         self.updates.append(row)
+        if self.distributed:
+            self._agree_to_stop()
         if self.rank == 0:
             with open(self.out / "updates.jsonl", "a") as f:
                 f.write(json.dumps(row) + "\n")
@@ -240,7 +284,8 @@ class Trainer:
         self.planner.generator.set_state(st["sample_rng"])
         self.task = int(st["task"])
         rows = self._rows()[: self.task]  # tasks after the checkpoint are redone
-        atomic_write_text(self.out / "tasks.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+        if self.rank == 0:
+            atomic_write_text(self.out / "tasks.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
         return True
 
     def _rows(self) -> list[dict]:
@@ -251,13 +296,16 @@ class Trainer:
     def run(self) -> dict:
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "checkpoints").mkdir(exist_ok=True)
-        atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False))
+        if self.rank == 0:
+            atomic_write_text(
+                self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False)
+            )
         resumed = self.resume()
         phase = None
         t0, steps = time.perf_counter(), 0
         with progress() as bar:
-            job = bar.add_task(f"train {self.cfg.name}", total=self.total_tasks, completed=self.task)
-            while self.task < self.total_tasks:
+            job = bar.add_task(f"train {self.cfg.name}", total=self.share, completed=self.task)
+            while self.task < self.share or (self.distributed and not self.stopped):
                 ph, start = self.phase_at(self.task)
                 if ph is not phase:
                     phase = ph
@@ -275,8 +323,9 @@ class Trainer:
                     "steps": outcome.steps,
                     **outcome.extra,
                 }
-                with open(self.out / "tasks.jsonl", "a") as f:
-                    f.write(json.dumps(row) + "\n")
+                if self.rank == 0:
+                    with open(self.out / "tasks.jsonl", "a") as f:
+                        f.write(json.dumps(row) + "\n")
                 if self.writer is not None:
                     for k in ("success", "collision", "tracking_failure"):
                         self.writer.add_scalar(f"tasks/{k}", float(outcome.outcome == k), self.task)
@@ -285,7 +334,8 @@ class Trainer:
                 bar.update(
                     job, completed=self.task, description=f"train {self.cfg.name} [{ph.name}] {rate:.1f} steps/s"
                 )
-                self.save()
+                if self.rank == 0:
+                    self.save()
         for env in self._envs.values():
             env.close()
         rows = self._rows()
@@ -298,8 +348,10 @@ class Trainer:
             "last50_success_rate": round(np.mean([r["outcome"] == "success" for r in last]), 3) if last else 0.0,
             "updates": {m.value: lr.updates for m, lr in self.learners.items()},
             "pose_source": self._meta()["pose_source"],
+            "processes": self.world,
         }
-        atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=1) + "\n")
+        if self.rank == 0:
+            atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=1) + "\n")
         if self._writer is not None:
             self._writer.close()
         return summary
