@@ -29,3 +29,46 @@ def episode_at(
 @pytest.fixture
 def room() -> SceneSpec:
     return box_room()
+
+
+TINY_DATASET = """name: tiny
+seed: {seed}
+output_dir: {out}
+scenes:
+  apartment: {{size_x: {size_x}, size_y: {size_y}, rooms: [{rooms}, {rooms}]}}
+  furniture: {{density: {furniture}}}
+featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
+episodes: {{min_geodesic: 1.0, max_geodesic: {max_geodesic}}}
+splits:
+  {split}: {{scenes: 1, episodes_per_scene: {episodes}}}
+"""
+
+
+def make_tiny_dataset(
+    root,
+    seed: int = 4,
+    max_geodesic: float = 4.0,
+    episodes: int = 2,
+    split: str = "test",
+    rooms: int = 3,
+    furniture: float = 0.18,
+    size_x=(6, 7),
+    size_y=(5, 6),
+):
+    """A one-scene textured dataset generated under ``root`` (for the end-to-end tests)."""
+    from toolkit.config import load_yaml_model
+    from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+
+    text = TINY_DATASET.format(
+        seed=seed,
+        out=root / "data",
+        size_x=list(size_x),
+        size_y=list(size_y),
+        rooms=rooms,
+        furniture=furniture,
+        max_geodesic=max_geodesic,
+        split=split,
+        episodes=episodes,
+    )
+    (root / "tiny.yaml").write_text(text)
+    return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))

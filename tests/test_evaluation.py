@@ -5,25 +5,14 @@ import json
 import shutil
 
 import pytest
+from conftest import make_tiny_dataset
 
-from toolkit.config import load_yaml_model, validate_model
-from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.config import validate_model
 from toolkit.errors import DataError
 from toolkit.evaluation.config import EvalConfig
 from toolkit.evaluation.report import aggregate
 from toolkit.evaluation.run import evaluate, jittered, trial_seed
 from toolkit.metrics.navigation import spl
-
-TINY = """name: tiny
-seed: 5
-output_dir: {out}
-scenes:
-  apartment: {{size_x: [6, 7], size_y: [5, 6], rooms: [3, 3]}}
-featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
-episodes: {{min_geodesic: 1.0, max_geodesic: 2.5}}
-splits:
-  test: {{scenes: 1, episodes_per_scene: 2}}
-"""
 
 
 def test_spl_by_hand():
@@ -77,9 +66,7 @@ def test_trial_seeds_are_distinct_and_the_jitter_is_bounded():
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("eval")
-    (root / "tiny.yaml").write_text(TINY.format(out=root / "data"))
-    return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
+    return make_tiny_dataset(tmp_path_factory.mktemp("eval"), seed=5, max_geodesic=2.5)
 
 
 def _cfg(dataset, results, **kw):

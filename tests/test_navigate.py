@@ -3,31 +3,18 @@
 import json
 
 import pytest
+from conftest import make_tiny_dataset
 
-from toolkit.config import load_yaml_model, validate_model
-from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.config import validate_model
 from toolkit.errors import ConfigError
 from toolkit.planning.navigate import NavigateConfig, navigate
 
 pytestmark = pytest.mark.slow
 
-TINY = """name: tiny
-seed: 4
-output_dir: {out}
-scenes:
-  apartment: {{size_x: [6, 7], size_y: [5, 6], rooms: [3, 3]}}
-featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
-episodes: {{min_geodesic: 1.0, max_geodesic: 4.0}}
-splits:
-  test: {{scenes: 1, episodes_per_scene: 2}}
-"""
-
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("nav")
-    (root / "tiny.yaml").write_text(TINY.format(out=root / "data"))
-    return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
+    return make_tiny_dataset(tmp_path_factory.mktemp("nav"))
 
 
 @pytest.mark.parametrize("planner,mode", [("oracle", "discrete"), ("dwa", "velocity")])

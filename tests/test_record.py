@@ -11,9 +11,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
+from conftest import make_tiny_dataset
 
-from toolkit.config import load_yaml_model, validate_model
-from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.config import validate_model
 from toolkit.record.frames import SCHEMA
 from toolkit.record.manifest import verify
 from toolkit.record.reader import FrameDataset, RecordedDataset
@@ -21,23 +21,10 @@ from toolkit.record.recorder import RecordConfig, record
 
 pytestmark = pytest.mark.slow
 
-TINY = """name: tiny
-seed: 4
-output_dir: {out}
-scenes:
-  apartment: {{size_x: [6, 7], size_y: [5, 6], rooms: [3, 3]}}
-featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
-episodes: {{min_geodesic: 1.0, max_geodesic: 3.0}}
-splits:
-  test: {{scenes: 1, episodes_per_scene: 2}}
-"""
-
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    root = tmp_path_factory.mktemp("rec")
-    (root / "tiny.yaml").write_text(TINY.format(out=root / "data"))
-    return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
+    return make_tiny_dataset(tmp_path_factory.mktemp("rec"), max_geodesic=3.0)
 
 
 def _cfg(dataset, out, **kw) -> dict:

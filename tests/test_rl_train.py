@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 import torch
+from conftest import make_tiny_dataset
 
-from toolkit.config import load_yaml_model, validate_model
-from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.config import validate_model
 from toolkit.errors import ConfigError
 from toolkit.rl.modes import Mode
 from toolkit.rl.networks import ModeNetwork, NetworkConfig
@@ -15,18 +15,6 @@ from toolkit.rl.observations import batch
 from toolkit.rl.planner import load_policy_planner
 from toolkit.rl.ppo import PPOConfig, PPOLearner, RolloutBuffer
 from toolkit.rl.train import TrainConfig, Trainer, train
-
-TRIVIAL = """name: trivial
-seed: 4
-output_dir: {out}
-scenes:
-  apartment: {{size_x: [5, 5.5], size_y: [4, 4.5], rooms: [1, 1]}}
-  furniture: {{density: 0.0}}
-featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
-episodes: {{min_geodesic: 1.0, max_geodesic: 2.5}}
-splits:
-  train: {{scenes: 1, episodes_per_scene: 8}}
-"""
 
 
 def test_ppo_and_the_normal_network_learn_to_turn_towards_the_waypoint():
@@ -62,8 +50,9 @@ def test_ppo_and_the_normal_network_learn_to_turn_towards_the_waypoint():
 @pytest.fixture(scope="module")
 def trivial(tmp_path_factory):
     root = tmp_path_factory.mktemp("trivial")
-    (root / "d.yaml").write_text(TRIVIAL.format(out=root / "data"))
-    return generate_dataset(load_yaml_model(root / "d.yaml", DatasetConfig))
+    return make_tiny_dataset(
+        root, max_geodesic=2.5, episodes=8, split="train", rooms=1, furniture=0.0, size_x=(5, 5.5), size_y=(4, 4.5)
+    )
 
 
 def _cfg(dataset, runs, tasks: int, **kw) -> TrainConfig:
