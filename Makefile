@@ -10,6 +10,7 @@ setup:
 demo: setup
 	$(BIN)/safenav generate datasets/demo.yaml
 	$(BIN)/safenav demo --dataset data/demo --out out/demo
+	$(BIN)/safenav eval evaluation/demo.yaml
 
 test: setup
 	$(BIN)/python -m pytest -q
@@ -21,7 +22,8 @@ lint: setup
 	$(BIN)/ruff check toolkit tests && $(BIN)/ruff format --check toolkit tests
 
 bench: setup
-	$(BIN)/safenav bench render
+	$(BIN)/safenav generate datasets/demo.yaml
+	@for b in render slam plan train record ppo-cartpole; do $(BIN)/safenav bench $$b; done
 
 clean:
 	rm -rf out data/demo .pytest_cache

@@ -122,6 +122,13 @@ class Trainer:
         networks = None
         if cfg.init_from:
             ck = read_checkpoint(cfg.init_from)
+            theirs = PolicyConfig.model_validate(ck["config"])
+            for part in ("network", "observation"):
+                if getattr(theirs, part) != getattr(cfg.policy, part):
+                    raise ConfigError(
+                        f"init_from {cfg.init_from} was trained with policy.{part} = "
+                        f"{getattr(theirs, part).model_dump()}; set the same in this config"
+                    )
             networks = networks_from_checkpoint(ck, cfg.policy)
         all_modes = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.act))
         self.policy_cfg = cfg.policy.model_copy(update={"modes": all_modes})
