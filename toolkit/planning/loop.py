@@ -25,8 +25,6 @@ from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
 from toolkit.planning.path import Waypoint
 from toolkit.planning.stack import NavStack, StackConfig
 
-OUTCOMES = ("success", "collision", "tracking_failure", "timeout")
-
 
 @dataclass
 class EpisodeOutcome:

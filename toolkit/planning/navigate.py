@@ -24,8 +24,6 @@ from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.env import EnvConfig, make_env
 from toolkit.sim.robot import Action
 
-PLANNERS = ("dwa", "oracle", "random", "policy")
-
 
 class RandomPlanner(LocalPlanner):
     """Uniformly random forward / left / right actions (seeded): a data-collection driver."""

@@ -30,8 +30,6 @@ from toolkit.record.frames import frame_row, to_table
 from toolkit.record.tum import SequenceWriter, write_trajectory
 from toolkit.slam.camera import PinholeCamera
 
-FINAL_FILES = ("frames.parquet", "episode.json")
-
 
 def temporary_folder(episodes_dir: Path, episode_id: str) -> Path:
     return episodes_dir / f".partial-{episode_id}"

@@ -24,7 +24,7 @@ from pydantic import Field
 from toolkit.config import StrictModel
 from toolkit.errors import DataError
 from toolkit.geometry import relative_distance_angle
-from toolkit.io import atomic_write_bytes, sha256_file
+from toolkit.io import atomic_write_bytes
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode, ModeSwitch, SwitchConfig
 from toolkit.rl.networks import ModeNetwork, NetworkConfig
@@ -107,7 +107,6 @@ class PolicyPlanner(LocalPlanner):
         self._mode_rewards = {m.value: 0.0 for m in self.cfg.modes}
         self.last_mode: Mode | None = None
         self.last_terms: dict[str, float] = {}
-        self.last_probs: np.ndarray | None = None
 
     def stats(self) -> dict[str, Any]:
         return {
@@ -172,7 +171,7 @@ class PolicyPlanner(LocalPlanner):
         self._backward_run = self._backward_run + 1 if action == Action.BACKWARD else 0
         self._pending = _Pending(mode, sig, action)
         self._mode_steps[mode.value] += 1
-        self.last_mode, self.last_probs = mode, probs.numpy()
+        self.last_mode = mode
         return action
 
     # ---- learning --------------------------------------------------------------------------------
@@ -255,7 +254,3 @@ def load_policy_planner(path: str | Path, deterministic: bool = True, seed: int 
     ck = read_checkpoint(path)
     cfg = PolicyConfig.model_validate(ck["config"])
     return PolicyPlanner(cfg, networks_from_checkpoint(ck, cfg), deterministic=deterministic, seed=seed)
-
-
-def checkpoint_digest(path: str | Path) -> str:
-    return sha256_file(Path(path))[:12]

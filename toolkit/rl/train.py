@@ -144,7 +144,6 @@ class Trainer:
         self.task = 0
         self.stopped = False  # DD-PPO: every process has finished its share of the tasks
         self._setup_distributed(learned)
-        self.updates: list[dict] = []
         self._writer = None
         self._envs: dict[str, object] = {}
 
@@ -222,7 +221,6 @@ class Trainer:
 
     def _on_update(self, mode: Mode, stats: dict) -> None:
         row = {"task": self.task, "mode": mode.value, **{k: round(v, 5) for k, v in stats.items()}}
-        self.updates.append(row)
         if self.distributed:
             self._agree_to_stop()
         if self.rank == 0:
