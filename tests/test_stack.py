@@ -1,0 +1,29 @@
+"""The navigation stack's ground-truth-pose mode: the feature-count tracking proxy and the map frame."""
+
+import math
+
+import numpy as np
+
+from toolkit.geometry import se2_to_matrix
+from toolkit.planning.stack import NavStack, StackConfig
+from toolkit.sim.robot import RobotConfig
+from toolkit.slam.system import TrackingState
+
+
+def _obs(textured: bool, rng):
+    rgb = (rng.integers(0, 256, (480, 640, 3)) if textured else np.full((480, 640, 3), 128)).astype(np.uint8)
+    return {"rgb": rgb, "depth": np.full((480, 640), 2.0, np.float32)}
+
+
+def test_proxy_reports_tracking_failure_after_three_featureless_frames():
+    rng = np.random.default_rng(0)
+    T_world_map = se2_to_matrix(1.0, 2.0, math.pi / 2)
+    stack = NavStack(StackConfig(pose="ground_truth"), RobotConfig(), T_world_map, np.array([1.0, 0.0]))
+    info = {"T_world_base": se2_to_matrix(1.0, 3.0, math.pi / 2)}  # 1 m ahead of the start
+    p = stack.perceive(_obs(True, rng), info, 0.0)
+    assert p.state == TrackingState.OK and p.n_features > 500
+    assert np.allclose(p.pose, (1.0, 0.0, 0.0), atol=1e-9)  # the map frame is the start base frame
+    states = [stack.perceive(_obs(False, rng), info, 0.5 * (i + 1)).state for i in range(3)]
+    assert states == [TrackingState.OK, TrackingState.OK, TrackingState.LOST]
+    assert stack.perceive(_obs(True, rng), info, 2.0).state == TrackingState.OK  # the run is broken
+    assert "proxy" in stack.label and (stack.navmap.grid != -1).any()  # depth went into the nav map
