@@ -65,3 +65,19 @@ def test_turning_to_a_white_wall_is_reported_lost_quickly_and_never_wrong(sequen
     lost = next(i for i, r in enumerate(rows) if r[1] == "LOST")
     assert 0 <= lost - featureless <= 2  # LOST within 3 frames of the view becoming featureless
     assert m["max_error_while_ok_m"] < 0.3
+
+
+def test_orbslam3_peer_tracks_the_rotation_with_the_same_camera_and_orb_settings(sequences, tmp_path):
+    pytest.importorskip("pyorbslam3")
+    from toolkit.slam.orbslam3 import run_orbslam3, settings_yaml
+    from toolkit.slam.vocab_build import build_vocabulary
+
+    seq = sequences["rotation"]
+    cam = PinholeCamera.from_yaml(seq / "camera.yaml")
+    text = settings_yaml(cam, SlamConfig().orb)
+    assert f"Camera1.fx: {cam.fx:.6f}" in text and "ORBextractor.nFeatures: 1000" in text and "Camera.fps: 10" in text
+    voc = build_vocabulary([seq], tmp_path / "voc.txt", k=4, levels=4)  # ORB-SLAM3 needs depth >= 4
+    m = run_orbslam3(seq, tmp_path / "orb", cam, str(tmp_path / "voc.txt"))
+    assert voc.levels == 4 and m["frames"] == 31 and (tmp_path / "orb" / "trajectory.txt").is_file()
+    assert sum(m["states"].values()) == 31 and m["states"]["OK"] >= 15 and np.isfinite(m["ate_rmse_m"])
+    # no accuracy bound: threaded ORB-SLAM3 sometimes closes a wrong loop at the end of the turn (1.8 m off)

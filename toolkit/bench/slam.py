@@ -27,6 +27,10 @@ def add_parser(sub) -> None:
     p = sub.add_parser("slam", help="Nav-SLAM ATE / FPS / tracking states on the rendered test sequences")
     p.add_argument("--sequences", help="folder with already rendered sequences (default: render to a temp dir)")
     p.add_argument("--names", nargs="*", default=list(SEQUENCES))
+    p.add_argument(
+        "--vocabulary",
+        help="ORB-SLAM3's vocabulary (depth >= 4); default: $PYORBSLAM3_VOCAB, else one built from the sequences",
+    )
 
 
 def _lost_latency(out: Path) -> int | None:
@@ -72,14 +76,32 @@ def run(args: argparse.Namespace) -> dict:
         result["sequences"][name] = entry
     fps = [e["tracking_fps"] for e in result["sequences"].values()]
     result["tracking_fps_median"] = float(np.median(fps)) if fps else None
-    result["orbslam3"] = _orbslam3_status()
+    result["orbslam3"] = _orbslam3(root, args)
     result["outputs"] = str(root)
     return result
 
 
-def _orbslam3_status() -> str:
+def _orbslam3(root: Path, args: argparse.Namespace) -> dict | str:
+    """ORB-SLAM3 on the same sequences, with the same camera and ORB settings (when installed)."""
+    import os
+
     try:
         import pyorbslam3  # noqa: F401
     except ImportError:
         return "not installed (pip install -e '.[orbslam3]' to compare)"
-    return "installed; side-by-side comparison not wired yet"
+    from toolkit.slam.orbslam3 import run_orbslam3
+    from toolkit.slam.run import load_camera
+    from toolkit.slam.vocab_build import build_vocabulary
+
+    voc = args.vocabulary or os.environ.get("PYORBSLAM3_VOCAB")
+    if not voc:  # ORB-SLAM3 wants depth >= 4; build one from the rendered frames (ORBvoc.txt is not shipped)
+        voc = str(root / "orbslam3_voc_k10_l4.txt")
+        if not Path(voc).is_file():
+            build_vocabulary([root / n for n in args.names], voc, k=10, levels=4, every=2)
+    out = {"vocabulary": voc}
+    for name in args.names:
+        seq = root / name
+        m = run_orbslam3(seq, root / f"{name}.orbslam3", load_camera(seq, None), voc)
+        keys = ("frames", "ate_rmse_m", "ate_origin_rmse_m", "states", "maps", "first_map_frames", "fps")
+        out[name] = {k: m.get(k) for k in keys}
+    return out

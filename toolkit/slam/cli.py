@@ -21,6 +21,13 @@ def add_parser(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a SLAM config value")
     p.add_argument("--camera", help="camera.yaml, or a preset (tum1, tum2, tum3) for real TUM sequences")
     p.add_argument("--max-frames", type=int)
+    p.add_argument(
+        "--backend",
+        choices=("navslam", "orbslam3"),
+        default="navslam",
+        help="navslam (the toolkit's) or orbslam3 (the peer, through the optional pyorbslam3)",
+    )
+    p.add_argument("--vocabulary", help="orbslam3: a DBoW2 text vocabulary of depth >= 4 (or $PYORBSLAM3_VOCAB)")
     p.add_argument("--k", type=int, default=10, help="vocab: branching factor")
     p.add_argument("--levels", type=int, default=3, help="vocab: depth (ORB-SLAM3 works with 4 or more)")
     p.set_defaults(func=run)
@@ -56,6 +63,15 @@ def run(args: argparse.Namespace) -> None:
 
         voc = build_vocabulary(args.more, args.out, k=args.k, levels=args.levels)
         print(f"wrote a {voc.k}^{voc.levels} vocabulary ({voc.n_words} words) to {args.out}")
+        return
+    if args.backend == "orbslam3":
+        from toolkit.slam.orbslam3 import run_orbslam3
+        from toolkit.slam.run import load_camera
+
+        cam = load_camera(Path(args.target), args.camera)
+        metrics = run_orbslam3(args.target, args.out, cam, args.vocabulary, _config(args).orb, args.max_frames)
+        print(json.dumps(metrics, sort_keys=True))
+        print(f"wrote ORB-SLAM3 outputs to {args.out}")
         return
     from toolkit.slam.run import run_slam
 
