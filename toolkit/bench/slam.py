@@ -102,6 +102,15 @@ def _orbslam3(root: Path, args: argparse.Namespace) -> dict | str:
     for name in args.names:
         seq = root / name
         m = run_orbslam3(seq, root / f"{name}.orbslam3", load_camera(seq, None), voc)
-        keys = ("frames", "ate_rmse_m", "ate_origin_rmse_m", "states", "maps", "first_map_frames", "fps")
+        keys = (
+            "frames",
+            "ate_rmse_m",
+            "ate_origin_rmse_m",
+            "ate_ok_frames",
+            "states",
+            "maps",
+            "first_map_frames",
+            "fps",
+        )
         out[name] = {k: m.get(k) for k in keys}
     return out

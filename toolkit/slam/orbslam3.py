@@ -126,19 +126,27 @@ def run_orbslam3(
         "states": {s: states.count(s) for s in ("NOT_INITIALIZED", "OK", "RECENTLY_LOST", "LOST")},
         "lost_frames": states.count("LOST"),
     }
-    # after a loss ORB-SLAM3 starts a new map (its Atlas) in a new frame: ATE is over the first map,
-    # and the number of maps is reported
-    resets = [i for i in range(1, len(states)) if states[i] == "NOT_INITIALIZED" and "OK" in states[:i]]
+    # after a loss ORB-SLAM3 starts a new map (its Atlas) in a new frame: ATE is over the OK frames of
+    # the first map, and the number of maps is reported
+    # a new map begins after a LOST frame, or when it reports NOT_INITIALIZED after having tracked
+    resets = [
+        i
+        for i in range(1, len(states))
+        if (states[i - 1] == "LOST" and states[i] != "LOST")
+        or (states[i] == "NOT_INITIALIZED" and "OK" in states[:i] and states[i - 1] != "NOT_INITIALIZED")
+    ]
     first_map_end = ts[resets[0]] if resets else float("inf")
     metrics["maps"] = 1 + len(resets)
-    metrics["first_map_frames"] = int(sum(1 for t in t_est if t < first_map_end))
+    metrics["first_map_frames"] = int(sum(1 for t in ts if t < first_map_end))
     gt_path = sequence / "groundtruth.txt"
-    keep = t_est < first_map_end
+    ok_t = {t for t, st in zip(ts, states, strict=True) if st == "OK"}
+    keep = (t_est < first_map_end) & np.array([t in ok_t for t in t_est], bool)  # RECENTLY_LOST poses are guesses
     if gt_path.is_file() and keep.sum() > 2:
         t_gt, T_gt = read_trajectory(gt_path)
         i_est, i_gt = associate(t_est[keep], t_gt)
         est, gt = T_est[keep][i_est], T_gt[i_gt]
         est_start = gt[0] @ np.linalg.inv(est[0]) @ est  # ORB-SLAM3's world is its first camera
+        metrics["ate_ok_frames"] = len(est)
         metrics["ate_rmse_m"] = round(ate(est, gt, "se3")["rmse"], 4)
         metrics["ate_origin_rmse_m"] = round(ate(est_start, gt, "none")["rmse"], 4)
     atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=1, sort_keys=True) + "\n")
