@@ -44,6 +44,9 @@ class DWAConfig(StrictModel):
     )
     clearance_cap: float = Field(1.0, gt=0, description="m")
     allow_reverse: bool = Field(False, description="sample negative linear velocities")
+    min_forward: float = Field(
+        0.02, ge=0, description="m/s; with no admissible trajectory faster than this, rotate on the spot (recovery)"
+    )
 
 
 def rollout(x: float, y: float, yaw: float, v: np.ndarray, w: np.ndarray, horizon: float, dt: float) -> np.ndarray:
@@ -63,6 +66,7 @@ class DWA(LocalPlanner):
 
     def __init__(self, robot: RobotConfig, config: DWAConfig | None = None):
         self.robot, self.cfg = robot, config or DWAConfig()
+        self._spin = 0.0
 
     def candidates(self, velocity: tuple[float, float]) -> tuple[np.ndarray, np.ndarray]:
         """The sampled (v, omega) grid of the dynamic window."""
@@ -127,9 +131,18 @@ class DWA(LocalPlanner):
             "trajectories": traj,
         }
 
+    def reset(self) -> None:
+        self._spin = 0.0
+
     def act(self, inp: LocalPlannerInput) -> tuple[float, float]:
         e = self.evaluate(inp)
-        if not e["admissible"].any():  # boxed in: turn on the spot towards the waypoint
-            return 0.0, float(math.copysign(self.robot.omega, inp.waypoint.angle or 1.0))
-        k = int(np.argmax(e["score"]))
+        forward = e["admissible"] & (e["v"] > self.cfg.min_forward)
+        if not forward.any():
+            # rotate recovery (as ROS move_base): no way forward, so turn on the spot at full rate, keeping
+            # the direction until a forward trajectory opens (small left-right turns would dither forever)
+            if self._spin == 0.0:
+                self._spin = math.copysign(1.0, inp.waypoint.angle or 1.0)
+            return 0.0, float(self._spin * self.robot.omega)
+        self._spin = 0.0
+        k = int(np.argmax(np.where(forward, e["score"], -np.inf)))
         return float(e["v"][k]), float(e["omega"][k])
