@@ -25,9 +25,11 @@ from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig, generate
 from toolkit.scenes.rooms import box_room
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.env import EnvConfig, make_env
+from toolkit.sim.kinematics import CollisionWorld
 from toolkit.slam.camera import PinholeCamera
 
 SEQUENCES = ("tour", "loop", "featureless_turn", "rotation")
+TOUR_LENGTH_M = 21.0  # issue #4: a textured tour of at least 20 m
 
 
 def _episode(spec: SceneSpec, x: float, y: float, yaw: float, goal: tuple[float, float]) -> PointNavEpisode:
@@ -91,6 +93,7 @@ def _tour(out: Path, cfg: EnvConfig, seed: int) -> Path:
 
     spec = generate_scene(SceneGenConfig(), seed, f"tour_{seed}", FeaturelessLevels(0.0, 0.0, 0.0))
     grid = compute_occupancy(spec, cfg.robot.height)
+    world = CollisionWorld(spec, cfg.robot.height)
     goals = []
     xs, ys = grid.cell_centers()
     for r in spec.rooms:  # the most open spot of every room and corridor
@@ -100,21 +103,25 @@ def _tour(out: Path, cfg: EnvConfig, seed: int) -> Path:
         if clearance[row, col] > cfg.robot.radius + 0.15:
             goals.append(tuple(float(v) for v in grid.cell_to_world(row, col)))
     start = goals[0]
-    plan = (goals[1:] + goals[:1]) * 4
-    state = {"k": 0, "oracle": None}
+    plan = (goals[1:] + goals[:1]) * 8
+    state = {"k": 0, "oracle": None, "last": start, "travelled": 0.0}
 
     def controller(x, y, yaw):
+        state["travelled"] += math.hypot(x - state["last"][0], y - state["last"][1])
+        state["last"] = (x, y)
+        if state["travelled"] >= TOUR_LENGTH_M:
+            return None
         while state["k"] < len(plan) and math.hypot(plan[state["k"]][0] - x, plan[state["k"]][1] - y) < 0.3:
             state["k"] += 1
             state["oracle"] = None
         if state["k"] >= len(plan):
             return None
         if state["oracle"] is None:
-            state["oracle"] = Oracle(grid, cfg.robot, plan[state["k"]])
+            state["oracle"] = Oracle(grid, cfg.robot, plan[state["k"]], world)  # never collides
         a = int(state["oracle"].act(x, y, yaw))
         return cfg.robot.velocities(a)
 
-    return _drive(spec, (*start, 0.0), controller, out, cfg, max_steps=320)
+    return _drive(spec, (*start, 0.0), controller, out, cfg, max_steps=600)
 
 
 def _loop(out: Path, cfg: EnvConfig) -> Path:
