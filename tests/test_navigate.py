@@ -27,10 +27,14 @@ def test_navigate_runs_episodes_and_writes_outcomes(dataset, tmp_path, planner, 
             "max_episodes": 1,
             "out_dir": str(tmp_path),
             "env": {"action_mode": mode, "max_episode_steps": 40},
+            "record": planner == "oracle",
         },
         NavigateConfig,
     )
     summary = navigate(cfg)
+    if planner == "oracle":  # the recorded-dataset writer wired into the loop
+        folders = list((tmp_path / "episodes").iterdir())
+        assert len(folders) == 1 and (folders[0] / "frames.parquet").is_file()
     assert summary["episodes"] == 1
     rows = [json.loads(ln) for ln in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     assert rows[0]["outcome"] in {"success", "collision", "tracking_failure", "timeout"}

@@ -46,6 +46,8 @@ class NavigateConfig(StrictModel):
     deterministic: bool = Field(True, description="planner 'policy': take the most likely action")
     seed: int = Field(0, description="planner 'policy' with deterministic: false: action sampling seed")
     out_dir: str = "out/navigate"
+    record: bool = Field(False, description="also write every frame (recorded-dataset layout) to out_dir/episodes/")
+    rerun: bool = Field(False, description="with record: also an episode.rrd per episode (safenav view)")
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
     dwa: DWAConfig = DWAConfig()
@@ -101,6 +103,16 @@ def group_by_scene(episodes: list[PointNavEpisode]) -> dict[str, list[PointNavEp
     return by_scene
 
 
+def _writer(cfg: NavigateConfig, out: Path, episode):
+    from toolkit.record.episode_writer import EpisodeWriter
+    from toolkit.slam.camera import PinholeCamera
+
+    cam = cfg.env.robot.camera
+    return EpisodeWriter(
+        out / "episodes", episode, PinholeCamera.from_config(cam), cam.far, cfg.stack.pose == "slam", cfg.rerun
+    )
+
+
 def navigate(cfg: NavigateConfig) -> dict:
     cfg = with_action_mode(cfg)
     episodes, scenes = load_split(cfg.dataset, cfg.split)
@@ -113,8 +125,12 @@ def navigate(cfg: NavigateConfig) -> dict:
         for scene_id, eps in group_by_scene(episodes).items():
             env = make_env(SceneSpec.load(scenes[scene_id]), eps, config=cfg.env)
             planner = make_planner(cfg, env)
-            for i in range(len(eps)):
-                outcomes.append(run_episode(env, i, planner, cfg.stack))
+            for i, ep in enumerate(eps):
+                writer = _writer(cfg, out, ep) if cfg.record else None
+                outcome = run_episode(env, i, planner, cfg.stack, observer=writer)
+                if writer is not None:
+                    writer.finish(outcome)
+                outcomes.append(outcome)
                 bar.advance(task)
             env.close()
     summary = {"planner": cfg.planner, "pose": cfg.stack.pose, **summarize(outcomes)}
