@@ -72,3 +72,17 @@ def test_every_shipped_config_validates():
         assert load_yaml_model(path, model), path
         checked += 1
     assert checked >= 12
+
+
+def test_overrides_index_lists_and_explain_bad_paths():
+    from toolkit.config import _set_dotted
+    from toolkit.errors import ConfigError
+
+    data = {"phases": [{"tasks": 5}], "ppo": {"lr": 1}}
+    _set_dotted(data, "phases.0.tasks", 60)
+    _set_dotted(data, "ppo.clip", 0.1)
+    assert data == {"phases": [{"tasks": 60}], "ppo": {"lr": 1, "clip": 0.1}}
+    with pytest.raises(ConfigError, match="is a list of 1; use an index 0-0"):
+        _set_dotted(data, "phases.3.tasks", 1)
+    with pytest.raises(ConfigError, match="is a value, not a section"):
+        _set_dotted(data, "ppo.lr.x", 1)

@@ -123,10 +123,24 @@ def validate_model(data: dict[str, Any], model: type[M], source: str = "<config>
 
 
 def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``a.b.0.c`` in nested mappings and lists (a number indexes a list)."""
     keys = dotted.split(".")
-    for k in keys[:-1]:
-        data = data.setdefault(k, {})
-    data[keys[-1]] = value
+    node: Any = data
+    for i, k in enumerate(keys):
+        last = i == len(keys) - 1
+        if isinstance(node, list):
+            if not k.isdigit() or int(k) >= len(node):
+                where = ".".join(keys[:i]) or "the config"
+                raise ConfigError(
+                    f"override '{dotted}': {where} is a list of {len(node)}; use an index 0-{len(node) - 1}"
+                )
+            k = int(k)
+        elif not isinstance(node, dict):
+            raise ConfigError(f"override '{dotted}': {'.'.join(keys[:i])} is a value, not a section")
+        if last:
+            node[k] = value
+        else:
+            node = node[k] if isinstance(node, list) or k in node else node.setdefault(k, {})
 
 
 def parse_override(text: str) -> tuple[str, Any]:
