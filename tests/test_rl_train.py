@@ -75,6 +75,23 @@ def _cfg(dataset, runs, tasks: int, **kw) -> TrainConfig:
 
 
 @pytest.mark.slow
+def test_smoke_training_improves_the_return_on_a_trivial_scene(trivial, tmp_path):
+    """40 tasks (about 1200 steps) in one empty textured room: the normal mode's reward per step rises."""
+    cfg = _cfg(trivial, tmp_path, 40, tasks_per_scene=40, checkpoint_every=40).model_dump(mode="json")
+    cfg["policy"]["observation"]["size"] = [60, 80]
+    cfg["ppo"] = {"rollout_steps": 64, "minibatches": 2, "epochs": 4, "lr": 1e-3}
+    cfg["env"]["max_episode_steps"] = 40
+    train(validate_model(cfg, TrainConfig))
+    rows = [json.loads(ln) for ln in (tmp_path / "smoke" / "tasks.jsonl").read_text().splitlines()]
+
+    def per_step(chunk):
+        return sum(r["mode_rewards"]["normal"] for r in chunk) / sum(r["steps"] for r in chunk)
+
+    first, last = per_step(rows[:10]), per_step(rows[-10:])
+    assert last > first + 0.5, (first, last)
+
+
+@pytest.mark.slow
 def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp_path):
     first = train(_cfg(trivial, tmp_path, 2))
     run = tmp_path / "smoke"
