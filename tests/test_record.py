@@ -121,8 +121,13 @@ def test_resume_after_a_kill_mid_episode_loses_and_duplicates_nothing(dataset, r
 
 def test_ray_executor_records_the_same_data(dataset, recorded, tmp_path):
     pytest.importorskip("ray")
+    import ray
+
     out = tmp_path / "ray"
-    record(validate_model(_cfg(dataset, out, executor="ray"), RecordConfig))
+    try:
+        record(validate_model(_cfg(dataset, out, executor="ray"), RecordConfig))
+    finally:
+        ray.shutdown()  # no Ray processes left behind for the rest of the session
     a = json.loads((recorded / "manifest.json").read_text())["files"]
     b = json.loads((out / "manifest.json").read_text())["files"]
     assert a == b

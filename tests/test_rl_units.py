@@ -211,3 +211,15 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path):
     torch.save({"weights": torch.zeros(1)}, tmp_path / "other.pt")
     with pytest.raises(DataError, match="not a Safe-Nav policy"):
         read_checkpoint(tmp_path / "other.pt")
+
+
+def test_compact_checkpoint_halves_the_weights_and_loads_as_float32(tmp_path):
+    from toolkit.rl.planner import compact_checkpoint
+
+    planner = PolicyPlanner(PolicyConfig(modes=(Mode.COLLISION_AVOIDANCE,)), seed=0)
+    planner.save(tmp_path / "p.pt")
+    compact_checkpoint(tmp_path / "p.pt", tmp_path / "half.pt")
+    assert (tmp_path / "half.pt").stat().st_size < 0.6 * (tmp_path / "p.pt").stat().st_size
+    loaded = load_policy_planner(tmp_path / "half.pt").networks[Mode.COLLISION_AVOIDANCE]
+    for a, b in zip(planner.networks[Mode.COLLISION_AVOIDANCE].parameters(), loaded.parameters(), strict=True):
+        assert b.dtype == torch.float32 and torch.allclose(a, b, atol=2e-3)

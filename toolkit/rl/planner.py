@@ -249,6 +249,19 @@ def networks_from_checkpoint(ck: dict, cfg: PolicyConfig) -> dict[Mode, ModeNetw
     return nets
 
 
+def compact_checkpoint(src: str | Path, dst: str | Path) -> Path:
+    """A copy of a policy checkpoint with float16 weights (half the size, for shipping); loading casts
+    them back to float32 (``load_state_dict`` copies into the float32 parameters)."""
+    ck = read_checkpoint(src)
+    ck["networks"] = {
+        m: {k: v.half() if v.is_floating_point() else v for k, v in sd.items()} for m, sd in ck["networks"].items()
+    }
+    ck["meta"] = {**ck["meta"], "weights": "float16"}
+    buf = io.BytesIO()
+    torch.save(ck, buf)
+    return atomic_write_bytes(Path(dst), buf.getvalue())
+
+
 def load_policy_planner(path: str | Path, deterministic: bool = True, seed: int = 0) -> PolicyPlanner:
     """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``)."""
     ck = read_checkpoint(path)
