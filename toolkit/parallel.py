@@ -43,7 +43,14 @@ def run_jobs(
             on_done(fn(*args))
         return
     ctx = mp.get_context("spawn")
-    with ctx.Pool(workers, maxtasksperchild=1) as pool:
+    pool = ctx.Pool(workers, maxtasksperchild=1)
+    try:
         pending = [pool.apply_async(fn, args) for args in jobs]
         for res in pending:
             on_done(res.get())
+        pool.close()  # let idle workers exit by themselves: a SIGTERM makes native libraries dump stacks
+    except BaseException:
+        pool.terminate()
+        raise
+    finally:
+        pool.join()
