@@ -213,9 +213,8 @@ class Trainer:
 
     def env_for(self, scene: str):
         if scene not in self._envs:
-            if len(self._envs) >= 4:  # keep at most four scenes' renderers open
-                _, old = self._envs.popitem()
-                old.close()
+            if len(self._envs) >= 4:  # keep at most four scenes' renderers open: close the oldest
+                self._envs.pop(next(iter(self._envs))).close()
             self._envs[scene] = make_env(SceneSpec.load(self.scenes[scene]), self.by_scene[scene], config=self.env_cfg)
         return self._envs[scene]
 
