@@ -14,7 +14,7 @@ from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.features import ORBExtractor
 from toolkit.slam.matching import hamming, hamming_matrix, rotation_consistent, search_by_projection
 from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
-from toolkit.slam.se3 import exp_se3, inv, rotation_angle, transform
+from toolkit.slam.se3 import exp_se3, inv, orthonormalize, rotation_angle, transform
 from toolkit.slam.system import NavSLAM, SlamInputError, TrackingState
 from toolkit.slam.vocabulary import Vocabulary
 
@@ -151,6 +151,77 @@ def test_motion_only_refinement_rejects_outliers_and_converges():
     T, inl = refine_pose(start, obs, CAM)
     assert np.linalg.norm(T[:3, 3] - T_cw[:3, 3]) < 0.01
     assert (inl & bad).sum() <= 2 and (inl & ~bad).sum() > 0.9 * (~bad).sum()
+
+
+def test_orthonormalize_projects_onto_so3_and_keeps_rotations():
+    T = exp_se3(np.array([0.3, -0.2, 0.1, 1.0, 2.0, 3.0]))
+    assert np.allclose(orthonormalize(T), T)
+    bent = T.copy()
+    bent[:3, :3] *= np.array([1.02, 0.99, 1.0])  # what repeated composition in floating point drifts to
+    fixed = orthonormalize(bent)
+    assert np.allclose(fixed[:3, :3].T @ fixed[:3, :3], np.eye(3), atol=1e-12)
+    assert np.isclose(np.linalg.det(fixed[:3, :3]), 1.0) and np.allclose(fixed[:3, 3], T[:3, 3])
+    assert math.degrees(rotation_angle(fixed[:3, :3] @ T[:3, :3].T)) < 0.5
+
+
+def test_refinement_returns_a_rotation_from_a_start_off_so3():
+    """Regression: a start slightly off SO(3) (the motion model of a long run) used to stay off it; the
+    optimiser cannot fix a scale in R, so it shifted the translation by centimetres instead."""
+    P, uv, T_cw, _ = synthetic_scene(seed=3, outliers=0.0)
+    depth = transform(T_cw, P)[:, 2]
+    obs = observations(P, uv, depth, np.zeros(len(P), int), CAM, 1.2)
+    start = T_cw.copy()
+    start[:3, :3] *= 1.01
+    T, inl = refine_pose(start, obs, CAM)
+    assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-9)
+    assert np.linalg.norm(T[:3, 3] - T_cw[:3, 3]) < 0.005 and inl.mean() > 0.9
+
+
+def _synthetic_map(n_kf=4, n_points=400, seed=4):
+    """Keyframes along a line looking at random points, with exact stereo-style observations."""
+    from toolkit.slam.features import Features
+    from toolkit.slam.map import KeyFrame, Map
+
+    rng = np.random.default_rng(seed)
+    m = Map()
+    P = rng.uniform([-2, -1.5, 3], [2, 1.5, 6], (n_points, 3))
+    poses = [exp_se3(np.r_[0.0, 0.02 * k, 0.0, 0.15 * k, 0.0, 0.1 * k]) for k in range(n_kf)]
+    for k, T_wc in enumerate(poses):
+        pc = transform(inv(T_wc), P)
+        f = Features(
+            CAM.project(pc).astype(np.float32),
+            np.zeros(n_points, int),
+            rng.integers(0, 256, (n_points, 32), dtype=np.uint8),
+            pc[:, 2].astype(np.float32),
+            np.zeros(n_points, np.float32),
+        )
+        m.keyframes[k] = KeyFrame(k, k, float(k), T_wc.copy(), f, np.full(n_points, -1), np.zeros((0, 3)))
+    for j in range(n_points):
+        p = m.new_point(P[j], m.keyframes[0].features.desc[j], m.keyframes[0], j)
+        for k in range(1, n_kf):
+            p.observations[k] = j
+            m.keyframes[k].point_ids[j] = p.id
+    return m, poses, P
+
+
+def test_local_bundle_adjustment_corrects_a_perturbed_window_against_a_fixed_keyframe():
+    """Keyframe 0 outside the window is held fixed (the case where a hard NonlinearEquality constraint
+    made Levenberg-Marquardt give up and leave the window unchanged)."""
+    from toolkit.slam.bundle_adjustment import local_bundle_adjustment
+
+    m, poses, P = _synthetic_map()
+    rng = np.random.default_rng(5)
+    for k in (1, 2, 3):
+        m.keyframes[k].T_wc = m.keyframes[k].T_wc @ exp_se3(np.r_[rng.normal(0, 0.004, 3), rng.normal(0, 0.02, 3)])
+    for p in m.points.values():
+        p.position = p.position + rng.normal(0, 0.01, 3)
+    stats = local_bundle_adjustment(m, [1, 2, 3], CAM, 1.2, iterations=10)
+    assert stats["keyframes"] == 3 and stats["fixed"] == 1
+    assert np.allclose(m.keyframes[0].T_wc, poses[0])
+    for k in (1, 2, 3):
+        assert np.linalg.norm(m.keyframes[k].T_wc[:3, 3] - poses[k][:3, 3]) < 1e-3
+    err = np.array([m.points[j].position - P[j] for j in range(len(P))])
+    assert np.median(np.linalg.norm(err, axis=1)) < 2e-3
 
 
 def test_search_by_projection_finds_the_true_keypoints():

@@ -1,7 +1,8 @@
 """Rendered SLAM test sequences in TUM layout (``safenav slam sequences``).
 
 * ``tour``: the oracle drives a textured generated apartment through its rooms for >= 20 m;
-* ``loop``: a rectangle of >= 15 m around a block in a textured room, ending where it started;
+* ``loop``: a rectangle of >= 15 m around a block in a textured room, back to the start and on along
+  its first side (5 m) again;
 * ``featureless_turn``: in a room with one plain white wall and a plain floor, the robot turns from a
   textured wall until the white wall fills its view;
 * ``rotation``: a pure in-place rotation of 360 degrees in a textured room.
@@ -140,9 +141,11 @@ def _loop(out: Path, cfg: EnvConfig) -> Path:
     ):
         for s in np.linspace(0, 1, 12, endpoint=False):
             pts.append((ax + s * (bx - ax), ay + s * (by - ay)))
-    pts = np.array(pts[1:] + pts[:2] + [pts[2]], float)  # once around, and on past the start to overlap
+    # once around, then along the first side again: after the loop closes the robot keeps going on the
+    # corrected old map, as a robot revisiting a place does (closure without revisit shows little)
+    pts = np.array(pts[1:] + pts[:13], float)
     r = cfg.robot
-    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=300)
+    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=360)
 
 
 def _featureless_turn(out: Path, cfg: EnvConfig) -> Path:

@@ -6,7 +6,7 @@ keyframes in the window and the positions ``L(j)`` of every map point they see. 
 * ``GenericStereoFactor3D`` for an observation with depth: the RGB-D measurement as a stereo point
   ``(u, u - bf / depth, v)`` with a virtual baseline, exactly ORB-SLAM2's RGB-D edge;
 * ``GenericProjectionFactorCal3_S2`` for an observation without depth;
-* keyframes outside the window that also see those points enter with ``NonlinearEqualityPose3``
+* keyframes outside the window that also see those points enter with a stiff ``PriorFactorPose3``
   (fixed), as do the oldest window keyframe when nothing else anchors the gauge.
 
 Noise: isotropic, sigma = ``pixel_sigma`` x 1.2^octave pixels, inside a Huber kernel with ORB-SLAM's
@@ -33,6 +33,9 @@ HUBER_MONO = math.sqrt(CHI2_MONO)
 MIN_OBS = 2  # observations a point needs to enter the optimisation
 MIN_SUPPORT = 20  # shared points a window keyframe needs to be optimised (else it is held fixed)
 MAX_STEP_M, MAX_STEP_DEG = 0.15, 8.0  # larger keyframe moves are rejected as divergence
+# fixed keyframes: a stiff prior, not NonlinearEqualityPose3, whose hard constraint made LM report an
+# indeterminate system and return the window unchanged in about one BA in four
+FIXED_POSE_NOISE = gtsam.noiseModel.Isotropic.Sigma(6, 1e-6)
 
 
 def _noise(dim: int, sigma: float, huber: float):
@@ -75,7 +78,7 @@ def local_bundle_adjustment(
         pose = gtsam.Pose3(slam_map.keyframes[k].T_wc)
         values.insert(X(k), pose)
         if k in fixed:
-            graph.add(gtsam.NonlinearEqualityPose3(X(k), pose))
+            graph.add(gtsam.PriorFactorPose3(X(k), pose, FIXED_POSE_NOISE))
     noise_cache: dict[tuple[int, int], object] = {}
     edges = []
     for pid in point_ids:
@@ -111,7 +114,8 @@ def local_bundle_adjustment(
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(iterations)
     try:
-        result = gtsam.LevenbergMarquardtOptimizer(graph, values, params).optimize()
+        optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
+        result = optimizer.optimize()
     except RuntimeError:  # an indeterminate system (e.g. a point seen once, far away): keep the map as it was
         return {"keyframes": 0, "points": 0, "removed": 0, "failed": True}
     for k in window_set:  # a jump this large is a failed optimisation, not a correction: keep the map
@@ -137,6 +141,7 @@ def local_bundle_adjustment(
         "fixed": len(fixed),
         "points": len(point_ids),
         "edges": len(edges),
+        "iterations": optimizer.iterations(),  # 0: LM found no step that lowers the error (map unchanged)
         "removed": removed,
     }
 

@@ -84,6 +84,9 @@ class LoopConfig(StrictModel):
         0.1, gt=0, description="largest accepted correction per metre (and degree) travelled since the matched keyframe"
     )
     vocabulary: str | None = Field(None, description="DBoW2 text vocabulary; default: the shipped one")
+    global_ba_iterations: int = Field(
+        10, ge=0, description="Levenberg-Marquardt iterations of the global bundle adjustment after a loop (0: off)"
+    )
 
 
 class NavMapConfig(StrictModel):

@@ -24,6 +24,7 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
+from toolkit.slam.bundle_adjustment import FIXED_POSE_NOISE, local_bundle_adjustment
 from toolkit.slam.map import KeyFrame
 from toolkit.slam.matching import match_ratio
 from toolkit.slam.se3 import inv, rotation_angle, transform
@@ -73,6 +74,7 @@ class LoopCloser:
                 T_wc_loop, fused, inliers = verified
                 self._correct(kf, cand, T_wc_loop)
                 self._fuse(kf, fused)
+                self._global_bundle_adjustment()
                 self.loops.append((kf.id, cand, inliers))
                 self.slam.loop_closures += 1
                 return True
@@ -128,7 +130,7 @@ class LoopCloser:
         old = {k: m.keyframes[k].T_wc.copy() for k in ids}
         for k in ids:
             values.insert(X(k), gtsam.Pose3(old[k]))
-        graph.add(gtsam.NonlinearEqualityPose3(X(ids[0]), gtsam.Pose3(old[ids[0]])))
+        graph.add(gtsam.PriorFactorPose3(X(ids[0]), gtsam.Pose3(old[ids[0]]), FIXED_POSE_NOISE))
         edges = set()
         for a, b in zip(ids[:-1], ids[1:], strict=True):
             edges.add((a, b))
@@ -148,6 +150,17 @@ class LoopCloser:
             ref = p.ref_kf if p.ref_kf in old else next(iter(p.observations))
             correction = m.keyframes[ref].T_wc @ inv(old[ref])
             p.position = transform(correction, p.position[None])[0]
+
+    def _global_bundle_adjustment(self) -> None:
+        """ORB-SLAM2's global BA after the pose graph: every keyframe and point, the first keyframe fixed
+        (it defines the map frame, the robot's start)."""
+        slam, iterations = self.slam, self.slam.cfg.loop.global_ba_iterations
+        ids = sorted(slam.map.keyframes)
+        if iterations == 0 or len(ids) < 3:
+            return
+        self.last_global_ba = local_bundle_adjustment(
+            slam.map, ids[1:], slam.camera, slam.cfg.orb.scale_factor, slam.cfg.ba.pixel_sigma, iterations
+        )
 
     def _fuse(self, kf: KeyFrame, matches: list[tuple[int, int]]) -> None:
         """Replace the keyframe's new points by the loop's old ones (observations move to the old point)."""

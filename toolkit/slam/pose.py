@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from toolkit.slam.camera import PinholeCamera
-from toolkit.slam.se3 import exp_se3
+from toolkit.slam.se3 import exp_se3, orthonormalize
 
 CHI2_MONO = 5.991  # 95 % chi-square quantiles, 2 and 3 degrees of freedom (ORB-SLAM's thresholds)
 CHI2_STEREO = 7.815
@@ -156,7 +156,7 @@ def refine_pose(
                 dx = -np.linalg.solve(H + 1e-9 * np.eye(6), g)
             except np.linalg.LinAlgError:
                 break
-            T = exp_se3(dx) @ T
+            T = orthonormalize(exp_se3(dx) @ T)
             if np.linalg.norm(dx) < 1e-8:
                 break
         _, _, r, stereo = _residuals(T, obs, camera)

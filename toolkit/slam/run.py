@@ -76,6 +76,7 @@ def run_slam(
         "keyframes": len(slam.map.keyframes),
         "map_points": len(slam.map.points),
         "loop_closures": slam.loop_closures,
+        "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled},
         "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
         "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},

@@ -16,7 +16,7 @@ def exp_se3(xi: np.ndarray) -> np.ndarray:
     theta = np.linalg.norm(w)
     W = skew(w)
     if theta < 1e-9:
-        R, V = np.eye(3) + W, np.eye(3) + 0.5 * W
+        R, V = np.eye(3) + W + 0.5 * W @ W, np.eye(3) + 0.5 * W
     else:
         a, b = np.sin(theta) / theta, (1 - np.cos(theta)) / theta**2
         c = (1 - a) / theta**2
@@ -25,6 +25,18 @@ def exp_se3(xi: np.ndarray) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, V @ v
     return T
+
+
+def orthonormalize(T: np.ndarray) -> np.ndarray:
+    """The transform with its rotation block projected onto SO(3) (nearest rotation, SVD).
+
+    Composing poses in floating point slowly leaves SO(3); ``inv`` (which uses R^T) then stops being
+    the inverse, and the motion model ``T_last @ inv(T_prev) @ T_last`` amplifies the defect every
+    frame until a pose scales the world by percents."""
+    U, _, Vt = np.linalg.svd(T[:3, :3])
+    out = T.copy()
+    out[:3, :3] = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
+    return out
 
 
 def inv(T: np.ndarray) -> np.ndarray:

@@ -33,7 +33,7 @@ from toolkit.slam.features import Features, ORBExtractor
 from toolkit.slam.map import KeyFrame, Map
 from toolkit.slam.matching import match_ratio, rotation_consistent, search_by_projection
 from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
-from toolkit.slam.se3 import inv, rotation_angle, transform
+from toolkit.slam.se3 import inv, orthonormalize, rotation_angle, transform
 
 
 class TrackingState(str, Enum):
@@ -94,6 +94,7 @@ class NavSLAM:
         self.frames: list[FrameRecord] = []
         self.timings: dict[str, float] = defaultdict(float)
         self.loop_closures = 0
+        self.ba_runs, self.ba_stalled = 0, 0  # local BAs, and those that left the window unchanged
         self._T_last = self.T0.copy()
         self._velocity: np.ndarray | None = None
         self._ref_kf: int | None = None
@@ -157,7 +158,7 @@ class NavSLAM:
             T_wc, inliers, matches = self._track_frame(feats)
             self._tracked_kps = matches
             if self.state == TrackingState.OK:
-                self._velocity = inv(self._T_last) @ T_wc
+                self._velocity = orthonormalize(inv(self._T_last) @ T_wc)
                 self._T_last = T_wc
                 self._frames_since_kf += 1
                 if self._need_keyframe(inliers, feats):
@@ -374,7 +375,7 @@ class NavSLAM:
         self._cull_points(kf)
         if self.cfg.ba.enabled and len(self.map.keyframes) >= 2:
             window = self.map.local_keyframes(kf.id, self.cfg.ba.window)
-            local_bundle_adjustment(
+            stats = local_bundle_adjustment(
                 self.map,
                 window,
                 self.camera,
@@ -382,6 +383,9 @@ class NavSLAM:
                 self.cfg.ba.pixel_sigma,
                 self.cfg.ba.iterations,
             )
+            if stats["keyframes"] or stats.get("failed") or stats.get("rejected"):
+                self.ba_runs += 1
+                self.ba_stalled += int(stats.get("iterations", 0) == 0)
         self._tick("local_ba", t0)
         closed = False
         if self.loop_closer is not None:
