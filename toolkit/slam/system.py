@@ -290,14 +290,18 @@ class NavSLAM:
         return T_pred, inliers, {}
 
     def _plausible(self, T_pred: np.ndarray, T_wc: np.ndarray) -> bool:
-        """Reject an estimate that jumps away from the motion model (a repeated texture can make PnP
-        lock on a pose shifted by one texture period, with many consistent inliers)."""
+        """Reject an estimate that jumps away from both the motion model and the last pose (a repeated
+        texture can make PnP lock on a pose shifted by one texture period, with many consistent inliers).
+        The last pose counts too: when the action changes (a left turn after a right one) the constant-
+        velocity prediction is off by twice the turn, while the true pose is one step from the last."""
         if self._velocity is None:
             return True
-        d = inv(T_pred) @ T_wc
-        return np.linalg.norm(d[:3, 3]) <= self.cfg.tracking.max_jump_m and rotation_angle(d[:3, :3]) <= np.radians(
-            self.cfg.tracking.max_jump_deg
-        )
+        tc = self.cfg.tracking
+        for T_ref in (T_pred, self._T_last):
+            d = inv(T_ref) @ T_wc
+            if np.linalg.norm(d[:3, 3]) <= tc.max_jump_m and rotation_angle(d[:3, :3]) <= np.radians(tc.max_jump_deg):
+                return True
+        return False
 
     def _relocalize(self, feats: Features):
         tc = self.cfg.tracking
