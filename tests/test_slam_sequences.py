@@ -17,7 +17,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def sequences(tmp_path_factory):
     root = tmp_path_factory.mktemp("seq")
-    return {name: render_sequence(name, root / name) for name in ("rotation", "featureless_turn")}
+    return {name: render_sequence(name, root / name) for name in ("rotation", "featureless_turn", "zigzag", "loop")}
 
 
 def test_sequences_are_tum_folders_with_camera_and_groundtruth(sequences):
@@ -65,6 +65,26 @@ def test_turning_to_a_white_wall_is_reported_lost_quickly_and_never_wrong(sequen
     lost = next(i for i, r in enumerate(rows) if r[1] == "LOST")
     assert 0 <= lost - featureless <= 2  # LOST within 3 frames of the view becoming featureless
     assert m["max_error_while_ok_m"] < 0.3
+
+
+def test_turns_that_reverse_every_step_keep_tracking(sequences, tmp_path):
+    """The constant-velocity prediction is two turns (24 deg) off every frame; the descriptor PnP finds
+    the pose, which must not be thrown away as implausible (it is one step from the last pose)."""
+    m = run_slam(sequences["zigzag"], tmp_path / "out", SlamConfig())
+    assert m["states"]["OK"] == m["frames"] == 21
+    assert m["ate_rmse_m"] < 0.01 and m["local_ba"]["stalled"] == 0
+
+
+def test_loop_closure_corrects_the_drift_of_the_loop(sequences, tmp_path):
+    closed = run_slam(sequences["loop"], tmp_path / "closed", SlamConfig())
+    cfg = SlamConfig()
+    cfg.loop.enabled = False
+    open_ = run_slam(sequences["loop"], tmp_path / "open", cfg)
+    assert closed["loop_closures"] >= 1 and open_["loop_closures"] == 0
+    assert closed["states"]["OK"] == closed["frames"]
+    # every local BA moved its window (fixed keyframes as hard NonlinearEquality constraints made LM stall)
+    assert closed["local_ba"]["stalled"] == 0 and closed["local_ba"]["runs"] > 40
+    assert closed["ate_rmse_m"] < 0.7 * open_["ate_rmse_m"] and closed["ate_origin_rmse_m"] < open_["ate_origin_rmse_m"]
 
 
 def test_orbslam3_peer_tracks_the_rotation_with_the_same_camera_and_orb_settings(sequences, tmp_path):

@@ -5,7 +5,9 @@
   its first side (5 m) again;
 * ``featureless_turn``: in a room with one plain white wall and a plain floor, the robot turns from a
   textured wall until the white wall fills its view;
-* ``rotation``: a pure in-place rotation of 360 degrees in a textured room.
+* ``rotation``: a pure in-place rotation of 360 degrees in a textured room;
+* ``zigzag``: 20 arcs that turn left and right in turn, so the constant-velocity prediction is wrong by
+  two turns every frame.
 
 Each is rendered by the environment (so with its camera model and ground truth) and written with
 :class:`~toolkit.record.tum.SequenceWriter`; ``groundtruth.txt`` holds ``T_world_camera``.
@@ -29,7 +31,7 @@ from toolkit.sim.env import EnvConfig, make_env
 from toolkit.sim.kinematics import CollisionWorld
 from toolkit.slam.camera import PinholeCamera
 
-SEQUENCES = ("tour", "loop", "featureless_turn", "rotation")
+SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag")
 TOUR_LENGTH_M = 21.0  # issue #4: a textured tour of at least 20 m
 
 
@@ -178,6 +180,20 @@ def _rotation(out: Path, cfg: EnvConfig) -> Path:
     return _drive(spec, (2.5, 2.0, 0.0), controller, out, cfg, max_steps=steps + 1)
 
 
+def _zigzag(out: Path, cfg: EnvConfig) -> Path:
+    spec = box_room(
+        5.0, 4.0, walls=("brick", "terrazzo", "gravel", "terrazzo2"), floor="tiles", scene_id="rotation_room"
+    )
+    r = cfg.robot
+    state = {"n": 0}
+
+    def controller(x, y, yaw):  # arcs that alternate left and right every step: the motion model is 2 turns off
+        state["n"] += 1
+        return None if state["n"] > 20 else (0.5 * r.v_max, r.omega if state["n"] % 2 else -r.omega)
+
+    return _drive(spec, (1.5, 2.0, 0.0), controller, out, cfg, max_steps=21)
+
+
 def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None, seed: int = 3) -> Path:
     """Render the named test sequence into ``out`` (a TUM folder)."""
     cfg = config or EnvConfig()
@@ -187,6 +203,7 @@ def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None,
         "loop": lambda: _loop(out, cfg),
         "featureless_turn": lambda: _featureless_turn(out, cfg),
         "rotation": lambda: _rotation(out, cfg),
+        "zigzag": lambda: _zigzag(out, cfg),
     }
     if name not in makers:
         raise ValueError(f"unknown sequence '{name}'; use one of {SEQUENCES}")
