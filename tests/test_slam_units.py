@@ -309,3 +309,27 @@ def test_integer_depth_is_scaled():
     r = slam.track(rgb, np.full((480, 640), 10000, np.uint16), 0.0)  # 2 m at the TUM scale of 5000
     assert r.state == TrackingState.OK and abs(r.features.depth[r.features.depth > 0].mean() - 2.0) < 1e-6
     assert inv(r.T_world_camera).shape == (4, 4)
+
+
+def test_navmap_rebuilds_after_a_loop_only_when_a_keyframe_moved_by_half_a_cell():
+    from types import SimpleNamespace
+
+    from toolkit.geometry import T_world_camera_from_base
+    from toolkit.slam.config import NavMapConfig
+    from toolkit.slam.navmap import OCCUPIED, NavMap
+
+    T0 = T_world_camera_from_base(np.eye(4), 0.45)  # camera at the robot's mount, looking along +x
+    v, u = np.mgrid[-0.2:0.2:0.02, -1.0:1.0:0.02]
+    wall = np.stack([u.ravel(), v.ravel(), np.full(u.size, 2.02)], 1)  # a wall 2 m ahead (mid-cell), camera frame
+    kfs = [SimpleNamespace(id=k, T_wc=T0.copy(), depth_cloud=wall) for k in range(2)]
+    nav = NavMap(NavMapConfig(), T0)
+    for kf in kfs:
+        nav.insert(kf)
+    before = nav.grid.copy()
+    wall_cols = np.unique(np.nonzero(before == OCCUPIED)[1])
+    kfs[1].T_wc = T0 @ exp_se3(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 0.01])  # 1 cm: well inside a cell
+    assert not nav.rebuild(kfs) and np.array_equal(nav.grid, before)
+    for kf in kfs:  # the loop moved both keyframes 20 cm back: the wall moves 4 cells in the map
+        kf.T_wc = T0 @ exp_se3(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, -0.2])
+    assert nav.rebuild(kfs)
+    assert np.array_equal(np.unique(np.nonzero(nav.grid == OCCUPIED)[1]), wall_cols - 4)

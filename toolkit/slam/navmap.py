@@ -12,7 +12,8 @@ ignores the floor and anything overhead (a table top, the ceiling):
 * unknown (-1): never observed.
 
 Points above the band's top are not inserted (they would cost ray casting that the 2D map never
-uses). After a loop closure the octree is rebuilt from all keyframes at their corrected poses.
+uses). After a loop closure the octree is rebuilt from all keyframes at their corrected poses when a
+keyframe moved by more than half a cell (at ``max_range``) since it was inserted.
 The map frame is the SLAM world frame; with ``T_world_camera0`` at the camera's mounting pose, z is up
 and 0 is the floor.
 """
@@ -29,7 +30,7 @@ import yaml
 
 from toolkit.io import atomic_write_bytes, atomic_write_text
 from toolkit.slam.config import NavMapConfig
-from toolkit.slam.se3 import transform
+from toolkit.slam.se3 import inv, rotation_angle, transform
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 100
 
@@ -44,24 +45,51 @@ class NavMap:
         c = T_world_camera0[:2, 3]
         self.origin = (float(c[0] - cfg.size_m / 2), float(c[1] - cfg.size_m / 2))
         self.grid = np.full((n, n), UNKNOWN, np.int8)
+        self._inserted_at: dict[int, np.ndarray] = {}  # keyframe id -> the pose its rays were cast from
 
-    def insert(self, kf) -> None:
+    def insert(self, kf, project: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
+        """Ray-cast one keyframe's depth cloud into the octree and update the 2D cells it touched
+        (``project=False``: leave that to the caller); returns the touched xy box."""
         pts = transform(kf.T_wc, kf.depth_cloud.astype(np.float64))
         top = self.floor_z + self.band[1] + self.cfg.resolution
         pts = pts[pts[:, 2] <= top]
+        if hasattr(kf, "id"):
+            self._inserted_at[kf.id] = kf.T_wc.copy()
         if len(pts) == 0:
-            return
+            return None
         origin = kf.T_wc[:3, 3].astype(np.float64)
         self.tree.insertPointCloud(np.ascontiguousarray(pts), origin, max_range=self.cfg.max_range, discretize=True)
         lo = np.minimum(pts[:, :2].min(0), origin[:2]) - self.cfg.resolution
         hi = np.maximum(pts[:, :2].max(0), origin[:2]) + self.cfg.resolution
-        self._project(lo, hi)
+        if project:
+            self._project(lo, hi)
+        return lo, hi
 
-    def rebuild(self, keyframes) -> None:
+    def rebuild(self, keyframes) -> bool:
+        """After a loop closure: re-insert every keyframe at its corrected pose, unless none moved (since it
+        was inserted) by more than half a cell at ``max_range`` (the octree cannot take back one keyframe's
+        rays, so it is all or nothing). The 2D grid is projected once at the end. Returns whether it rebuilt."""
+        keyframes = list(keyframes)
+        if not self._moved(keyframes):
+            return False
         self.tree = pyoctomap.OcTree(self.cfg.resolution)
         self.grid[:] = UNKNOWN
+        self._inserted_at = {}
+        boxes = [b for kf in keyframes if (b := self.insert(kf, project=False)) is not None]
+        if boxes:
+            self._project(np.min([b[0] for b in boxes], 0), np.max([b[1] for b in boxes], 0))
+        return True
+
+    def _moved(self, keyframes) -> bool:
+        half_cell = self.cfg.resolution / 2
         for kf in keyframes:
-            self.insert(kf)
+            T0 = self._inserted_at.get(kf.id)
+            if T0 is None:  # not inserted yet (the keyframe that closed the loop)
+                continue
+            d = inv(T0) @ kf.T_wc
+            if np.linalg.norm(d[:3, 3]) + self.cfg.max_range * rotation_angle(d[:3, :3]) > half_cell:
+                return True
+        return False
 
     def _cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r = np.floor((y - self.origin[1]) / self.cfg.resolution).astype(int)

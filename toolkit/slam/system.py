@@ -398,9 +398,7 @@ class NavSLAM:
             self._tick("loop", t1)
         if self.navmap is not None:
             t2 = time.perf_counter()
-            if closed:
-                self.navmap.rebuild(self.map.keyframes.values())
-            else:
+            if not (closed and self.navmap.rebuild(self.map.keyframes.values())):
                 self.navmap.insert(kf)
             self._tick("navmap", t2)
         return closed
