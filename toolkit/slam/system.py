@@ -102,6 +102,8 @@ class NavSLAM:
         self._frames_since_kf = 0
         self._last_t: float | None = None
         self._tracked_kps: dict[int, int] = {}
+        self._map_epoch = 0  # bumped whenever keyframe processing may have changed map points
+        self._local_cache: tuple | None = None
         self._peak_inliers = 0
         from toolkit.slam.loop_closing import LoopCloser
         from toolkit.slam.navmap import NavMap
@@ -166,6 +168,7 @@ class NavSLAM:
                     kf = self._create_keyframe(feats, d, T_wc, matches, t)
                     is_kf = True
                     loop = self._after_keyframe(kf)
+                    self._map_epoch += 1
                     self._tick("keyframe", t1)
                     T_wc = self.map.keyframes[kf.id].T_wc.copy() if not loop else T_wc
                     self._T_last = self.map.keyframes[kf.id].T_wc.copy()
@@ -182,13 +185,22 @@ class NavSLAM:
 
     # ---- tracking ----------------------------------------------------------------------------------------
     def _local_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The points of the reference keyframe's covisible neighbourhood: ids, positions, descriptors.
+        Cached until the map changes (a keyframe, with its local mapping and loop closing) or the
+        reference keyframe does: most frames track against the same local map as the one before."""
+        key = (self._ref_kf, self._map_epoch)
+        if self._local_cache is not None and self._local_cache[0] == key:
+            return self._local_cache[1]
         kfs = self.map.local_keyframes(self._ref_kf, self.cfg.tracking.local_keyframes)
         ids = np.array(self.map.points_of(kfs), int)
         self._local_angles = np.array([self.map.points[i].angle for i in ids], np.float32)
         if len(ids) == 0:
-            return ids, np.zeros((0, 3)), np.zeros((0, 32), np.uint8)
-        pts = self.map.points
-        return ids, np.array([pts[i].position for i in ids]), np.array([pts[i].descriptor for i in ids])
+            local = ids, np.zeros((0, 3)), np.zeros((0, 32), np.uint8)
+        else:
+            pts = self.map.points
+            local = ids, np.array([pts[i].position for i in ids]), np.array([pts[i].descriptor for i in ids])
+        self._local_cache = (key, local)
+        return local
 
     def _consistent(self, pairs: np.ndarray, angles: np.ndarray, feats: Features) -> np.ndarray:
         """Keep (point row, keypoint) pairs passing the orientation-histogram check."""
