@@ -223,3 +223,19 @@ def test_compact_checkpoint_halves_the_weights_and_loads_as_float32(tmp_path):
     loaded = load_policy_planner(tmp_path / "half.pt").networks[Mode.COLLISION_AVOIDANCE]
     for a, b in zip(planner.networks[Mode.COLLISION_AVOIDANCE].parameters(), loaded.parameters(), strict=True):
         assert b.dtype == torch.float32 and torch.allclose(a, b, atol=2e-3)
+
+
+def test_export_run_ships_float16_weights_with_the_logs_and_names_a_missing_policy(tmp_path):
+    from toolkit.rl.planner import export_run
+
+    run = tmp_path / "runs" / "x"
+    run.mkdir(parents=True)
+    PolicyPlanner(PolicyConfig(modes=(Mode.NORMAL,)), seed=0).save(run / "policy.pt")
+    (run / "config.yaml").write_text("name: x\n")
+    (run / "tasks.jsonl").write_text('{"task": 1}\n')
+    (run / "tb").mkdir()
+    out = export_run(run, tmp_path / "shipped")
+    assert sorted(p.name for p in out.iterdir()) == ["config.yaml", "policy.pt", "tasks.jsonl"]
+    assert read_checkpoint(out / "policy.pt")["meta"]["weights"] == "float16"
+    with pytest.raises(DataError, match="safenav train"):
+        export_run(tmp_path / "runs" / "none", tmp_path / "other")

@@ -49,6 +49,13 @@ def _cmd_train(args: argparse.Namespace) -> None:
     print(f"wrote the run to {Path(cfg.runs_dir) / cfg.name} (policy: policy.pt, curves: curves.png)")
 
 
+def _cmd_export(args: argparse.Namespace) -> None:
+    from toolkit.rl.planner import export_run
+
+    out = export_run(args.run, args.out)
+    print(f"wrote {out / 'policy.pt'} (float16) with the run's config, logs and curves")
+
+
 def _cmd_record(args: argparse.Namespace) -> None:
     import json
 
@@ -130,6 +137,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="training YAML, e.g. policies/normal.yaml; a restarted run resumes")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     p.set_defaults(func=_cmd_train)
+
+    p = sub.add_parser("export", help="a trained run made small for shipping: float16 policy.pt + config and logs")
+    p.add_argument("run", help="run folder, e.g. runs/safenav")
+    p.add_argument("out", help="output folder, e.g. policies/trained/safenav")
+    p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("record", help="record episodes (RGB-D, poses, ORB counts, tracking state) with a driver")
     p.add_argument("config", help="recording YAML, e.g. datasets/record-demo.yaml; a restarted run resumes")

@@ -262,6 +262,24 @@ def compact_checkpoint(src: str | Path, dst: str | Path) -> Path:
     return atomic_write_bytes(Path(dst), buf.getvalue())
 
 
+RUN_FILES = ("config.yaml", "tasks.jsonl", "updates.jsonl", "summary.json", "curves.png")
+
+
+def export_run(run_dir: str | Path, out_dir: str | Path) -> Path:
+    """A trained run made small enough to ship: ``policy.pt`` with float16 weights plus the run's config,
+    logs and curves (no TensorBoard events, no numbered checkpoints)."""
+    run_dir, out_dir = Path(run_dir), Path(out_dir)
+    src = run_dir / "policy.pt"
+    if not src.is_file():
+        raise DataError(f"{src} does not exist: train the run first (safenav train <config>)")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    compact_checkpoint(src, out_dir / "policy.pt")
+    for name in RUN_FILES:
+        if (run_dir / name).is_file():
+            atomic_write_bytes(out_dir / name, (run_dir / name).read_bytes())
+    return out_dir
+
+
 def load_policy_planner(path: str | Path, deterministic: bool = True, seed: int = 0) -> PolicyPlanner:
     """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``)."""
     ck = read_checkpoint(path)
