@@ -7,7 +7,8 @@ trials: 5
 methods:
   - {name: Safe-Nav, planner: policy, checkpoint: policies/trained/safenav/policy.pt, train_config: policies/safenav.yaml, learning: true}
   - {name: Baseline, planner: policy, checkpoint: policies/trained/baseline/policy.pt, train_config: policies/baseline.yaml, learning: true}
-  - {name: PPO, planner: policy, checkpoint: runs/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
+  - {name: Safe-Nav-SLAM, planner: policy, checkpoint: policies/trained/safenav-slam/policy.pt, train_config: policies/safenav-slam.yaml, learning: true}
+  - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
   - {name: DWA, planner: dwa}
   - {name: Oracle, planner: oracle}
 compare: [[DWA, Safe-Nav], [Baseline, Safe-Nav]]

@@ -9,7 +9,7 @@ max_geodesic: 5.0
 init_from: policies/trained/safenav/policy.pt
 phases:
   - name: modes-slam
-    tasks: 300
+    tasks: 900
     act: [normal, collision_avoidance, tracking_failure_avoidance]
     learn: [collision_avoidance, tracking_failure_avoidance]
 ppo: {rollout_steps: 128, minibatches: 4, epochs: 4}

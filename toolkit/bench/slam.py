@@ -61,6 +61,7 @@ def run(args: argparse.Namespace) -> dict:
                 "max_error_while_ok_m",
                 "keyframes",
                 "loop_closures",
+                "local_ba",
                 "states",
                 "fps",
             )
