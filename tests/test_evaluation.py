@@ -112,6 +112,26 @@ def test_tables_equal_the_csv_and_a_rerun_is_identical(dataset, tmp_path):
     assert json.loads(first)["trials"] == 2
 
 
+@pytest.mark.slow
+def test_a_rerun_reuses_finished_parts_only_while_the_method_is_unchanged(dataset, tmp_path):
+    def run(**kw):
+        evaluate(_cfg(dataset, tmp_path, trials=1, **kw))
+        return json.loads((tmp_path / "tiny" / "timing.json").read_text())["episodes_run_now"]
+
+    assert run() == 4  # 2 methods x 2 episodes (of one scene: a part per method)
+    assert run() == 0
+    changed = [{"name": "DWA", "planner": "dwa", "dwa": {"v_samples": 5}}, {"name": "Oracle", "planner": "oracle"}]
+    assert run(methods=changed) == 2  # DWA's parts were made with other settings: rerun, not reused
+    (
+        tmp_path
+        / "tiny"
+        / "parts"
+        / "Oracle"
+        / next(iter(sorted(p.name for p in (tmp_path / "tiny" / "parts" / "Oracle").iterdir())))
+    ).write_text("{trunc")
+    assert run(methods=changed) == 2  # an unreadable part (one scene: both episodes) is run again
+
+
 def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, tmp_path):
     cfg = _cfg(
         dataset,

@@ -1,15 +1,18 @@
 """``safenav eval evaluation/<name>.yaml``: every method on the same episodes and trials, against ground truth.
 
 Jobs are (method, scene, trial) with one renderer each, run on local workers or Ray; each writes its
-rows to ``parts/<method>/<scene>_t<trial>.json`` atomically, so a restarted evaluation skips finished
-jobs. Trial ``k`` of an episode uses the seed ``hash(seed, episode, k)``: it draws the start-heading
-offset (the same for every method) and the policies' action sampling. ``results.json`` depends only on
+rows to ``parts/<method>/<scene>_t<trial>.json`` atomically, with a key of what they depend on
+(evaluation settings, method, checkpoint bytes), so a restarted evaluation skips finished jobs — and
+reruns those whose method or checkpoint changed since. Trial ``k`` of an episode uses the seed
+``hash(seed, episode, k)``: it draws the start-heading offset (the same for every method) and the
+policies' action sampling. ``results.json`` depends only on
 the config, the episodes and the checkpoints, so rerunning gives identical files; wall times are
 kept apart in ``timing.json``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import time
@@ -61,7 +64,36 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
     return digests
 
 
-def eval_job(cfg_json: dict, method_json: dict, scene_path: str, episodes_json: list[dict], trial: int, out: str):
+# evaluation settings that do not change a part's rows (how it runs, what is reported, how many trials)
+_NOT_IN_PART_KEY = ("name", "results_dir", "methods", "compare", "trials", "workers", "executor", "ray_address",
+                    "figure_episodes", "rerun_episodes")
+
+
+def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -> str:
+    """What a part's rows depend on: the evaluation settings, the method and its checkpoint's bytes. A
+    finished part is reused on a rerun only under the same key (a retrained checkpoint or an edited
+    config reruns it instead of reporting stale rows)."""
+    what = {k: v for k, v in cfg_json.items() if k not in _NOT_IN_PART_KEY}
+    what.update(method=method_json, checkpoint_sha256=checkpoint_sha256)
+    return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _part_path(out: Path, method: str, scene: str, trial: int) -> Path:
+    return Path(out) / "parts" / method / f"{scene}_t{trial}.json"
+
+
+def _read_part(path: Path, key: str) -> list[dict] | None:
+    """The rows of a finished part made under ``key``, else None (missing, stale or unreadable)."""
+    try:
+        part = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return part["rows"] if isinstance(part, dict) and part.get("key") == key else None
+
+
+def eval_job(
+    cfg_json: dict, method_json: dict, scene_path: str, episodes_json: list[dict], trial: int, out: str, key: str
+):
     """Run one method over some episodes of a scene for one trial; writes and returns the rows."""
     import torch
 
@@ -121,9 +153,9 @@ def eval_job(cfg_json: dict, method_json: dict, scene_path: str, episodes_json: 
             }
         )
     env.close()
-    path = Path(out) / "parts" / method.name / f"{Path(scene_path).parent.name}_t{trial}.json"
+    path = _part_path(Path(out), method.name, Path(scene_path).parent.name, trial)
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, json.dumps(rows, sort_keys=True) + "\n")
+    atomic_write_text(path, json.dumps({"key": key, "rows": rows}, sort_keys=True) + "\n")
     return rows
 
 
@@ -140,14 +172,17 @@ def evaluate(cfg: EvalConfig) -> dict:
         by_scene = {s: eps[: cfg.episodes_per_scene] for s, eps in by_scene.items()}
     cfg_json = cfg.model_dump(mode="json")
     jobs, total = [], 0
+    keys = {m.name: part_key(cfg_json, m.model_dump(mode="json"), digests.get(m.name)) for m in cfg.methods}
     for m in cfg.methods:
         for scene, eps in by_scene.items():
             for trial in range(cfg.trials):
                 total += len(eps)
-                if (out / "parts" / m.name / f"{scene}_t{trial}.json").is_file():
+                if _read_part(_part_path(out, m.name, scene, trial), keys[m.name]) is not None:
                     continue
                 ep_json = [e.model_dump(mode="json") for e in eps]
-                jobs.append((cfg_json, m.model_dump(mode="json"), str(scenes[scene]), ep_json, trial, str(out)))
+                jobs.append(
+                    (cfg_json, m.model_dump(mode="json"), str(scenes[scene]), ep_json, trial, str(out), keys[m.name])
+                )
     t0 = time.perf_counter()
     done_now = 0
     with progress() as bar:
@@ -163,7 +198,10 @@ def evaluate(cfg: EvalConfig) -> dict:
     for m in cfg.methods:
         for scene in by_scene:
             for trial in range(cfg.trials):
-                rows += json.loads((out / "parts" / m.name / f"{scene}_t{trial}.json").read_text())
+                part = _read_part(_part_path(out, m.name, scene, trial), keys[m.name])
+                if part is None:
+                    raise DataError(f"{_part_path(out, m.name, scene, trial)} was not written; rerun the evaluation")
+                rows += part
     timing = {"seconds_this_run": round(time.perf_counter() - t0, 1), "episodes_run_now": done_now}
     results = write_report(cfg, rows, digests, out, scenes, timing)
     record_views(cfg, by_scene, scenes, out)
