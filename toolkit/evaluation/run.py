@@ -65,8 +65,18 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
 
 
 # evaluation settings that do not change a part's rows (how it runs, what is reported, how many trials)
-_NOT_IN_PART_KEY = ("name", "results_dir", "methods", "compare", "trials", "workers", "executor", "ray_address",
-                    "figure_episodes", "rerun_episodes")
+_NOT_IN_PART_KEY = (
+    "name",
+    "results_dir",
+    "methods",
+    "compare",
+    "trials",
+    "workers",
+    "executor",
+    "ray_address",
+    "figure_episodes",
+    "rerun_episodes",
+)
 
 
 def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -> str:

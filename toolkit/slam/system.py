@@ -189,17 +189,17 @@ class NavSLAM:
         Cached until the map changes (a keyframe, with its local mapping and loop closing) or the
         reference keyframe does: most frames track against the same local map as the one before."""
         key = (self._ref_kf, self._map_epoch)
-        if self._local_cache is not None and self._local_cache[0] == key:
-            return self._local_cache[1]
-        kfs = self.map.local_keyframes(self._ref_kf, self.cfg.tracking.local_keyframes)
-        ids = np.array(self.map.points_of(kfs), int)
-        self._local_angles = np.array([self.map.points[i].angle for i in ids], np.float32)
-        if len(ids) == 0:
-            local = ids, np.zeros((0, 3)), np.zeros((0, 32), np.uint8)
-        else:
+        if self._local_cache is None or self._local_cache[0] != key:
+            kfs = self.map.local_keyframes(self._ref_kf, self.cfg.tracking.local_keyframes)
+            ids = np.array(self.map.points_of(kfs), int)
             pts = self.map.points
-            local = ids, np.array([pts[i].position for i in ids]), np.array([pts[i].descriptor for i in ids])
-        self._local_cache = (key, local)
+            angles = np.array([pts[i].angle for i in ids], np.float32)
+            if len(ids) == 0:
+                local = ids, np.zeros((0, 3)), np.zeros((0, 32), np.uint8)
+            else:
+                local = ids, np.array([pts[i].position for i in ids]), np.array([pts[i].descriptor for i in ids])
+            self._local_cache = (key, local, angles)
+        _, local, self._local_angles = self._local_cache
         return local
 
     def _consistent(self, pairs: np.ndarray, angles: np.ndarray, feats: Features) -> np.ndarray:
