@@ -14,6 +14,8 @@ For each new keyframe:
    asks for the verified one, the first keyframe is fixed; Levenberg-Marquardt. Every map point moves
    with its reference keyframe; the matched points of the loop are fused (the new duplicates replaced by
    the old points), so tracking continues on the old map.
+4. **Global bundle adjustment** (ORB-SLAM2's): every keyframe and point in the local BA's factor graph,
+   the first keyframe fixed, ``global_ba_iterations`` LM iterations.
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ class LoopCloser:
         self.voc = vocabulary if isinstance(vocabulary, Vocabulary) else Vocabulary.load(vocabulary)
         self.inverted: dict[int, set[int]] = defaultdict(set)
         self.loops: list[tuple[int, int, int]] = []  # (current kf, matched kf, inliers)
+        self.last_global_ba: dict | None = None  # statistics of the last global BA
 
     def _scores(self, bow: dict[int, float]) -> dict[int, float]:
         kfs = self.slam.map.keyframes
