@@ -1,6 +1,6 @@
 """``safenav bench slam``: Nav-SLAM on the rendered test sequences, one JSON line.
 
-Renders (or reuses, with ``--sequences DIR``) the four test sequences and reports per sequence the
+Renders (or reuses, with ``--sequences DIR``) the test sequences (``SEQUENCES``) and reports per sequence the
 ATE (SE(3)-aligned and in the start frame), frames per tracking state, the largest error while OK,
 tracking FPS (ORB + tracking, the tracking thread of ORB-SLAM) and overall FPS (everything, in one
 thread), the time per stage, and for the loop sequence the ATE with loop closing off. For the

@@ -5,9 +5,8 @@ rows to ``parts/<method>/<scene>_t<trial>.json`` atomically, with a key of what 
 (evaluation settings, method, checkpoint bytes), so a restarted evaluation skips finished jobs — and
 reruns those whose method or checkpoint changed since. Trial ``k`` of an episode uses the seed
 ``hash(seed, episode, k)``: it draws the start-heading offset (the same for every method) and the
-policies' action sampling. ``results.json`` depends only on
-the config, the episodes and the checkpoints, so rerunning gives identical files; wall times are
-kept apart in ``timing.json``.
+policies' action sampling. ``results.json`` depends only on the config, the episodes and the
+checkpoints, so rerunning gives identical files; wall times are kept apart in ``timing.json``.
 """
 
 from __future__ import annotations
@@ -208,9 +207,10 @@ def evaluate(cfg: EvalConfig) -> dict:
     for m in cfg.methods:
         for scene in by_scene:
             for trial in range(cfg.trials):
-                part = _read_part(_part_path(out, m.name, scene, trial), keys[m.name])
+                path = _part_path(out, m.name, scene, trial)
+                part = _read_part(path, keys[m.name])
                 if part is None:
-                    raise DataError(f"{_part_path(out, m.name, scene, trial)} was not written; rerun the evaluation")
+                    raise DataError(f"{path} was not written; rerun the evaluation")
                 rows += part
     timing = {"seconds_this_run": round(time.perf_counter() - t0, 1), "episodes_run_now": done_now}
     results = write_report(cfg, rows, digests, out, scenes, timing)
