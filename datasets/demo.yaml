@@ -17,3 +17,5 @@ episodes:
 splits:
   train: {scenes: 2, episodes_per_scene: 6}
   test: {scenes: 1, episodes_per_scene: 4}
+# coarse trackability maps keep `make demo` and the tests quick (the real set: 0.5 m x 12 headings)
+trackability: {resolution: 1.0, headings: 8}

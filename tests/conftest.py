@@ -41,6 +41,7 @@ featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
 episodes: {{min_geodesic: 1.0, max_geodesic: {max_geodesic}}}
 splits:
   {split}: {{scenes: 1, episodes_per_scene: {episodes}}}
+trackability: {trackability}
 """
 
 
@@ -54,10 +55,12 @@ def make_tiny_dataset(
     furniture: float = 0.18,
     size_x=(6, 7),
     size_y=(5, 6),
+    trackability: str = "{enabled: false}",
 ):
     """A one-scene textured dataset generated under ``root`` (for the end-to-end tests)."""
     from toolkit.config import load_yaml_model
-    from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+    from toolkit.episodes.dataset import DatasetConfig
+    from toolkit.generate import generate_dataset
 
     text = TINY_DATASET.format(
         seed=seed,
@@ -69,6 +72,7 @@ def make_tiny_dataset(
         max_geodesic=max_geodesic,
         split=split,
         episodes=episodes,
+        trackability=trackability,
     )
     (root / "tiny.yaml").write_text(text)
     return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))

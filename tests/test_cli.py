@@ -6,7 +6,8 @@ import pytest
 
 from toolkit.cli import main
 from toolkit.config import load_yaml_model
-from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+from toolkit.episodes.dataset import DatasetConfig
+from toolkit.generate import generate_dataset
 
 TINY = """name: tiny
 seed: 4

@@ -6,7 +6,8 @@ import collections
 import pytest
 
 from toolkit.config import load_yaml_model
-from toolkit.episodes.dataset import DatasetConfig, generate_dataset, load_split
+from toolkit.episodes.dataset import DatasetConfig, load_split
+from toolkit.generate import generate_dataset
 from toolkit.planning.oracle import Oracle
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.env import make_env

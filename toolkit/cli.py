@@ -12,7 +12,8 @@ from toolkit.errors import SafeNavError
 
 def _cmd_generate(args: argparse.Namespace) -> None:
     from toolkit.config import load_yaml_model, parse_override
-    from toolkit.episodes.dataset import DatasetConfig, generate_dataset
+    from toolkit.episodes.dataset import DatasetConfig
+    from toolkit.generate import generate_dataset
 
     cfg = load_yaml_model(args.config, DatasetConfig, dict(parse_override(o) for o in args.set))
     out = generate_dataset(cfg, Path(args.out) if args.out else None)

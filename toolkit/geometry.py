@@ -44,11 +44,12 @@ def se2_to_matrix(x: float, y: float, yaw: float, z: float = 0.0) -> np.ndarray:
     return T
 
 
-def T_world_camera_from_base(T_world_base: np.ndarray, camera_height: float) -> np.ndarray:
-    """Optical-frame camera pose for a camera ``camera_height`` above the base, looking along base +x."""
+def T_world_camera_from_base(T_world_base: np.ndarray, camera_height: float, forward: float = 0.0) -> np.ndarray:
+    """Optical-frame camera pose for a camera ``camera_height`` above the base and ``forward`` ahead of its
+    centre, looking along base +x."""
     T_base_optical = np.eye(4)
     T_base_optical[:3, :3] = R_LINK_OPTICAL
-    T_base_optical[2, 3] = camera_height
+    T_base_optical[:3, 3] = (forward, 0.0, camera_height)
     return T_world_base @ T_base_optical
 
 

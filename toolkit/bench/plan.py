@@ -80,7 +80,7 @@ def _nav_loop_rate(steps: int) -> float:
     """Steps/s of the whole loop (render, SLAM, nav map, A*, DWA, env step) on a demo episode."""
     import tempfile
 
-    from toolkit.episodes.dataset import generate_dataset
+    from toolkit.generate import generate_dataset
     from toolkit.planning.navigate import NavigateConfig, navigate
 
     demo = load_yaml_model("datasets/demo.yaml", DatasetConfig)

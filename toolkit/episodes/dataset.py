@@ -7,34 +7,32 @@ Layout of a generated dataset (``output_dir``)::
     scenes/<scene_id>/scene.json          SceneSpec
     scenes/<scene_id>/gt_map.{npy,yaml,png}  ground-truth clearance grid (ROS map_server style)
     scenes/<scene_id>/topdown.png         map with the first episode's start, goal and path
+    scenes/<scene_id>/trackability.{npz,png}  ORB features seen per position x heading (rendered views)
     episodes/<split>/<split>.json.gz      PointNav-v1 episodes of the split
     episodes/<split>/content/<scene_id>.json.gz   per-scene episodes (habitat's content/ layout)
 
-Generation is resumable: a scene whose files exist and whose ``scene.json`` matches the config and
-seed is kept; every file is written atomically.
+Generation (``toolkit.generate``) is resumable: a scene whose files exist and whose ``scene.json``
+matches the config and seed is kept; every file is written atomically.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 from pydantic import Field, model_validator
 
-from toolkit import __version__
 from toolkit.config import StrictModel
-from toolkit.episodes.episode import PointNavEpisode, read_episodes, write_episodes
+from toolkit.episodes.episode import PointNavEpisode, read_episodes
 from toolkit.episodes.geodesic import GridGraph, shortest_path
-from toolkit.episodes.sampler import EpisodeSamplerConfig, sample_episodes
+from toolkit.episodes.sampler import EpisodeSamplerConfig
 from toolkit.errors import DataError
-from toolkit.io import atomic_write_bytes, atomic_write_text
-from toolkit.progress import progress
-from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig, generate_scene
-from toolkit.scenes.occupancy import OccupancyGrid, compute_occupancy
+from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig
+from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.spec import SceneSpec
 from toolkit.scenes.topdown import TopDown
+from toolkit.scenes.trackability import TrackabilityConfig
 from toolkit.sim.robot import RobotConfig
 
 SPLITS = ("train", "val", "test")
@@ -85,6 +83,7 @@ class DatasetConfig(StrictModel):
     featureless: FeaturelessRanges = FeaturelessRanges()
     episodes: EpisodeSamplerConfig = EpisodeSamplerConfig()
     splits: dict[str, SplitConfig] = Field(default_factory=dict)
+    trackability: TrackabilityConfig = TrackabilityConfig()
 
     @model_validator(mode="after")
     def _check_splits(self) -> DatasetConfig:
@@ -136,73 +135,6 @@ def _topdown(spec: SceneSpec, grid: OccupancyGrid, robot: RobotConfig, episode: 
         view.marker(*episode.goal.position[:2], (40, 40, 220))
         view.label(f"{spec.scene_id}  ep {episode.episode_id}  geodesic {episode.info.geodesic_distance:.2f} m")
     return view.image
-
-
-def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
-    """Generate (or complete) the dataset of ``cfg`` under ``out`` (default ``cfg.output_dir``)."""
-    import cv2
-
-    out = Path(out or cfg.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    gen = cfg.scenes.model_dump(mode="json")
-    summary: dict[str, dict] = {}
-    jobs = [(s, i) for s in SPLITS if s in cfg.splits for i in range(cfg.splits[s].scenes)]
-    per_split: dict[str, list[PointNavEpisode]] = {s: [] for s in cfg.splits}
-    levels_seen: dict[str, list[dict]] = {s: [] for s in cfg.splits}
-    with progress() as bar:
-        task = bar.add_task(f"generating {cfg.name}", total=len(jobs))
-        for split, i in jobs:
-            scfg = cfg.splits[split]
-            scene_id = f"{split}_{i:03d}"
-            seed = scene_seed(cfg.seed, split, i)
-            path = _scene_dir(out, scene_id)
-            content = out / "episodes" / split / "content" / f"{scene_id}.json.gz"
-            spec = _existing_scene(path, seed, gen)
-            if spec is not None and content.is_file():
-                episodes = read_episodes(content)
-            else:
-                rng = np.random.default_rng(seed)
-                levels = featureless_levels(cfg, scfg, i, rng)
-                spec = generate_scene(cfg.scenes, seed, scene_id, levels, robot_height=cfg.robot.height)
-                grid = compute_occupancy(spec, cfg.robot.height, cfg.scenes.grid_resolution)
-                episodes = sample_episodes(
-                    grid,
-                    scene_id,
-                    scfg.episodes_per_scene,
-                    cfg.episodes,
-                    cfg.robot.radius,
-                    seed=seed + 1,
-                    id_prefix=f"{scene_id}-",
-                )
-                path.mkdir(parents=True, exist_ok=True)
-                grid.save(path / "gt_map")
-                ok, png = cv2.imencode(".png", _topdown(spec, grid, cfg.robot, episodes[0] if episodes else None))
-                atomic_write_bytes(path / "topdown.png", png.tobytes())
-                write_episodes(content, episodes)
-                spec.dump(path / "scene.json")  # last: its presence marks the scene complete
-            per_split[split].extend(episodes)
-            levels_seen[split].append(spec.featureless)
-            bar.advance(task)
-    for split, episodes in per_split.items():
-        write_episodes(out / "episodes" / split / f"{split}.json.gz", episodes)
-        geo = [e.info.geodesic_distance for e in episodes]
-        summary[split] = {
-            "scenes": cfg.splits[split].scenes,
-            "episodes": len(episodes),
-            "geodesic_m": _stats(geo),
-            "geodesic_histogram": _histogram(geo),
-            "featureless_mean": {
-                k: round(float(np.mean([lv[k] for lv in levels_seen[split]])), 3)
-                for k in ("walls", "floor", "furniture")
-            }
-            if levels_seen[split]
-            else {},
-            "featureless_per_scene": levels_seen[split],
-        }
-    meta = {"name": cfg.name, "toolkit_version": __version__, "config": cfg.model_dump(mode="json"), "summary": summary}
-    atomic_write_text(out / "dataset.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
-    atomic_write_text(out / "summary.md", summary_markdown(cfg.name, summary))
-    return out
 
 
 def _stats(values: list[float]) -> dict:

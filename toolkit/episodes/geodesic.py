@@ -9,6 +9,7 @@ path tight with line-of-sight shortcuts on the navigable cells; its length is wh
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,7 +27,11 @@ class GridGraph:
     graph: csr_matrix
 
     @classmethod
-    def from_mask(cls, mask: np.ndarray) -> GridGraph:
+    def from_mask(
+        cls, mask: np.ndarray, edge_factor: Callable[[int, int, np.ndarray], np.ndarray] | None = None
+    ) -> GridGraph:
+        """The graph of ``mask``; ``edge_factor(dr, dc, dst)``, when given, multiplies the length of each edge
+        that steps by (dr, dc) into the flat cell indices ``dst`` (a direction-dependent cost: a directed graph)."""
         rows, cols = mask.shape
         idx = np.arange(rows * cols).reshape(rows, cols)
         src, dst, w = [], [], []
@@ -38,9 +43,11 @@ class GridGraph:
                 ok &= mask[max(0, -dr) : rows - max(0, dr), max(0, dc) : cols - max(0, -dc) or None]
                 ok &= mask[max(0, dr) : rows - max(0, -dr) or None, max(0, -dc) : cols - max(0, dc)]
             ia = idx[max(0, -dr) : rows - max(0, dr), max(0, -dc) : cols - max(0, dc)][ok]
+            ib = ia + dr * cols + dc
             src.append(ia)
-            dst.append(ia + dr * cols + dc)
-            w.append(np.full(ia.shape, math.sqrt(2.0) if dr and dc else 1.0))
+            dst.append(ib)
+            length = np.full(ia.shape, math.sqrt(2.0) if dr and dc else 1.0)
+            w.append(length if edge_factor is None else length * edge_factor(dr, dc, ib))
         n = rows * cols
         graph = csr_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
         return cls(mask, graph)
@@ -50,6 +57,13 @@ class GridGraph:
         rows, cols = self.mask.shape
         dist, pred = dijkstra(self.graph, indices=cell[0] * cols + cell[1], return_predecessors=True)
         return dist.reshape(rows, cols), pred
+
+    def costs_to(self, cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+        """Cost (cells) from every cell to ``cell`` over the directed edges, and each cell's next hop
+        towards it (flat index; -9999 where unreachable)."""
+        rows, cols = self.mask.shape
+        dist, nxt = dijkstra(self.graph.T.tocsr(), indices=cell[0] * cols + cell[1], return_predecessors=True)
+        return dist.reshape(rows, cols), nxt
 
 
 def line_of_sight(mask: np.ndarray, a: tuple[float, float], b: tuple[float, float]) -> bool:

@@ -9,6 +9,7 @@ geodesic/Euclidean ratio is below ``min_ratio`` is kept only with habitat's prob
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from pydantic import Field
@@ -32,6 +33,9 @@ class EpisodeSamplerConfig(StrictModel):
     retries: int = Field(200, ge=1, description="sampling attempts per episode")
 
 
+START_YAW_TRIES = 8
+
+
 class SamplingError(SafeNavError):
     """Too few valid episodes in a scene; widen the distance bounds or use bigger scenes."""
 
@@ -48,8 +52,12 @@ def sample_episodes(
     robot_radius: float,
     seed: int,
     id_prefix: str = "",
+    start_ok: Callable[[float, float, float], bool] | None = None,
 ) -> list[PointNavEpisode]:
-    """Sample ``n`` episodes in one scene; deterministic in ``seed``."""
+    """Sample ``n`` episodes in one scene; deterministic in ``seed``.
+
+    ``start_ok(x, y, yaw)``, when given, accepts a start pose (e.g. its first view is trackable): up to
+    ``START_YAW_TRIES`` headings are drawn for a start position before another position is drawn."""
     rng = np.random.default_rng(seed)
     graph = GridGraph.from_mask(grid.navigable(robot_radius))
     spawn = np.argwhere(grid.navigable(robot_radius + cfg.clearance_margin))
@@ -86,6 +94,14 @@ def sample_episodes(
         if ratio < cfg.min_ratio and rng.random() > _easy_keep_probability(ratio):
             continue
         yaw = float(rng.uniform(-math.pi, math.pi))
+        if start_ok is not None:
+            for _ in range(START_YAW_TRIES - 1):
+                if start_ok(float(sx), float(sy), yaw):
+                    break
+                yaw = float(rng.uniform(-math.pi, math.pi))
+            else:
+                if not start_ok(float(sx), float(sy), yaw):
+                    continue
         episodes.append(
             PointNavEpisode(
                 episode_id=f"{id_prefix}{len(episodes)}",

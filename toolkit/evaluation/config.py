@@ -6,6 +6,7 @@ from pydantic import Field, model_validator
 
 from toolkit.config import StrictModel
 from toolkit.errors import ConfigError
+from toolkit.experts.safe import SafeExpertConfig
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.stack import StackConfig
 from toolkit.sim.env import EnvConfig
@@ -13,12 +14,13 @@ from toolkit.sim.env import EnvConfig
 
 class MethodConfig(StrictModel):
     name: str = Field(description="the row label, e.g. Safe-Nav")
-    planner: str = Field(pattern="^(dwa|oracle|random|policy)$")
+    planner: str = Field(pattern="^(dwa|oracle|expert|random|policy)$")
     checkpoint: str | None = Field(None, description="planner policy: policy.pt")
     train_config: str | None = Field(None, description="the training config that makes the checkpoint (for errors)")
     deterministic: bool = Field(False, description="policies: most likely action instead of sampling")
     learning: bool = Field(False, description="list the method in Table 2 (learning methods)")
     dwa: DWAConfig = DWAConfig()
+    expert: SafeExpertConfig = SafeExpertConfig()
 
 
 class EvalConfig(StrictModel):

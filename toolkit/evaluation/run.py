@@ -123,7 +123,7 @@ def eval_job(
     env = make_env(SceneSpec.load(scene_path), episodes, config=env_cfg)
     rows = []
     for i, (ep, seed) in enumerate(zip(episodes, seeds, strict=True)):
-        spec = SimpleNamespace(**dict(method), env=env_cfg, seed=seed)  # what make_planner reads
+        spec = SimpleNamespace(**dict(method), env=env_cfg, seed=seed, dataset=cfg.dataset)  # what make_planner reads
         planner = make_planner(spec, env)
         est, gt, xy, modes = [], [], [], []
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -41,7 +42,7 @@ class NavigateConfig(StrictModel):
     dataset: str = Field(description="a generated dataset folder (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1)
-    planner: str = Field("dwa", pattern="^(dwa|oracle|random|policy)$")
+    planner: str = Field("dwa", pattern="^(dwa|oracle|expert|random|policy)$")
     checkpoint: str | None = Field(None, description="planner 'policy': a checkpoint of safenav train")
     deterministic: bool = Field(True, description="planner 'policy': take the most likely action")
     seed: int = Field(0, description="planner 'policy' with deterministic: false: action sampling seed")
@@ -51,17 +52,25 @@ class NavigateConfig(StrictModel):
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
     dwa: DWAConfig = DWAConfig()
+    expert: dict[str, Any] = Field(
+        default_factory=dict, description="planner 'expert': SafeExpertConfig settings (docs/planning.md)"
+    )
 
 
 def make_planner(cfg, env) -> LocalPlanner:
     """The local planner a config names (``planner``, ``checkpoint``, ``deterministic``, ``seed``,
-    ``dwa``, ``env``) for an env; the oracle reads the env's ground truth."""
+    ``dwa``, ``expert``, ``dataset``, ``env``) for an env; the oracle and the Safe expert read the env's
+    ground truth."""
     if cfg.planner == "dwa":
         return DWA(cfg.env.robot, cfg.dwa)
     if cfg.planner == "oracle":
         return OraclePlanner(env)
     if cfg.planner == "random":
         return RandomPlanner(cfg.seed)
+    if cfg.planner == "expert":
+        from toolkit.experts.safe import SafeExpertConfig, SafeExpertPlanner
+
+        return SafeExpertPlanner(env, cfg.dataset, SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {}))
     from toolkit.rl.planner import load_policy_planner
 
     if cfg.checkpoint is None:

@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field
 
 from toolkit.config import StrictModel
-from toolkit.geometry import T_world_camera_from_base, se2_to_matrix
+from toolkit.geometry import se2_to_matrix
 from toolkit.planning.astar import plan_on_map
 from toolkit.planning.local import NavMapView
 from toolkit.planning.path import WAYPOINT_DISTANCE, Waypoint, local_waypoint
@@ -91,7 +91,7 @@ class NavStack:
         self.cfg, self.robot = cfg, robot
         self.T_map_world = np.linalg.inv(T_world_map)
         self.goal = np.asarray(goal_map, float)[:2]
-        self.T_base_camera = T_world_camera_from_base(np.eye(4), robot.camera.mount_height)
+        self.T_base_camera = robot.T_base_camera
         self.camera = PinholeCamera.from_config(robot.camera)
         if cfg.pose == "slam":
             self.slam: NavSLAM | None = NavSLAM(self.camera, cfg.slam, T_world_camera0=self.T_base_camera)

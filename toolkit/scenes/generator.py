@@ -190,16 +190,14 @@ def _place_doors(leaves: list[_Rect], joints: list[_Joint], cfg: ApartmentConfig
 class _MaterialPool:
     """Creates named materials on demand; textured ones drawn from photo and procedural families."""
 
-    def __init__(self, rng: np.random.Generator):
-        self.rng = rng
+    def __init__(self) -> None:
         self.materials: dict[str, Material] = {}
 
     def _add(self, m: Material) -> str:
         self.materials.setdefault(m.name, m)
         return m.name
 
-    def plain(self, kind: str) -> str:
-        rng = self.rng
+    def plain(self, kind: str, rng: np.random.Generator) -> str:
         if kind == "wall":
             palette = [
                 (0.95, 0.95, 0.93),
@@ -215,8 +213,7 @@ class _MaterialPool:
         i = int(rng.integers(len(palette)))
         return self._add(Material(name=f"plain_{kind}_{i}", texture=None, color=palette[i], roughness=0.95))
 
-    def textured(self, kind: str) -> str:
-        rng = self.rng
+    def textured(self, kind: str, rng: np.random.Generator) -> str:
         tint = tuple(float(v) for v in rng.uniform(0.75, 1.0, 3))
         if kind == "wall":
             options = [f"photo/{p}" for p in WALL_PHOTOS] + ["terrazzo/*", "terrazzo/*", "tiles/*"]
@@ -233,8 +230,8 @@ class _MaterialPool:
         name = f"{kind}_{texture.replace('/', '_')}_{int(tile_m * 100)}"
         return self._add(Material(name=name, texture=texture, color=tint, tile_m=tile_m))
 
-    def poster(self) -> str:
-        key = int(self.rng.integers(0, 32))
+    def poster(self, rng: np.random.Generator) -> str:
+        key = int(rng.integers(0, 32))
         return self._add(Material(name=f"poster_{key}", texture=f"poster/{key}", mapping="fit"))
 
 
@@ -534,7 +531,7 @@ def _posters(
             Box(
                 name=f"{wall.name}_poster{k}",
                 role=Role.POSTER,
-                material=pool.poster(),
+                material=pool.poster(rng),
                 center=(cx, cy, z),
                 half_size=half,
             )
@@ -542,41 +539,58 @@ def _posters(
     return out
 
 
+GENERATOR_STAGES = ("layout", "walls", "floors", "furniture_materials", "furniture", "furniture_plain", "posters")
+
+
+def stage_rngs(seed: int) -> dict[str, np.random.Generator]:
+    """One independent random stream per generation stage, spawned from the scene seed: a change in how
+    one stage draws (more furniture, another palette) leaves every other stage's draws as they were."""
+    children = np.random.SeedSequence(seed).spawn(len(GENERATOR_STAGES))
+    return {name: np.random.default_rng(ss) for name, ss in zip(GENERATOR_STAGES, children, strict=True)}
+
+
 def generate_scene(
     cfg: SceneGenConfig, seed: int, scene_id: str, featureless: FeaturelessLevels, robot_height: float = 0.55
 ) -> SceneSpec:
     """Generate one apartment. Raises :class:`GenerationError` if no valid layout is found."""
-    rng = np.random.default_rng(seed)
+    rng = stage_rngs(seed)
     ap = cfg.apartment
     for _attempt in range(cfg.max_attempts):
-        leaves, joints, outline = _split_layout(ap, rng)
-        if _place_doors(leaves, joints, ap, rng):
+        leaves, joints, outline = _split_layout(ap, rng["layout"])
+        if _place_doors(leaves, joints, ap, rng["layout"]):
             break
     else:
         raise GenerationError(
             f"{scene_id}: no door layout found in {cfg.max_attempts} attempts "
             "(increase apartment.min_room_size or decrease apartment.door_width)"
         )
-    pool = _MaterialPool(rng)
+    pool = _MaterialPool()
     pieces, lintels = _walls(joints, outline, ap)
     wall_areas = [(p[3] - p[2]) * (p[5] - p[4]) for p in pieces]
-    wall_plain = _assign_plain(wall_areas, featureless.walls, rng)
+    wall_rng = rng["walls"]
+    wall_plain = _assign_plain(wall_areas, featureless.walls, wall_rng)
     boxes: list[Box] = []
     for k, (iv, plain) in enumerate(zip(pieces, wall_plain, strict=True)):
         boxes.append(
-            _interval_box(f"wall{k}", iv, ap.wall_thickness, pool.plain("wall") if plain else pool.textured("wall"))
+            _interval_box(
+                f"wall{k}",
+                iv,
+                ap.wall_thickness,
+                pool.plain("wall", wall_rng) if plain else pool.textured("wall", wall_rng),
+            )
         )
-    lintel_material = pool.plain("wall")
+    lintel_material = pool.plain("wall", wall_rng)
     boxes += [_interval_box(f"lintel{k}", iv, ap.wall_thickness, lintel_material) for k, iv in enumerate(lintels)]
 
-    floor_plain = _assign_plain([r.area for r in leaves], featureless.floor, rng)
+    floor_rng = rng["floors"]
+    floor_plain = _assign_plain([r.area for r in leaves], featureless.floor, floor_rng)
     floors = []
     for k, (r, plain) in enumerate(zip(leaves, floor_plain, strict=True)):
         floors.append(
             Box(
                 name=f"floor{k}",
                 role=Role.FLOOR,
-                material=pool.plain("floor") if plain else pool.textured("floor"),
+                material=pool.plain("floor", floor_rng) if plain else pool.textured("floor", floor_rng),
                 center=((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, -0.025),
                 half_size=(r.w / 2, r.h / 2, 0.025),
             )
@@ -617,15 +631,16 @@ def generate_scene(
     for k, room in enumerate(leaves):
         if room.kind != "room":
             continue
-        mats = [pool.textured("furniture") for _ in range(3)]
-        all_pieces += _furnish(room, doors, cfg, rng, placed, free, mats, k)
+        mats = [pool.textured("furniture", rng["furniture_materials"]) for _ in range(3)]
+        all_pieces += _furnish(room, doors, cfg, rng["furniture"], placed, free, mats, k)
     piece_areas = [
         sum(4 * p.half_size[0] * p.half_size[1] + 4 * p.half_size[2] * (p.half_size[0] + p.half_size[1]) for p in piece)
         for piece in all_pieces
     ]
-    furniture_plain = _assign_plain(piece_areas, featureless.furniture, rng)
+    plain_rng = rng["furniture_plain"]
+    furniture_plain = _assign_plain(piece_areas, featureless.furniture, plain_rng)
     for piece, plain in zip(all_pieces, furniture_plain, strict=True):
-        material = pool.plain("furniture") if plain else piece[0].material
+        material = pool.plain("furniture", plain_rng) if plain else piece[0].material
         boxes += [b.model_copy(update={"material": material}) for b in piece]
 
     for wall in [
@@ -633,7 +648,7 @@ def generate_scene(
         for b in boxes
         if b.role == Role.WALL and not pool.materials[b.material].featureless and b.name.startswith("wall")
     ]:
-        boxes += _posters(wall, rng, pool, cfg.posters_per_wall, leaves)
+        boxes += _posters(wall, rng["posters"], pool, cfg.posters_per_wall, leaves)
 
     lights = [
         Light(position=((r.x0 + r.x1) / 2, (r.y0 + r.y1) / 2, ap.wall_height - 0.3), color=(1.0 + 0.25 * r.area,) * 3)

@@ -1,7 +1,7 @@
 """``SafeNav-PointNav-v1``: a ManiSkill3 PointGoal navigation task in a generated apartment.
 
-The robot is a kinematic disc carrying an RGB-D camera at 0.45 m (640x480, 57 deg horizontal FOV,
-depth 0.1-10 m: the paper's "Simulation setup"). Each step executes one action for 0.5 s:
+The robot is a kinematic disc carrying an RGB-D camera at 0.45 m, 0.15 m ahead of its centre at the
+front of the body (640x480, 57 deg horizontal FOV, depth 0.1-10 m: the paper's "Simulation setup"). Each step executes one action for 0.5 s:
 
 * ``action_mode="discrete"``: ``Action.FORWARD`` (v_max, 0), ``TURN_LEFT`` (v_min, +omega),
   ``TURN_RIGHT`` (v_min, -omega), ``BACKWARD`` (-v_max, 0) -- the paper's "Action space";
@@ -40,7 +40,7 @@ from toolkit.episodes.episode import PointNavEpisode
 from toolkit.episodes.geodesic import GridGraph
 from toolkit.episodes.sampler import EpisodeSamplerConfig, sample_episodes
 from toolkit.errors import ConfigError
-from toolkit.geometry import T_world_camera_from_base, relative_distance_angle, se2_to_matrix, yaw_to_quat_wxyz
+from toolkit.geometry import relative_distance_angle, se2_to_matrix, yaw_to_quat_wxyz
 from toolkit.scenes.occupancy import OccupancyGrid, compute_occupancy
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.builder import add_lights, build_scene
@@ -143,7 +143,7 @@ class PointNavEnv(BaseEnv):
         return [
             MSCameraConfig(
                 CAMERA_UID,
-                Pose.create_from_pq([0.0, 0.0, cam.mount_height], [1.0, 0.0, 0.0, 0.0]),
+                Pose.create_from_pq([cam.mount_forward, 0.0, cam.mount_height], [1.0, 0.0, 0.0, 0.0]),
                 cam.width,
                 cam.height,
                 intrinsic=cam.intrinsic,
@@ -271,9 +271,7 @@ class PointNavEnv(BaseEnv):
             geodesic_to_goal=torch.tensor([self.geodesic_to_goal()], dtype=torch.float32),
             path_length=torch.tensor([self.path_length], dtype=torch.float32),
             T_world_base=torch.from_numpy(T_wb[None]).float(),
-            T_world_camera=torch.from_numpy(
-                T_world_camera_from_base(T_wb, self.cfg.robot.camera.mount_height)[None]
-            ).float(),
+            T_world_camera=torch.from_numpy((T_wb @ self.cfg.robot.T_base_camera)[None]).float(),
         )
 
     def pointgoal(self) -> np.ndarray:

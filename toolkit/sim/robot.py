@@ -6,9 +6,10 @@ import math
 from enum import IntEnum
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from toolkit.config import StrictModel
+from toolkit.geometry import T_world_camera_from_base
 
 
 class Action(IntEnum):
@@ -27,6 +28,12 @@ class CameraConfig(StrictModel):
     height: int = Field(480, ge=16, description="pixels")
     hfov_deg: float = Field(57.0, gt=1, lt=179, description="horizontal field of view (Kinect v1: 57)")
     mount_height: float = Field(0.45, gt=0, description="camera height above the floor, m")
+    mount_forward: float = Field(
+        0.15,
+        ge=0,
+        description="camera ahead of the base centre, m: at the front of the body as on the paper's robot, so "
+        "the depth image's minimum (d_min, Th_depth) measures the gap in front of the body",
+    )
     near: float = Field(0.1, gt=0, description="nearest valid depth, m")
     far: float = Field(10.0, gt=0, description="farthest valid depth, m; beyond it depth is 0 (invalid)")
 
@@ -66,6 +73,20 @@ class RobotConfig(StrictModel):
     )
     action_duration: float = Field(0.5, gt=0, description="seconds each action is executed")
     camera: CameraConfig = CameraConfig()
+
+    @model_validator(mode="after")
+    def _camera_on_body(self) -> RobotConfig:
+        if self.camera.mount_forward > self.radius:
+            raise ValueError(
+                f"camera.mount_forward {self.camera.mount_forward} m lies outside the body (radius {self.radius} m); "
+                "mount the camera at most `radius` ahead of the centre"
+            )
+        return self
+
+    @property
+    def T_base_camera(self) -> np.ndarray:
+        """4x4 optical-frame camera pose in the base frame (x right, y down, z forward = base +x)."""
+        return T_world_camera_from_base(np.eye(4), self.camera.mount_height, self.camera.mount_forward)
 
     @property
     def omega(self) -> float:

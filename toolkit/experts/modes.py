@@ -1,0 +1,132 @@
+"""The three mode experts: for any ground-truth pose, the action each movement mode should take.
+
+* **normal**: follow the ground-truth path (the feature-aware cost field) to a target, steering like
+  the oracle (turn towards the point ``lookahead`` along the path, forward when roughly facing it).
+* **collision avoidance**: among the collision-free forward / left / right, the one that leaves the most
+  free space ahead and around the body, with progress towards the target as a smaller term.
+* **tracking-failure avoidance**: among the collision-free forward / left / right / backward, the one
+  whose next views (the action repeated up to ``horizon`` steps) the trackability map predicts the most
+  ORB features for, with progress as a tie-break.
+
+Each returns an action for any state (it never fails: with no free action it returns the first
+preference), so it can label the states a learner visits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field
+
+from toolkit.config import StrictModel
+from toolkit.experts.field import CostField
+from toolkit.geometry import wrap_angle
+from toolkit.planning.path import point_along
+from toolkit.scenes.occupancy import OccupancyGrid
+from toolkit.scenes.trackability import TrackabilityMap
+from toolkit.sim.kinematics import CollisionWorld, Pose2D
+from toolkit.sim.robot import Action, RobotConfig
+
+TURNS = (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)
+
+
+class ExpertConfig(StrictModel):
+    """Tuning of the mode experts."""
+
+    lookahead: float = Field(0.3, gt=0, description="normal: steer towards the path point this far ahead, m")
+    ahead_max: float = Field(1.0, gt=0, description="collision avoidance: free space ahead counted up to, m")
+    progress_weight: float = Field(2.0, ge=0, description="collision avoidance: weight of progress per metre")
+    horizon: int = Field(3, ge=1, le=10, description="tracking avoidance: steps each action is looked ahead")
+    discount: float = Field(0.9, gt=0, le=1, description="tracking avoidance: weight of a view k steps ahead")
+    backward_penalty: float = Field(30.0, ge=0, description="tracking avoidance: features a backward step costs")
+
+
+class ModeExperts:
+    """The mode experts of one scene (ground-truth map, obstacles and trackability map)."""
+
+    def __init__(
+        self,
+        grid: OccupancyGrid,
+        collision: CollisionWorld,
+        robot: RobotConfig,
+        tmap: TrackabilityMap | None,
+        cfg: ExpertConfig | None = None,
+    ):
+        self.grid, self.collision, self.robot, self.tmap = grid, collision, robot, tmap
+        self.cfg = cfg or ExpertConfig()
+
+    # ---- kinematics --------------------------------------------------------------------------------
+    def step(self, pose: Pose2D, action: Action) -> tuple[Pose2D, bool]:
+        """The pose after ``action`` and whether it collides."""
+        v, w = self.robot.velocities(action)
+        new, hit, _ = self.collision.move(pose, v, w, self.robot.action_duration, self.robot.radius)
+        return new, hit
+
+    def free_ahead(self, pose: Pose2D) -> float:
+        """How far the body could drive straight ahead before touching an obstacle, m (up to ahead_max)."""
+        s = np.arange(0.0, self.cfg.ahead_max + 1e-9, 0.05)
+        pts = np.stack([pose.x + s * math.cos(pose.yaw), pose.y + s * math.sin(pose.yaw)], 1)
+        blocked = self.collision.clearance(pts) < self.robot.radius
+        return float(s[int(np.argmax(blocked))]) if blocked.any() else self.cfg.ahead_max
+
+    def _first_free(self, pose: Pose2D, order) -> Action:
+        for a in order:
+            if not self.step(pose, a)[1]:
+                return a
+        return order[0]
+
+    # ---- the experts -------------------------------------------------------------------------------
+    def normal(self, pose: Pose2D, field: CostField) -> Action:
+        """Follow ``field``'s path towards its target."""
+        target = point_along(field.path(pose.x, pose.y), self.cfg.lookahead)
+        angle = float(wrap_angle(math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.yaw))
+        toward = Action.TURN_LEFT if angle > 0 else Action.TURN_RIGHT
+        away = Action.TURN_RIGHT if angle > 0 else Action.TURN_LEFT
+        if abs(angle) > math.radians(self.robot.omega_deg) / 2:
+            order = [toward, away, Action.BACKWARD]
+        else:
+            order = [Action.FORWARD, toward, away, Action.BACKWARD]
+        return self._first_free(pose, order)
+
+    def collision_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
+        """Restore clearance (free space ahead + around the body) while keeping progress."""
+        here = field.cost(pose.x, pose.y) if field is not None else 0.0
+        best, best_score = TURNS[0], -math.inf
+        for a in TURNS:
+            new, hit = self.step(pose, a)
+            if hit:
+                continue
+            around = float(self.collision.clearance(np.array([[new.x, new.y]]))[0]) - self.robot.radius
+            score = self.free_ahead(new) + 0.5 * min(around, 0.3)
+            if field is not None:
+                progress = here - field.cost(new.x, new.y)
+                score += self.cfg.progress_weight * (progress if math.isfinite(progress) else -1.0)
+            if score > best_score:
+                best, best_score = a, score
+        return best if best_score > -math.inf else self._first_free(pose, (*TURNS, Action.BACKWARD))
+
+    def tracking_failure_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
+        """Keep or restore a trackable view (predicted by the trackability map)."""
+        if self.tmap is None:
+            raise ValueError("the tracking-failure-avoidance expert needs the scene's trackability map")
+        here = field.cost(pose.x, pose.y) if field is not None else 0.0
+        best, best_score = Action.FORWARD, -math.inf
+        for a in (*TURNS, Action.BACKWARD):
+            p, value = pose, -math.inf
+            for h in range(self.cfg.horizon):
+                p, hit = self.step(p, a)
+                if hit:
+                    break
+                value = max(value, self.cfg.discount**h * float(self.tmap.at(p.x, p.y, p.yaw)))
+            if value == -math.inf:
+                continue  # the first step collides
+            if a == Action.BACKWARD:
+                value -= self.cfg.backward_penalty
+            if field is not None:
+                nxt, _ = self.step(pose, a)
+                progress = here - field.cost(nxt.x, nxt.y)
+                value += 50.0 * (progress if math.isfinite(progress) else -1.0)
+            if value > best_score:
+                best, best_score = a, value
+        return best if best_score > -math.inf else self._first_free(pose, (*TURNS, Action.BACKWARD))

@@ -1,0 +1,128 @@
+"""Building trackability maps: render the robot's view at sampled poses and count the SLAM extractor's
+ORB features (the map itself, its file and its queries: :mod:`toolkit.scenes.trackability`)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from toolkit.errors import DataError
+from toolkit.io import atomic_write_bytes
+from toolkit.scenes.occupancy import OccupancyGrid
+from toolkit.scenes.spec import SceneSpec
+from toolkit.scenes.trackability import FILE_NAME, TrackabilityConfig, TrackabilityMap, trackability_key
+from toolkit.sim.kinematics import Pose2D
+from toolkit.sim.robot import RobotConfig
+from toolkit.slam.config import ORBConfig
+from toolkit.slam.features import ORBExtractor
+
+
+def extractor_for(orb: ORBConfig) -> ORBExtractor:
+    """The SLAM's ORB extractor for these settings."""
+    return ORBExtractor(orb.n_features, orb.scale_factor, orb.n_levels, orb.ini_fast, orb.min_fast, orb.cell_px)
+
+
+def map_key(spec: SceneSpec, robot: RobotConfig, orb: ORBConfig, cfg: TrackabilityConfig) -> str:
+    """The key a scene's map must carry for these camera and extractor settings."""
+    camera = robot.camera.model_dump(mode="json")
+    return trackability_key(spec.dumps(), camera, orb.model_dump(mode="json"), cfg.resolution, cfg.headings)
+
+
+class ViewProbe:
+    """Renders the robot camera at any pose of a scene and counts ORB features (privileged: ground truth)."""
+
+    def __init__(self, spec: SceneSpec, robot: RobotConfig, orb: ORBConfig):
+        from toolkit.sim.env import EnvConfig, make_env
+
+        self.env = make_env(spec, [], config=EnvConfig(robot=robot))
+        self.env.reset(seed=0)
+        self.extractor = extractor_for(orb)
+
+    def counts(self, x: float, y: float, yaw: float) -> tuple[int, int]:
+        """(all features, features with depth) of the view from base pose (x, y, yaw)."""
+        base = self.env.unwrapped
+        base.pose = Pose2D(float(x), float(y), float(yaw))
+        base._place_robot()
+        obs = base._render_rgbd()
+        rgb, depth = obs["rgb"][0].numpy(), obs["depth"][0].numpy()
+        feats = self.extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth)
+        return len(feats), int((feats.depth > 0).sum())
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def sampled_cells(grid: OccupancyGrid, radius: float, resolution: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """The trackability grid over the ground-truth map's extent: which cells' centres the robot fits at."""
+    x0, y0 = grid.origin
+    rows = int(np.ceil(grid.shape[0] * grid.resolution / resolution))
+    cols = int(np.ceil(grid.shape[1] * grid.resolution / resolution))
+    sampled = np.zeros((rows, cols), bool)
+    for r in range(rows):
+        for c in range(cols):
+            x, y = x0 + (c + 0.5) * resolution, y0 + (r + 0.5) * resolution
+            sampled[r, c] = grid.clearance_at(x, y) > radius
+    return sampled, (x0, y0)
+
+
+def build_trackability(
+    spec: SceneSpec,
+    grid: OccupancyGrid,
+    robot: RobotConfig,
+    orb: ORBConfig,
+    cfg: TrackabilityConfig,
+    probe: ViewProbe | None = None,
+    on_progress: Callable[[int, int], None] | None = None,
+) -> tuple[TrackabilityMap, dict]:
+    """Render every sampled pose of a scene; returns the map and its cost (views, seconds)."""
+    t0 = time.perf_counter()
+    sampled, origin = sampled_cells(grid, robot.radius, cfg.resolution)
+    shape = (*sampled.shape, cfg.headings)
+    tmap = TrackabilityMap(
+        np.zeros(shape, np.uint16),
+        np.zeros(shape, np.uint16),
+        sampled,
+        cfg.resolution,
+        origin,
+        map_key(spec, robot, orb, cfg),
+    )
+    own = probe is None
+    probe = probe or ViewProbe(spec, robot, orb)
+    poses = tmap.poses()
+    try:
+        for i, (r, c, k, x, y, yaw) in enumerate(poses):
+            tmap.n_features[r, c, k], tmap.n_depth[r, c, k] = probe.counts(x, y, yaw)
+            if on_progress is not None:
+                on_progress(i + 1, len(poses))
+    finally:
+        if own:
+            probe.close()
+    return tmap, {"views": len(poses), "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def load_or_build(
+    scene_dir: Path,
+    spec: SceneSpec,
+    grid: OccupancyGrid,
+    robot: RobotConfig,
+    orb: ORBConfig,
+    cfg: TrackabilityConfig,
+    probe: ViewProbe | None = None,
+) -> tuple[TrackabilityMap, bool]:
+    """The scene's map from ``scene_dir``, rebuilt (and saved, with its figure) when missing, corrupt or
+    stale. Returns (map, rebuilt)."""
+    path = scene_dir / FILE_NAME
+    key = map_key(spec, robot, orb, cfg)
+    try:
+        return TrackabilityMap.load(path, expected_key=key), False
+    except DataError:
+        pass
+    tmap, _ = build_trackability(spec, grid, robot, orb, cfg, probe)
+    tmap.save(path)
+    _, png = cv2.imencode(".png", tmap.to_image())
+    atomic_write_bytes(scene_dir / "trackability.png", png.tobytes())
+    return tmap, True
