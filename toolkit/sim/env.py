@@ -1,7 +1,8 @@
 """``SafeNav-PointNav-v1``: a ManiSkill3 PointGoal navigation task in a generated apartment.
 
 The robot is a kinematic disc carrying an RGB-D camera at 0.45 m, 0.15 m ahead of its centre at the
-front of the body (640x480, 57 deg horizontal FOV, depth 0.1-10 m: the paper's "Simulation setup"). Each step executes one action for 0.5 s:
+front of the body (640x480, 57 deg horizontal FOV, depth 0.1-10 m: the paper's "Simulation setup").
+Each step executes one action for 0.5 s:
 
 * ``action_mode="discrete"``: ``Action.FORWARD`` (v_max, 0), ``TURN_LEFT`` (v_min, +omega),
   ``TURN_RIGHT`` (v_min, -omega), ``BACKWARD`` (-v_max, 0) -- the paper's "Action space";
