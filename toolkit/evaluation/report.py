@@ -17,6 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.metrics.navigation import wilson_interval
+
+PRIVILEGED_PLANNERS = ("oracle", "expert")  # planners that read ground truth: upper bounds
 
 MODE_COLORS = {  # BGR-free matplotlib colours, as in the paper's Figs. 9-13
     "normal": "tab:blue",
@@ -60,9 +63,18 @@ def aggregate(rows: list[dict]) -> dict:
         "collision_rate": round(sum(r["outcome"] == "collision" for r in rows) / n, 4),
         "tracking_failure_rate": round(sum(r["outcome"] == "tracking_failure" for r in rows) / n, 4),
         "timeout_rate": round(sum(r["outcome"] == "timeout" for r in rows) / n, 4),
+        "no_path_rate": round(sum(r["outcome"] == "no_path" for r in rows) / n, 4),
         "ate_cm": round(float(np.mean([r["ate_cm"] for r in rows])), 2),
         "steps": round(float(np.mean([r["steps"] for r in rows])), 1),
         "mode_share": {k: round(v / total_mode, 4) for k, v in sorted(modes.items())} if total_mode else {},
+        "ci95": {
+            key: [round(v, 4) for v in wilson_interval(sum(pred(r) for r in rows), n)]
+            for key, pred in (
+                ("success_rate", lambda r: bool(r["success"])),
+                ("collision_rate", lambda r: r["outcome"] == "collision"),
+                ("tracking_failure_rate", lambda r: r["outcome"] == "tracking_failure"),
+            )
+        },
     }
 
 
@@ -74,6 +86,12 @@ def _table(header: list[str], body: list[list]) -> str:
 
 def _f(x: float) -> str:
     return f"{x:.2f}"
+
+
+def _ci(agg: dict, key: str) -> str:
+    """A rate with its Wilson 95 % interval (aggregates written before intervals existed: the rate alone)."""
+    lo_hi = agg.get("ci95", {}).get(key)
+    return f"{agg[key]:.2f} [{lo_hi[0]:.2f}, {lo_hi[1]:.2f}]" if lo_hi else _f(agg[key])
 
 
 def markdown(cfg, results: dict, digests: dict) -> str:
@@ -107,22 +125,46 @@ def markdown(cfg, results: dict, digests: dict) -> str:
             body.append(row)
         hdr = ["Scene"] + [f"{m} {x}" for m in (a, b) for x in ("SR", "SPL", "CR", "TFR")]
         parts += [f"## Table {3 + k}: {a} vs {b} per scene\n", _table(hdr, body)]
+    privileged = {x.name for x in cfg.methods if x.planner in PRIVILEGED_PLANNERS}
     body = [
         [
-            m,
-            _f(v["success_rate"]),
+            f"{m} (privileged)" if m in privileged else m,
+            v["runs"],
+            _ci(v, "success_rate"),
             _f(v["spl"]),
-            _f(v["collision_rate"]),
-            _f(v["tracking_failure_rate"]),
+            _ci(v, "collision_rate"),
+            _ci(v, "tracking_failure_rate"),
             _f(v["timeout_rate"]),
+            _f(v.get("no_path_rate", 0.0)),
             f"{v['ate_cm']:.1f}",
             v["steps"],
             " ".join(f"{k[:2]}:{s:.2f}" for k, s in v["mode_share"].items()) or "-",
         ]
         for m, v in methods.items()
     ]
-    hdr = ["Method", "SR", "SPL", "CR", "TFR", "timeout", "ATE cm", "steps", "mode share"]
+    hdr = [
+        "Method",
+        "runs",
+        "SR [95 % CI]",
+        "SPL",
+        "CR [95 % CI]",
+        "TFR [95 % CI]",
+        "timeout",
+        "no path",
+        "ATE cm",
+        "steps",
+        "mode share",
+    ]
     parts += ["## All methods\n", _table(hdr, body)]
+    if privileged:
+        parts.append(
+            "(privileged): reads the simulator's ground truth (pose, obstacles; the Safe expert also the "
+            "scene's trackability map) - an upper bound, not a method the robot could run.\n"
+        )
+    parts.append(
+        "Intervals: Wilson 95 % over the runs counted in `runs` (episodes x trials); with n runs a rate is "
+        "resolved to about +-1/sqrt(n), so two methods whose intervals overlap are not told apart by this table.\n"
+    )
     return "\n".join(parts)
 
 

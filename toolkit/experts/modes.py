@@ -89,44 +89,51 @@ class ModeExperts:
             order = [Action.FORWARD, toward, away, Action.BACKWARD]
         return self._first_free(pose, order)
 
-    def collision_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
-        """Restore clearance (free space ahead + around the body) while keeping progress."""
-        here = field.cost(pose.x, pose.y) if field is not None else 0.0
-        best, best_score = TURNS[0], -math.inf
-        for a in TURNS:
-            new, hit = self.step(pose, a)
+    def rollout(self, pose: Pose2D, action: Action, steps: int | None = None) -> list[Pose2D]:
+        """The poses of ``action`` repeated ``steps`` (default ``horizon``) times, until the first that would
+        collide."""
+        out, p = [], pose
+        for _ in range(steps or self.cfg.horizon):
+            p, hit = self.step(p, action)
             if hit:
-                continue
-            around = float(self.collision.clearance(np.array([[new.x, new.y]]))[0]) - self.robot.radius
-            score = self.free_ahead(new) + 0.5 * min(around, 0.3)
-            if field is not None:
-                progress = here - field.cost(new.x, new.y)
-                score += self.cfg.progress_weight * (progress if math.isfinite(progress) else -1.0)
+                break
+            out.append(p)
+        return out
+
+    def _progress(self, pose: Pose2D, nxt: Pose2D, field: CostField | None) -> float:
+        if field is None:
+            return 0.0
+        gain = field.cost(pose.x, pose.y) - field.cost(nxt.x, nxt.y)
+        return gain if math.isfinite(gain) else -1.0
+
+    def collision_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
+        """Restore clearance (free space ahead + around the body, ``horizon`` steps on) while keeping progress."""
+        best, best_score = None, -math.inf
+        for a in TURNS:
+            poses = self.rollout(pose, a)
+            if not poses:
+                continue  # the first step collides
+            end = poses[-1]
+            around = float(self.collision.clearance(np.array([[end.x, end.y]]))[0]) - self.robot.radius
+            score = self.free_ahead(end) + 0.5 * min(around, 0.3) + len(poses) / self.cfg.horizon
+            score += self.cfg.progress_weight * self._progress(pose, poses[0], field)
             if score > best_score:
                 best, best_score = a, score
-        return best if best_score > -math.inf else self._first_free(pose, (*TURNS, Action.BACKWARD))
+        return best if best is not None else self._first_free(pose, (*TURNS, Action.BACKWARD))
 
     def tracking_failure_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
         """Keep or restore a trackable view (predicted by the trackability map)."""
         if self.tmap is None:
             raise ValueError("the tracking-failure-avoidance expert needs the scene's trackability map")
-        here = field.cost(pose.x, pose.y) if field is not None else 0.0
-        best, best_score = Action.FORWARD, -math.inf
+        best, best_score = None, -math.inf
         for a in (*TURNS, Action.BACKWARD):
-            p, value = pose, -math.inf
-            for h in range(self.cfg.horizon):
-                p, hit = self.step(p, a)
-                if hit:
-                    break
-                value = max(value, self.cfg.discount**h * float(self.tmap.at(p.x, p.y, p.yaw)))
-            if value == -math.inf:
+            poses = self.rollout(pose, a)
+            if not poses:
                 continue  # the first step collides
+            value = max(self.cfg.discount**h * float(self.tmap.at(p.x, p.y, p.yaw)) for h, p in enumerate(poses))
             if a == Action.BACKWARD:
                 value -= self.cfg.backward_penalty
-            if field is not None:
-                nxt, _ = self.step(pose, a)
-                progress = here - field.cost(nxt.x, nxt.y)
-                value += 50.0 * (progress if math.isfinite(progress) else -1.0)
+            value += 50.0 * self._progress(pose, poses[0], field)  # a tie-break: 0.1 m of progress = 5 features
             if value > best_score:
                 best, best_score = a, value
-        return best if best_score > -math.inf else self._first_free(pose, (*TURNS, Action.BACKWARD))
+        return best if best is not None else self._first_free(pose, (*TURNS, Action.BACKWARD))

@@ -7,7 +7,10 @@ an upper bound by definition) read ground truth.
 A waypoint is held for a *local-planner episode* of up to ``planner.waypoint_hold`` steps (paper: k)
 or until the robot is within ``planner.waypoint_radius`` of it (D_wp), then A* gives the next one.
 The PointGoal episode ends on success (the base within the goal radius; no STOP action), a collision,
-a tracking failure (the stack reports LOST) or the step limit.
+a tracking failure (the stack reports LOST) or the step limit. When A* finds no path on the robot's
+map, the goal itself becomes the waypoint (the robot heads straight for it); an episode that reaches
+the step limit while its last plan had no path ends as ``no_path`` instead of ``timeout``, and
+``extra["no_path_plans"]`` counts the plans that found none.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from toolkit.planning.stack import NavStack, StackConfig
 class EpisodeOutcome:
     episode_id: str
     scene_id: str
-    outcome: str  # success | collision | tracking_failure | timeout
+    outcome: str  # success | collision | tracking_failure | timeout | no_path
     success: bool
     steps: int
     path_length: float
@@ -88,6 +91,7 @@ def run_episode(
     velocity, lost, t0, outcome = (0.0, 0.0), 0, time.perf_counter(), "timeout"
     wp: Waypoint | None = None
     held_steps, terminated, collided, env_reward = 0, False, False, 0.0
+    no_path_plans, last_plan_failed = 0, False
     max_steps = base.cfg.max_episode_steps
     step = 0
     while True:
@@ -119,6 +123,8 @@ def run_episode(
         if wp is None:
             wp, nav, path = stack.waypoint(p)
             held_steps = 0
+            last_plan_failed = nav is not None and path is None and not wp.is_goal
+            no_path_plans += last_plan_failed
         inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal))
         action = planner.act(inp)
         if planner.action_mode == "velocity":
@@ -135,6 +141,8 @@ def run_episode(
         if terminated or truncated:
             terminated = True
             outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
+    if outcome == "timeout" and last_plan_failed:
+        outcome = "no_path"
     p_len, geo = float(info["path_length"]), ep.info.geodesic_distance
     success = outcome == "success"
     return EpisodeOutcome(
@@ -150,5 +158,5 @@ def run_episode(
         lost,
         round(time.perf_counter() - t0, 2),
         stack.label,
-        planner.stats(),
+        {**planner.stats(), "no_path_plans": no_path_plans},
     )

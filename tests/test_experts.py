@@ -1,0 +1,174 @@
+"""Trackability maps, the mode experts and the Safe expert on hand-built scenes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from toolkit.errors import DataError
+from toolkit.experts.field import CostField, FieldConfig
+from toolkit.experts.modes import ModeExperts
+from toolkit.scenes.occupancy import compute_occupancy
+from toolkit.scenes.rooms import box_room
+from toolkit.scenes.trackability import TrackabilityConfig, TrackabilityMap
+from toolkit.sim.kinematics import CollisionWorld, Pose2D
+from toolkit.sim.robot import Action, RobotConfig
+from toolkit.slam.config import ORBConfig
+
+ROBOT = RobotConfig()
+
+
+def _experts(spec, tmap=None) -> ModeExperts:
+    grid = compute_occupancy(spec, ROBOT.height)
+    return ModeExperts(grid, CollisionWorld(spec, ROBOT.height), ROBOT, tmap)
+
+
+def test_collision_avoidance_expert_turns_away_from_a_wall_ahead():
+    spec = box_room(4.0, 3.0)
+    experts = _experts(spec)
+    # facing the east wall (inner face at x = 3.95): the body's front 0.25 m from it
+    pose = Pose2D(3.95 - 0.25 - ROBOT.radius, 1.5, 0.0)
+    action = experts.collision_avoidance(pose)
+    assert action in (Action.TURN_LEFT, Action.TURN_RIGHT)
+    # kept up, the turn clears the wall (a 90 deg turn on the 0.24 m turning radius) and opens the view
+    after = experts.rollout(pose, action, steps=8)
+    assert len(after) == 8 and experts.free_ahead(after[-1]) > experts.free_ahead(pose) + 0.5
+    assert len(experts.rollout(pose, Action.FORWARD)) < experts.cfg.horizon  # driving on would collide
+    # with a goal to the north-west, it turns left (away from the wall and towards the goal)
+    grid = compute_occupancy(spec, ROBOT.height)
+    field = CostField(grid, ROBOT.radius, (0.6, 2.5), None, FieldConfig())
+    assert experts.collision_avoidance(pose, field) == Action.TURN_LEFT
+
+
+@pytest.fixture(scope="module")
+def half_plain_room():
+    """A room whose east and north walls are plain and whose floor is plain; west and south textured."""
+    from toolkit.planning.trackability import build_trackability
+
+    spec = box_room(4.0, 3.0, walls=("brick", "white", "brick", "white"), floor="plain_floor", scene_id="half_plain")
+    grid = compute_occupancy(spec, ROBOT.height)
+    cfg = TrackabilityConfig(resolution=1.0, headings=8)
+    tmap, cost = build_trackability(spec, grid, ROBOT, ORBConfig(), cfg)
+    return spec, grid, tmap, cost
+
+
+def test_trackability_map_sees_plain_and_textured_walls(half_plain_room):
+    spec, _, tmap, cost = half_plain_room
+    assert cost["views"] == int(tmap.sampled.sum()) * 8
+    x, y = 2.0, 1.5
+    east, west = tmap.at(x, y, 0.0), tmap.at(x, y, math.pi)
+    assert west > 2 * east, (west, east)
+    # the interpolation in heading passes through the sampled values
+    r, c = np.argwhere(tmap.sampled)[0]
+    cx, cy = tmap.cell_center(int(r), int(c))
+    assert tmap.at(cx, cy, tmap.heading(3)) == pytest.approx(float(tmap.n_depth[r, c, 3]), abs=1e-3)
+
+
+def test_tracking_failure_expert_turns_towards_the_textured_wall(half_plain_room):
+    spec, _, tmap, _ = half_plain_room
+    experts = _experts(spec, tmap)
+    # facing the plain east wall; the textured south wall is to the right
+    action = experts.tracking_failure_avoidance(Pose2D(2.5, 1.5, math.radians(-20)))
+    assert action == Action.TURN_RIGHT
+    # facing the plain north wall; the textured west wall is to the left
+    assert experts.tracking_failure_avoidance(Pose2D(2.0, 1.5, math.radians(110))) == Action.TURN_LEFT
+
+
+def test_feature_aware_path_prefers_trackable_views():
+    """A synthetic map: every view along +x is untrackable. With weight 0 the field is the shortest path
+    (straight east); weighted, the path to an eastern goal avoids facing east."""
+    spec = box_room(4.0, 3.0)
+    grid = compute_occupancy(spec, ROBOT.height)
+    shape = (6, 8, 8)
+    counts = np.full(shape, 800, np.uint16)
+    counts[:, :, 0] = 0  # heading 0 (+x) sees nothing
+    tmap = TrackabilityMap(counts, counts, np.ones(shape[:2], bool), 0.5, grid.origin, "synthetic")
+    goal = (3.4, 1.5)
+    plain = CostField(grid, ROBOT.radius, goal, None, FieldConfig(weight=0))
+    aware = CostField(grid, ROBOT.radius, goal, tmap, FieldConfig(weight=4))
+    assert plain.cost(0.6, 1.5) == pytest.approx(2.8, abs=0.1)
+    # the weighted path zig-zags diagonally (trackable views) instead of looking straight east
+    assert aware.cost(0.6, 1.5) == pytest.approx(2.8 * math.sqrt(2), abs=0.15)
+    path = aware.path(0.6, 1.5)
+    steps = np.diff(path[1:-1], axis=0)
+    assert np.isclose(path[-1], goal).all() and not any(abs(dy) < 1e-6 and dx > 0 for dx, dy in steps)
+
+
+def test_trackability_file_roundtrip_and_stale_key(tmp_path, half_plain_room):
+    from toolkit.planning.trackability import load_or_build, map_key
+
+    spec, grid, tmap, _ = half_plain_room
+    tmap.save(tmp_path / "trackability.npz")
+    back = TrackabilityMap.load(tmp_path / "trackability.npz", expected_key=tmap.key)
+    assert np.array_equal(back.n_depth, tmap.n_depth) and back.origin == tmap.origin
+    other = ORBConfig(n_features=500)
+    cfg = TrackabilityConfig(resolution=1.0, headings=8)
+    assert map_key(spec, ROBOT, other, cfg) != tmap.key
+    with pytest.raises(DataError, match="stale"):
+        TrackabilityMap.load(tmp_path / "trackability.npz", expected_key=map_key(spec, ROBOT, other, cfg))
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(DataError, match="corrupt"):
+        TrackabilityMap.load(tmp_path / "bad.npz")
+    with pytest.raises(DataError, match="does not exist"):
+        TrackabilityMap.load(tmp_path / "missing.npz")
+    # the same settings reuse the file; other extractor settings rebuild it
+    assert load_or_build(tmp_path, spec, grid, ROBOT, ORBConfig(), cfg)[1] is False
+    rebuilt, again = load_or_build(tmp_path, spec, grid, ROBOT, other, cfg)
+    assert again is True and rebuilt.key == map_key(spec, ROBOT, other, cfg)
+    assert (tmp_path / "trackability.png").is_file()
+
+
+def test_sampled_starts_are_trackable_and_the_expert_refuses_a_stale_map(tmp_path):
+    from conftest import make_tiny_dataset
+
+    from toolkit.episodes.dataset import load_split
+    from toolkit.experts.safe import load_scene_trackability
+    from toolkit.planning.trackability import ViewProbe
+    from toolkit.scenes.spec import SceneSpec
+
+    out = make_tiny_dataset(tmp_path, episodes=3, trackability="{resolution: 1.0, headings: 4}")
+    episodes, scenes = load_split(out, "test")
+    spec = SceneSpec.load(scenes[episodes[0].scene_id])
+    probe = ViewProbe(spec, ROBOT, ORBConfig())
+    try:
+        for ep in episodes:
+            n_all, n_depth = probe.counts(*ep.start_position[:2], ep.start_yaw)
+            assert n_depth >= TrackabilityConfig().min_start_features, (ep.episode_id, n_depth)
+    finally:
+        probe.close()
+    assert load_scene_trackability(out, spec, ROBOT).headings == 4
+    with pytest.raises(DataError, match="stale"):
+        load_scene_trackability(out, spec, ROBOT, ORBConfig(n_features=600))
+
+
+def test_camera_sits_at_the_front_of_the_body():
+    T = ROBOT.T_base_camera
+    assert T[0, 3] == pytest.approx(0.15) and T[2, 3] == pytest.approx(0.45)
+    assert np.allclose(T[:3, 2], [1, 0, 0])  # the optical axis looks along the base's +x
+    with pytest.raises(ValueError, match="outside the body"):
+        RobotConfig(radius=0.1, camera={"mount_forward": 0.15})
+
+
+def test_generator_stages_draw_from_their_own_streams():
+    """More furniture changes the furniture, never the layout or the wall materials."""
+    from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig, generate_scene
+
+    lv = FeaturelessLevels(0.3, 0.2, 0.2)
+    few = generate_scene(SceneGenConfig.model_validate({"furniture": {"density": 0.05}}), 7, "s", lv)
+    many = generate_scene(SceneGenConfig.model_validate({"furniture": {"density": 0.3}}), 7, "s", lv)
+    walls = [(b.name, b.center, b.half_size, b.material) for b in few.boxes if b.name.startswith("wall")]
+    assert walls == [(b.name, b.center, b.half_size, b.material) for b in many.boxes if b.name.startswith("wall")]
+    assert few.rooms == many.rooms and few.doors == many.doors
+    n_furniture = [sum(b.role.value == "furniture" for b in s.boxes) for s in (few, many)]
+    assert n_furniture[0] < n_furniture[1]
+
+
+def test_wilson_interval():
+    from toolkit.metrics.navigation import wilson_interval
+
+    lo, hi = wilson_interval(0, 20)
+    assert lo == 0.0 and hi == pytest.approx(0.161, abs=1e-3)
+    lo, hi = wilson_interval(80, 100)
+    assert lo == pytest.approx(0.711, abs=1e-3) and hi == pytest.approx(0.867, abs=1e-3)
