@@ -51,6 +51,8 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
 
     digests = {}
     for m in cfg.methods:
+        if m.planner == "expert":
+            digests[m.name] = _trackability_digest(cfg)
         if m.planner != "policy":
             continue
         if not m.checkpoint:
@@ -61,6 +63,25 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
         read_checkpoint(m.checkpoint)
         digests[m.name] = sha256_file(Path(m.checkpoint))[:16]
     return digests
+
+
+def _trackability_digest(cfg: EvalConfig) -> str:
+    """One digest of the split's trackability maps (the Safe expert reads them): a rebuilt map reruns its
+    parts. A missing map fails first, naming the command that builds it."""
+    import hashlib
+
+    from toolkit.scenes.trackability import FILE_NAME
+
+    episodes, scenes = load_split(cfg.dataset, cfg.split)
+    h = hashlib.sha256()
+    for scene_id in sorted(scenes):
+        path = Path(scenes[scene_id]).parent / FILE_NAME
+        if not path.is_file():
+            raise DataError(
+                f"the Safe expert needs {path}: build the trackability maps with `safenav generate <dataset config>`"
+            )
+        h.update(sha256_file(path).encode())
+    return h.hexdigest()[:16]
 
 
 # evaluation settings that do not change a part's rows (how it runs, what is reported, how many trials)

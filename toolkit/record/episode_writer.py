@@ -38,7 +38,16 @@ def temporary_folder(episodes_dir: Path, episode_id: str) -> Path:
 class EpisodeWriter:
     """Observer of one episode; call :meth:`finish` with its outcome to publish the folder."""
 
-    def __init__(self, episodes_dir: Path, episode, camera: PinholeCamera, far: float, with_slam: bool, rerun: bool):
+    def __init__(
+        self,
+        episodes_dir: Path,
+        episode,
+        camera: PinholeCamera,
+        far: float,
+        with_slam: bool,
+        rerun: bool,
+        labeler=None,
+    ):
         self.final = episodes_dir / episode.episode_id
         self.tmp = temporary_folder(episodes_dir, episode.episode_id)
         if self.tmp.exists():
@@ -50,10 +59,14 @@ class EpisodeWriter:
         self.est: list[np.ndarray] = []
         self.stack = None
         self.rerun = rerun
+        self.labeler = labeler  # an ExpertLabeler: label columns per frame
 
     def __call__(self, rec: StepRecord) -> None:
         self.tum.add(rec.t, rec.obs["rgb"], rec.obs["depth"], np.asarray(rec.info["T_world_camera"]).reshape(4, 4))
-        self.rows.append(frame_row(rec, self.far, self.with_slam))
+        if self.labeler is not None and rec.step == 0:
+            self.labeler.start()  # the env has been reset for this episode
+        labels = self.labeler(rec) if self.labeler is not None else None
+        self.rows.append(frame_row(rec, self.far, self.with_slam, labels))
         s = rec.stack
         self.est.append(s.T_map_camera(rec.perception))
         self.stack = s

@@ -43,6 +43,7 @@ COLUMNS: list[tuple[str, pa.DataType, str]] = [
     ("est_base_y", pa.float64(), "the stack's base position in the map frame, m"),
     ("est_base_yaw", pa.float64(), "the stack's base heading in the map frame, rad"),
     ("n_features", pa.int32(), "ORB features of the frame (the SLAM's extractor, 1000 max)"),
+    ("n_features_depth", pa.int32(), "ORB features of the frame with valid depth"),
     ("tracking_state", pa.string(), "NOT_INITIALIZED | OK | RECENTLY_LOST | LOST (or the ground-truth proxy's)"),
     ("n_inliers", pa.int32(), "pose inliers of the tracked frame (proxy: features with depth)"),
     ("keyframe", pa.bool_(), "the SLAM made this frame a keyframe"),
@@ -60,6 +61,26 @@ COLUMNS: list[tuple[str, pa.DataType, str]] = [
     ("goal_angle", pa.float32(), "bearing of the goal from the stack's pose, rad"),
     ("gt_goal_distance", pa.float32(), "ground-truth Euclidean distance to the goal, m"),
 ]
+# written with `labels: expert` (toolkit.experts.labels); -1 / '' / NaN otherwise
+LABEL_COLUMNS: list[tuple[str, pa.DataType, str]] = [
+    ("expert_mode", pa.string(), "the mode the paper's switching picks at this frame (d_min, N_track, Table 1)"),
+    ("expert_normal", pa.int8(), "normal-mode expert action: ground-truth path to the held waypoint (-1: none)"),
+    ("expert_collision_avoidance", pa.int8(), "collision-avoidance expert action (-1: none)"),
+    (
+        "expert_tracking_failure_avoidance",
+        pa.int8(),
+        "tracking-failure-avoidance expert action, incl. 3 back (-1: none)",
+    ),
+    ("trackability_predicted", pa.float32(), "ORB features with depth the scene's trackability map predicts here"),
+]
+NO_LABELS = {
+    "expert_mode": "",
+    "expert_normal": -1,
+    "expert_collision_avoidance": -1,
+    "expert_tracking_failure_avoidance": -1,
+    "trackability_predicted": float("nan"),
+}
+COLUMNS += LABEL_COLUMNS
 SCHEMA = pa.schema([pa.field(n, t) for n, t, _ in COLUMNS])
 NAN = float("nan")
 
@@ -68,8 +89,8 @@ def _tum(T) -> list[float]:
     return list(to_tum(np.asarray(T, float)))
 
 
-def frame_row(rec: StepRecord, far: float, with_slam: bool) -> dict:
-    """The table row of one loop frame."""
+def frame_row(rec: StepRecord, far: float, with_slam: bool, labels: dict | None = None) -> dict:
+    """The table row of one loop frame (``labels``: the expert label columns, if labelled)."""
     info, p = rec.info, rec.perception
     T_wc = np.asarray(info["T_world_camera"], float).reshape(4, 4)
     T_wb = np.asarray(info["T_world_base"], float).reshape(4, 4)
@@ -90,6 +111,7 @@ def frame_row(rec: StepRecord, far: float, with_slam: bool) -> dict:
     row.update(est_base_x=p.pose[0], est_base_y=p.pose[1], est_base_yaw=p.pose[2])
     row.update(
         n_features=p.n_features,
+        n_features_depth=int((p.features.depth > 0).sum()),
         tracking_state=p.state.value,
         n_inliers=p.n_inliers,
         keyframe=bool(p.slam.is_keyframe) if p.slam is not None else False,
@@ -111,6 +133,7 @@ def frame_row(rec: StepRecord, far: float, with_slam: bool) -> dict:
         )
     gd, ga = relative_distance_angle(*p.pose, *map(float, rec.stack.goal))
     row.update(goal_distance=gd, goal_angle=ga, gt_goal_distance=float(np.asarray(info["distance_to_goal"]).ravel()[0]))
+    row.update(labels or NO_LABELS)
     return row
 
 

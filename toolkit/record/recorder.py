@@ -1,13 +1,15 @@
 """``safenav record datasets/<name>.yaml``: recorded episode datasets, in parallel and resumable.
 
-A driver (``oracle``, ``random``, ``dwa`` or a ``policy`` checkpoint) runs through the navigation loop
-over a split of a generated dataset; every frame is written by :class:`EpisodeWriter`. Work is split
+A driver (``oracle``, ``expert`` (the Safe expert), ``random``, ``dwa`` or a ``policy`` checkpoint) runs
+through the navigation loop over a split of a generated dataset; every frame is written by :class:`EpisodeWriter`. Work is split
 into jobs of up to ``episodes_per_job`` episodes of one scene (one renderer per job), run by
 ``workers`` local processes or, with ``executor: ray``, as Ray tasks on a cluster (the same function).
 
 Resumable: finished episodes (their folder exists) are skipped, partial ones (hidden temporary
 folders) are deleted and redone; ``manifest.json`` (config, version, commit, per-file SHA-256) and the
-dataset card ``README.md`` are rewritten at the end from what is on disk.
+dataset card ``README.md`` are rewritten at the end from what is on disk. With ``labels: expert`` every
+frame also carries each mode expert's action and the switching's mode (:mod:`toolkit.experts.labels`),
+whatever the driver: the data behaviour cloning and DAgger learn from.
 """
 
 from __future__ import annotations
@@ -36,7 +38,12 @@ class RecordConfig(StrictModel):
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1, description="the first N episodes of the split")
     output_dir: str = Field(description="the recorded dataset's folder")
-    planner: str = Field("oracle", pattern="^(oracle|random|dwa|policy)$", description="the driver")
+    planner: str = Field("oracle", pattern="^(oracle|expert|random|dwa|policy)$", description="the driver")
+    labels: str = Field(
+        "none",
+        pattern="^(none|expert)$",
+        description="expert: each mode expert's action and the switching's mode per frame (needs trackability maps)",
+    )
     checkpoint: str | None = Field(None, description="driver 'policy': a policy.pt of safenav train")
     deterministic: bool = True
     seed: int = Field(0, description="random driver / policy sampling seed")
@@ -49,6 +56,7 @@ class RecordConfig(StrictModel):
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
     dwa: DWAConfig = DWAConfig()
+    expert: dict = Field(default_factory=dict, description="driver / labels 'expert': SafeExpertConfig settings")
 
 
 def prepared(cfg: RecordConfig) -> RecordConfig:
@@ -76,11 +84,19 @@ def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: 
     episodes = [PointNavEpisode.model_validate(e) for e in episodes_json]
     env = make_env(SceneSpec.load(scene_path), episodes, config=cfg.env)
     planner = make_planner(cfg, env)
+    labeler = None
+    if cfg.labels == "expert":
+        from toolkit.experts.labels import ExpertLabeler
+        from toolkit.experts.safe import SafeExpertConfig
+
+        labeler = ExpertLabeler(env, cfg.dataset, SafeExpertConfig.model_validate(cfg.expert))
     camera = PinholeCamera.from_config(cfg.env.robot.camera)
     results = []
     for i, ep in enumerate(episodes):
         t0 = time.perf_counter()
-        writer = EpisodeWriter(Path(out) / "episodes", ep, camera, cfg.env.robot.camera.far, cfg.slam, cfg.rerun)
+        writer = EpisodeWriter(
+            Path(out) / "episodes", ep, camera, cfg.env.robot.camera.far, cfg.slam, cfg.rerun, labeler
+        )
         outcome = run_episode(env, i, planner, cfg.stack, observer=writer)
         writer.finish(outcome)
         results.append({"episode_id": ep.episode_id, "frames": len(writer.rows), "seconds": time.perf_counter() - t0})

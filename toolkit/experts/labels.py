@@ -1,0 +1,87 @@
+"""Expert labels for every frame a driver visits (``labels: expert`` in ``safenav record``).
+
+Per frame: each mode expert's action at the frame's ground-truth pose (normal: along the ground-truth
+shortest path to the *held* waypoint, the one the learner's normal mode sees; collision and tracking
+avoidance: with progress measured on the feature-aware field to the goal), the mode the paper's
+switching picks from the frame's d_min and N_track (with its 2-step persistence over the recorded
+frames), and the trackability map's prediction for the view. Labels depend only on the state, never on
+which driver produced it, so a learner's own trajectories can be labelled (DAgger).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from toolkit.experts.field import CostField, FieldConfig
+from toolkit.experts.modes import ModeExperts
+from toolkit.experts.safe import SafeExpertConfig, load_scene_trackability
+from toolkit.geometry import se2_to_matrix
+from toolkit.planning.loop import StepRecord
+from toolkit.rl.modes import Mode, ModeSwitch
+from toolkit.rl.rewards import depth_stats
+from toolkit.scenes.occupancy import OccupancyGrid
+from toolkit.sim.kinematics import Pose2D
+
+LABEL_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)
+WINDOW_M = 1.5  # half-side of the map window for the path to the held waypoint (0.6 m away)
+
+
+def crop_grid(grid: OccupancyGrid, x: float, y: float, half: float) -> OccupancyGrid:
+    """The part of a ground-truth grid within ``half`` metres of (x, y)."""
+    r, c = grid.world_to_cell(x, y)
+    n = int(math.ceil(half / grid.resolution))
+    r0, c0 = max(r - n, 0), max(c - n, 0)
+    r1, c1 = min(r + n + 1, grid.shape[0]), min(c + n + 1, grid.shape[1])
+    origin = (grid.origin[0] + c0 * grid.resolution, grid.origin[1] + r0 * grid.resolution)
+    return OccupancyGrid(grid.clearance[r0:r1, c0:c1], grid.resolution, origin)
+
+
+class ExpertLabeler:
+    """Labels the frames of the episodes run in one env (call :meth:`start` after each reset)."""
+
+    def __init__(self, env, dataset_dir, cfg: SafeExpertConfig | None = None):
+        self.env, self.dataset_dir = env, dataset_dir
+        self.cfg = cfg or SafeExpertConfig()
+        self._tmaps: dict = {}
+        self.switch = ModeSwitch(self.cfg.switch, LABEL_MODES)
+
+    def start(self) -> None:
+        base = self.env.unwrapped
+        spec, robot = base.scene_spec, base.cfg.robot
+        if spec.scene_id not in self._tmaps:
+            self._tmaps[spec.scene_id] = load_scene_trackability(self.dataset_dir, spec, robot)
+        self.tmap = self._tmaps[spec.scene_id]
+        self.experts = ModeExperts(base.gt_map, base.collision_world, robot, self.tmap, self.cfg.experts)
+        ep = base.episode
+        self.goal_field = CostField(base.gt_map, robot.radius, ep.goal.position[:2], self.tmap, self.cfg.path)
+        self.T_world_map = se2_to_matrix(*ep.start_position[:2], ep.start_yaw)
+        self.switch.reset()
+        self._wp_key, self._wp_field = None, None
+
+    def _waypoint_field(self, wp_map_xy, pose: Pose2D) -> CostField:
+        wx, wy, _, _ = self.T_world_map @ np.array([wp_map_xy[0], wp_map_xy[1], 0.0, 1.0])
+        key = (round(float(wx), 3), round(float(wy), 3))
+        if key != self._wp_key:
+            grid = crop_grid(self.env.unwrapped.gt_map, pose.x, pose.y, WINDOW_M)
+            self._wp_field = CostField(grid, self.experts.robot.radius, key, None, FieldConfig(weight=0))
+            self._wp_key = key
+        return self._wp_field
+
+    def __call__(self, rec: StepRecord) -> dict:
+        """The label columns of one frame (see :data:`toolkit.record.frames.LABEL_COLUMNS`)."""
+        T = np.asarray(rec.info["T_world_base"], float).reshape(4, 4)
+        pose = Pose2D(float(T[0, 3]), float(T[1, 3]), math.atan2(T[1, 0], T[0, 0]))
+        d_min, _ = depth_stats(rec.obs["depth"], self.cfg.far)
+        wp = rec.waypoint
+        is_goal = wp.is_goal if wp is not None else True
+        mode = self.switch.update(d_min, rec.perception.n_features, is_goal)
+        normal_field = self._waypoint_field(wp.xy, pose) if wp is not None else self.goal_field
+        return {
+            "expert_mode": mode.value,
+            "expert_normal": int(self.experts.normal(pose, normal_field)),
+            "expert_collision_avoidance": int(self.experts.collision_avoidance(pose, self.goal_field)),
+            "expert_tracking_failure_avoidance": int(self.experts.tracking_failure_avoidance(pose, self.goal_field)),
+            "trackability_predicted": float(self.tmap.at(pose.x, pose.y, pose.yaw)),
+        }
