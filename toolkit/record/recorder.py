@@ -1,8 +1,8 @@
 """``safenav record datasets/<name>.yaml``: recorded episode datasets, in parallel and resumable.
 
 A driver (``oracle``, ``expert`` (the Safe expert), ``random``, ``dwa`` or a ``policy`` checkpoint) runs
-through the navigation loop over a split of a generated dataset; every frame is written by :class:`EpisodeWriter`. Work is split
-into jobs of up to ``episodes_per_job`` episodes of one scene (one renderer per job), run by
+through the navigation loop over a split of a generated dataset; every frame is written by
+:class:`EpisodeWriter`. Work is split into jobs of up to ``episodes_per_job`` episodes of one scene (one renderer per job), run by
 ``workers`` local processes or, with ``executor: ray``, as Ray tasks on a cluster (the same function).
 
 Resumable: finished episodes (their folder exists) are skipped, partial ones (hidden temporary
