@@ -3,7 +3,8 @@
 A driver (``oracle``, ``expert`` (the Safe expert), ``random``, ``dwa`` or a ``policy`` checkpoint) runs
 through the navigation loop over a split of a generated dataset; every frame is written by
 :class:`EpisodeWriter`. Work is split into jobs of up to ``episodes_per_job`` episodes of one scene
-(one renderer per job), run by ``workers`` local processes or, with ``executor: ray``, as Ray tasks on a cluster (the same function).
+(one renderer per job), run by ``workers`` local processes or, with ``executor: ray``, as Ray tasks on a
+cluster (the same function).
 
 Resumable: finished episodes (their folder exists) are skipped, partial ones (hidden temporary
 folders) are deleted and redone; ``manifest.json`` (config, version, commit, per-file SHA-256) and the
