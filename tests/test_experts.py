@@ -120,15 +120,23 @@ def test_trackability_file_roundtrip_and_stale_key(tmp_path, half_plain_room):
     assert (tmp_path / "trackability.png").is_file()
 
 
-def test_sampled_starts_are_trackable_and_the_expert_refuses_a_stale_map(tmp_path):
+@pytest.fixture(scope="module")
+def tracked_dataset(tmp_path_factory):
+    """A one-scene generated dataset with (coarse) trackability maps and checked start views."""
     from conftest import make_tiny_dataset
 
+    return make_tiny_dataset(
+        tmp_path_factory.mktemp("tracked"), episodes=3, trackability="{resolution: 1.0, headings: 4}"
+    )
+
+
+def test_sampled_starts_are_trackable_and_the_expert_refuses_a_stale_map(tracked_dataset):
     from toolkit.episodes.dataset import load_split
     from toolkit.experts.safe import load_scene_trackability
     from toolkit.planning.trackability import ViewProbe
     from toolkit.scenes.spec import SceneSpec
 
-    out = make_tiny_dataset(tmp_path, episodes=3, trackability="{resolution: 1.0, headings: 4}")
+    out = tracked_dataset
     episodes, scenes = load_split(out, "test")
     spec = SceneSpec.load(scenes[episodes[0].scene_id])
     probe = ViewProbe(spec, ROBOT, ORBConfig())
@@ -172,3 +180,35 @@ def test_wilson_interval():
     assert lo == 0.0 and hi == pytest.approx(0.161, abs=1e-3)
     lo, hi = wilson_interval(80, 100)
     assert lo == pytest.approx(0.711, abs=1e-3) and hi == pytest.approx(0.867, abs=1e-3)
+
+
+def test_expert_drives_and_labels_every_recorded_frame(tmp_path, tracked_dataset):
+    """The Safe expert as a record driver with expert labels (ground-truth pose: fast)."""
+    import pandas as pd
+
+    from toolkit.record.recorder import RecordConfig, record
+    from toolkit.sim.robot import Action
+
+    cfg = RecordConfig(
+        name="labels",
+        dataset=str(tracked_dataset),
+        split="test",
+        output_dir=str(tmp_path / "rec"),
+        planner="expert",
+        labels="expert",
+        slam=False,
+        workers=1,
+        max_episodes=2,
+    )
+    summary = record(cfg)
+    assert summary["episodes"] == 2
+    for ep in sorted((tmp_path / "rec" / "episodes").iterdir()):
+        f = pd.read_parquet(ep / "frames.parquet")
+        assert set(f["expert_mode"]) <= {"normal", "collision_avoidance", "tracking_failure_avoidance"}
+        assert f["expert_normal"].isin([Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.BACKWARD]).all()
+        assert f["expert_tracking_failure_avoidance"].between(0, 3).all()
+        assert f["trackability_predicted"].notna().all()
+        # the driver is the Safe expert: in normal mode it takes the normal expert's action towards ITS
+        # waypoint, which the loop's waypoint approximates: most frames agree
+        acted = f[(f["action"] >= 0) & (f["mode"] == "normal")]
+        assert (acted["action"] == acted["expert_normal"]).mean() > 0.6
