@@ -43,7 +43,8 @@ def _cmd_train(args: argparse.Namespace) -> None:
     import json
 
     from toolkit.config import load_yaml_model, parse_override
-    from toolkit.rl.train import TrainConfig, train
+    from toolkit.imitate import train
+    from toolkit.rl.train import TrainConfig
 
     cfg = load_yaml_model(args.config, TrainConfig, dict(parse_override(o) for o in args.set))
     print(json.dumps(train(cfg), sort_keys=True))

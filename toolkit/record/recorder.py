@@ -38,6 +38,7 @@ class RecordConfig(StrictModel):
     dataset: str = Field(description="a generated dataset (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1, description="the first N episodes of the split")
+    episode_ids: list[str] | None = Field(None, description="only these episodes of the split (e.g. a DAgger round)")
     output_dir: str = Field(description="the recorded dataset's folder")
     planner: str = Field("oracle", pattern="^(oracle|expert|random|dwa|policy)$", description="the driver")
     labels: str = Field(
@@ -110,6 +111,12 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
     from toolkit.record.episode_writer import temporary_folder
 
     episodes, scenes = load_split(cfg.dataset, cfg.split)
+    if cfg.episode_ids is not None:
+        wanted = set(cfg.episode_ids)
+        missing = wanted - {e.episode_id for e in episodes}
+        if missing:
+            raise ConfigError(f"episode_ids {sorted(missing)[:5]} are not in split '{cfg.split}' of {cfg.dataset}")
+        episodes = [e for e in episodes if e.episode_id in wanted]
     episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes
     ep_dir = out / "episodes"
     ep_dir.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from toolkit.config import StrictModel
 from toolkit.episodes.dataset import load_split
@@ -36,6 +36,7 @@ from toolkit.planning.loop import run_episode
 from toolkit.planning.navigate import group_by_scene
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
+from toolkit.rl.imitation import ImitationConfig
 from toolkit.rl.modes import Mode
 from toolkit.rl.networks import ModeNetwork
 from toolkit.rl.planner import PolicyConfig, PolicyPlanner, networks_from_checkpoint, read_checkpoint
@@ -48,9 +49,29 @@ TRAIN_FORMAT = "safenav-train/1"
 
 class PhaseConfig(StrictModel):
     name: str
-    tasks: int = Field(ge=1, description="PointGoal tasks of this phase")
+    kind: str = Field(
+        "ppo",
+        pattern="^(ppo|imitation|dagger)$",
+        description="ppo: PointGoal tasks with PPO updates; imitation: behaviour cloning on recorded expert frames; "
+        "dagger: rounds of learner-driven, expert-labelled recording + cloning (toolkit.imitate)",
+    )
+    tasks: int = Field(0, ge=0, description="ppo: PointGoal tasks of this phase")
     act: tuple[Mode, ...] = Field(description="modes that act (the first is the default mode)")
     learn: tuple[Mode, ...] = Field(description="modes whose networks are updated (the others are frozen)")
+    imitation: ImitationConfig = ImitationConfig()
+
+    @model_validator(mode="after")
+    def _kind_needs(self) -> PhaseConfig:
+        if self.kind == "ppo" and self.tasks < 1:
+            raise ValueError(f"phase '{self.name}' (ppo) needs tasks >= 1")
+        if self.kind == "dagger" and self.imitation.rounds < 1:
+            raise ValueError(f"phase '{self.name}' (dagger) needs imitation.rounds >= 1")
+        if self.kind == "imitation" and not self.imitation.datasets:
+            raise ValueError(
+                f"phase '{self.name}' (imitation) needs imitation.datasets: recorded datasets with expert labels "
+                "(safenav record datasets/record-expert.yaml)"
+            )
+        return self
 
 
 class TrainConfig(StrictModel):
@@ -100,6 +121,33 @@ def _curves(rows: list[dict], path: Path, window: int = 50) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNetwork]]:
+    """The policy config of a run (the modes of all its phases) and its starting networks: those of
+    ``init_from`` (which must share the network and observation settings), fresh for modes it lacks."""
+    networks = {}
+    if cfg.init_from:
+        ck = read_checkpoint(cfg.init_from)
+        theirs = PolicyConfig.model_validate(ck["config"])
+        for part in ("network", "observation"):
+            if getattr(theirs, part) != getattr(cfg.policy, part):
+                raise ConfigError(
+                    f"init_from {cfg.init_from} was trained with policy.{part} = "
+                    f"{getattr(theirs, part).model_dump()}; set the same in this config"
+                )
+        try:
+            networks = networks_from_checkpoint(ck, cfg.policy)
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise ConfigError(
+                f"init_from {cfg.init_from} holds networks that do not fit this config's ({e}); "
+                "start from a checkpoint of the same networks, or drop init_from"
+            ) from e
+    all_modes = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.act))
+    for m in all_modes:  # modes the initial checkpoint lacks start fresh
+        if m not in networks:
+            networks[m] = ModeNetwork(m, cfg.policy.network)
+    return cfg.policy.model_copy(update={"modes": all_modes}), networks
+
+
 class Trainer:
     """One training run; :meth:`run` trains until every phase is done (resuming if a run exists)."""
 
@@ -119,23 +167,7 @@ class Trainer:
         self.world = int(os.environ.get("WORLD_SIZE", 1))
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed + self.rank)
-        networks = None
-        if cfg.init_from:
-            ck = read_checkpoint(cfg.init_from)
-            theirs = PolicyConfig.model_validate(ck["config"])
-            for part in ("network", "observation"):
-                if getattr(theirs, part) != getattr(cfg.policy, part):
-                    raise ConfigError(
-                        f"init_from {cfg.init_from} was trained with policy.{part} = "
-                        f"{getattr(theirs, part).model_dump()}; set the same in this config"
-                    )
-            networks = networks_from_checkpoint(ck, cfg.policy)
-        all_modes = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.act))
-        self.policy_cfg = cfg.policy.model_copy(update={"modes": all_modes})
-        nets = dict(networks or {})
-        for m in all_modes:  # modes the initial checkpoint lacks start fresh
-            if m not in nets:
-                nets[m] = ModeNetwork(m, cfg.policy.network)
+        self.policy_cfg, nets = initial_networks(cfg)
         learned = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.learn))
         self.learners = {m: PPOLearner(nets[m], cfg.ppo, seed=cfg.seed + self.rank) for m in learned}
         self.planner = PolicyPlanner(
@@ -361,9 +393,17 @@ class Trainer:
         return summary
 
 
-def train(cfg: TrainConfig) -> dict:
+def check_phases(cfg: TrainConfig) -> None:
     for ph in cfg.phases:
         bad = [m.value for m in ph.learn if m not in ph.act]
         if bad:
             raise ConfigError(f"phase '{ph.name}': modes {bad} learn but do not act; add them to 'act'")
+
+
+def train(cfg: TrainConfig) -> dict:
+    """PPO phases only (``safenav train`` runs imitation and DAgger phases first: :mod:`toolkit.imitate`)."""
+    check_phases(cfg)
+    other = [ph.name for ph in cfg.phases if ph.kind != "ppo"]
+    if other:
+        raise ConfigError(f"phases {other} are not PPO phases: run the config with `safenav train` (toolkit.imitate)")
     return Trainer(cfg).run()

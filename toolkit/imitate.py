@@ -1,0 +1,195 @@
+"""``safenav train`` with imitation: behaviour cloning and DAgger phases, then the paper's PPO phases.
+
+A training config's phases run in order; ``imitation`` and ``dagger`` phases come first, ``ppo`` phases
+after them (:class:`toolkit.rl.train.Trainer`, starting from the imitation weights ``imitation.pt``).
+
+* ``imitation``: each mode in ``learn`` is cloned (cross-entropy) on the frames of
+  ``imitation.datasets`` where the switching picks it (:mod:`toolkit.record.mode_frames`).
+* ``dagger``: ``imitation.rounds`` rounds; in each, the current policy drives ``episodes_per_round``
+  training episodes with the switching rules while the experts label every frame it visits
+  (``safenav record`` with ``labels: expert``, into ``<run>/dagger/<phase>-<round>/``), then the modes are
+  cloned again on the union of the phase's datasets and every round so far.
+
+Everything goes to ``runs/<name>/``: ``imitation.jsonl`` (per phase, round, mode and epoch: training and
+validation loss and accuracy, the validation confusion matrix, frames, seconds), ``imitation.pt`` and
+``policy.pt`` after each phase or round, and ``imitation_state.json`` (what is done). Restarted, a run
+skips what is done and redoes the interrupted phase or round from the last saved weights; a round's
+recording resumes episode by episode.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+
+from toolkit.errors import ConfigError
+from toolkit.io import atomic_write_text
+from toolkit.record.mode_frames import load_mode_examples
+from toolkit.rl.imitation import cross_entropy_step, evaluate
+from toolkit.rl.modes import MODE_ACTIONS
+from toolkit.rl.planner import PolicyPlanner, networks_from_checkpoint, read_checkpoint
+from toolkit.rl.train import PhaseConfig, TrainConfig, Trainer, check_phases, initial_networks
+
+
+class Imitator:
+    """The imitation and DAgger phases of one run."""
+
+    def __init__(self, cfg: TrainConfig, phases: list[PhaseConfig]):
+        self.cfg, self.phases = cfg, phases
+        self.out = Path(cfg.runs_dir) / cfg.name
+        torch.set_num_threads(cfg.torch_threads)
+        torch.manual_seed(cfg.seed)
+        self.policy_cfg, self.nets = initial_networks(cfg.model_copy(update={"phases": phases}))
+        self.state_path = self.out / "imitation_state.json"
+        self.log_path = self.out / "imitation.jsonl"
+
+    # ---- state -------------------------------------------------------------------------------------
+    def _done(self) -> list[str]:
+        return json.loads(self.state_path.read_text())["done"] if self.state_path.is_file() else []
+
+    def _resume(self) -> list[str]:
+        done = self._done()
+        if done and (self.out / "imitation.pt").is_file():
+            ck = read_checkpoint(self.out / "imitation.pt")
+            for m, net in networks_from_checkpoint(ck, self.policy_cfg).items():
+                self.nets[m].load_state_dict(net.state_dict())
+        if self.log_path.is_file():  # drop the log rows of an interrupted phase or round
+            rows = [json.loads(ln) for ln in self.log_path.read_text().splitlines() if ln.strip()]
+            kept = [r for r in rows if r["step"] in done]
+            atomic_write_text(self.log_path, "".join(json.dumps(r) + "\n" for r in kept))
+        return done
+
+    def _save(self, step: str, done: list[str]) -> None:
+        planner = PolicyPlanner(self.policy_cfg, self.nets)
+        meta = {"run": self.cfg.name, "imitation": step, "dataset": self.cfg.dataset, "seed": self.cfg.seed}
+        planner.save(self.out / "imitation.pt", meta)
+        planner.save(self.out / "policy.pt", meta)
+        atomic_write_text(self.state_path, json.dumps({"done": [*done, step]}, indent=1) + "\n")
+
+    # ---- cloning -----------------------------------------------------------------------------------
+    def clone(self, phase: PhaseConfig, datasets: list[str], step: str) -> list[dict]:
+        """Behaviour cloning of the phase's learning modes on ``datasets``; returns the log rows."""
+        ic = phase.imitation
+        t0 = time.perf_counter()
+        examples = load_mode_examples(
+            datasets,
+            phase.learn,
+            self.policy_cfg.observation,
+            self.policy_cfg.far,
+            ic.val_fraction,
+            ic.seed,
+            ic.max_frames,
+        )
+        rows = []
+        for mode in phase.learn:
+            train, val = examples["train"][mode], examples["val"][mode]
+            if len(train) == 0:
+                raise ConfigError(
+                    f"phase '{phase.name}': no labelled frames where the switching picks {mode.value} in {datasets}; "
+                    "record more episodes (safenav record with labels: expert) or drop the mode from 'learn'"
+                )
+            net, n_actions = self.nets[mode], len(MODE_ACTIONS[mode])
+            opt = torch.optim.Adam(net.parameters(), lr=ic.lr, weight_decay=ic.weight_decay)
+            for epoch in range(ic.epochs):
+                rng = np.random.default_rng([ic.seed, epoch, len(rows)])
+                losses = [cross_entropy_step(net, opt, b, y) for b, y in train.batches(ic.batch_size, rng)]
+                tr = evaluate(net, train.batches(256), n_actions)
+                va = evaluate(net, val.batches(256), n_actions) if len(val) else {}
+                row = {
+                    "step": step,
+                    "phase": phase.name,
+                    "mode": mode.value,
+                    "epoch": epoch + 1,
+                    "train_loss": round(float(np.mean(losses)), 5),
+                    "train_eval_loss": round(tr["loss"], 5),
+                    "train_accuracy": round(tr["accuracy"], 4),
+                    "frames_train": len(train),
+                    "val_loss": round(va.get("loss", float("nan")), 5),
+                    "val_accuracy": round(va.get("accuracy", float("nan")), 4),
+                    "frames_val": len(val),
+                    "val_confusion": va.get("confusion"),
+                    "seconds": round(time.perf_counter() - t0, 1),
+                }
+                rows.append(row)
+                with open(self.log_path, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+        return rows
+
+    # ---- DAgger ------------------------------------------------------------------------------------
+    def dagger_round(self, phase: PhaseConfig, r: int) -> str:
+        """Record ``episodes_per_round`` training episodes driven by the current policy, expert-labelled."""
+        from toolkit.episodes.dataset import load_split
+        from toolkit.record.recorder import RecordConfig, record
+
+        episodes, _ = load_split(self.cfg.dataset, self.cfg.split)
+        if self.cfg.max_geodesic is not None:
+            episodes = [e for e in episodes if e.info.geodesic_distance <= self.cfg.max_geodesic]
+        rng = np.random.default_rng([self.cfg.seed, r, 7])
+        pick = rng.permutation(len(episodes))[: phase.imitation.episodes_per_round]
+        out = self.out / "dagger" / f"{phase.name}-{r}"
+        rec = RecordConfig(
+            name=f"{self.cfg.name}-{phase.name}-{r}",
+            dataset=self.cfg.dataset,
+            split=self.cfg.split,
+            episode_ids=[episodes[i].episode_id for i in sorted(pick)],
+            output_dir=str(out),
+            planner="policy",
+            checkpoint=str(self.out / "imitation.pt"),
+            deterministic=False,
+            seed=self.cfg.seed + r,
+            labels="expert",
+            slam=self.cfg.stack.pose == "slam",
+            workers=phase.imitation.workers,
+            env=self.cfg.env,
+            stack=self.cfg.stack,
+        )
+        record(rec)
+        return str(out)
+
+    def run(self) -> dict:
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False))
+        done = self._resume()
+        for phase in self.phases:
+            if phase.kind == "imitation":
+                if phase.name not in done:
+                    self.clone(phase, phase.imitation.datasets, phase.name)
+                    self._save(phase.name, done)
+                    done = self._done()
+                continue
+            if f"{phase.name}/0" not in done and not (self.out / "imitation.pt").is_file():
+                self._save(f"{phase.name}/init", done)  # the learner that drives round 0
+                done = self._done()
+            rounds = []
+            for r in range(phase.imitation.rounds):
+                step = f"{phase.name}/{r}"
+                rounds.append(str(self.out / "dagger" / f"{phase.name}-{r}"))
+                if step in done:
+                    continue
+                self.dagger_round(phase, r)
+                self.clone(phase, [*phase.imitation.datasets, *rounds], step)
+                self._save(step, done)
+                done = self._done()
+        return {"run": self.cfg.name, "imitation_steps": done}
+
+
+def train(cfg: TrainConfig) -> dict:
+    """Run a training config: its imitation / DAgger phases, then its PPO phases from their weights."""
+    check_phases(cfg)
+    kinds = [p.kind for p in cfg.phases]
+    first_ppo = next((i for i, k in enumerate(kinds) if k == "ppo"), len(kinds))
+    if any(k != "ppo" for k in kinds[first_ppo:]):
+        raise ConfigError("imitation and dagger phases must come before the PPO phases in 'phases'")
+    summary: dict = {}
+    out = Path(cfg.runs_dir) / cfg.name
+    if first_ppo > 0:
+        summary.update(Imitator(cfg, cfg.phases[:first_ppo]).run())
+    if first_ppo < len(kinds):
+        init = str(out / "imitation.pt") if first_ppo > 0 else cfg.init_from
+        summary.update(Trainer(cfg.model_copy(update={"phases": cfg.phases[first_ppo:], "init_from": init})).run())
+    return summary

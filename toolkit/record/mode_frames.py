@@ -1,0 +1,120 @@
+"""Recorded, expert-labelled frames as the inputs and labels of each mode network (behaviour cloning).
+
+A frame is a training example of mode m when the paper's switching picked m there (``expert_mode``), it
+has an action (not the last frame) and m's expert action is one of m's actions. Its inputs are built as
+the policy builds them when it acts (:func:`toolkit.rl.observations.mode_inputs`): the RGB and depth
+images of the recording, the feature-point image from the SLAM's extractor run on the recorded RGB, and
+(o_dis, o_angle) of the held waypoint. Episodes, not frames, are split into training and validation.
+Arrays are kept compact in memory (RGB and o_fpm as uint8, depth as float16).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+import torch
+
+from toolkit.errors import DataError
+from toolkit.record.frames import LABEL_COLUMNS
+from toolkit.record.reader import RecordedDataset
+from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode
+from toolkit.rl.observations import ObservationConfig, mode_inputs
+from toolkit.sim.robot import Action
+from toolkit.slam.config import ORBConfig
+from toolkit.slam.features import ORBExtractor
+
+_COMPACT = {"rgb": (np.uint8, 255.0), "fpm": (np.uint8, 1.0), "depth": (np.float16, 1.0)}
+
+
+@dataclass
+class ModeExamples:
+    """The examples of one mode, one split: input arrays by name, labels (action indices), episode ids."""
+
+    inputs: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    labels: list[int] = field(default_factory=list)
+
+    def add(self, x: dict[str, np.ndarray], label: int) -> None:
+        for k, v in x.items():
+            dtype, scale = _COMPACT.get(k, (np.float32, 1.0))
+            self.inputs.setdefault(k, []).append(
+                (v * scale).round().astype(dtype) if dtype == np.uint8 else v.astype(dtype)
+            )
+        self.labels.append(label)
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def batches(self, batch_size: int, rng: np.random.Generator | None = None):
+        """(inputs as float32 tensors, labels) in batches; shuffled with ``rng``."""
+        order = rng.permutation(len(self)) if rng is not None else np.arange(len(self))
+        for k in range(0, len(order), batch_size):
+            idx = order[k : k + batch_size]
+            batch = {}
+            for name, arrs in self.inputs.items():
+                a = np.stack([arrs[i] for i in idx]).astype(np.float32)
+                batch[name] = torch.from_numpy(a / _COMPACT.get(name, (None, 1.0))[1])
+            yield batch, torch.tensor([self.labels[i] for i in idx], dtype=torch.long)
+
+
+def require_labels(ds: RecordedDataset) -> None:
+    """A clear error for a recording made without ``labels: expert``."""
+    if not ds.episodes:
+        raise DataError(f"{ds.root} holds no episodes; record some with `safenav record <config>`")
+    cols = set(ds.episodes[0].frames.columns)
+    labelled = {n for n, _, _ in LABEL_COLUMNS} <= cols and (ds.episodes[0].frames["expert_normal"] >= 0).any()
+    if not labelled:
+        raise DataError(
+            f"{ds.root} has no expert labels: record it with `labels: expert` in the record config "
+            "(e.g. datasets/record-expert.yaml), or relabel the driver's frames that way"
+        )
+
+
+def load_mode_examples(
+    roots: list[str],
+    modes: tuple[Mode, ...],
+    obs_cfg: ObservationConfig,
+    far: float,
+    val_fraction: float = 0.15,
+    seed: int = 0,
+    max_frames: int | None = None,
+    orb: ORBConfig | None = None,
+) -> dict[str, dict[Mode, ModeExamples]]:
+    """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets."""
+    o = orb or ORBConfig()
+    extractor = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
+    episodes = []
+    for root in roots:
+        ds = RecordedDataset(root)
+        require_labels(ds)
+        episodes += ds.episodes
+    ids = sorted({(str(ep.folder), ep.id) for ep in episodes})
+    rng = np.random.default_rng(seed)
+    n_val = int(round(val_fraction * len(ids))) if len(ids) > 1 else 0
+    val_ids = {ids[i] for i in rng.permutation(len(ids))[:n_val]}
+    out = {"train": {m: ModeExamples() for m in modes}, "val": {m: ModeExamples() for m in modes}}
+    for ep in episodes:
+        split = "val" if (str(ep.folder), ep.id) in val_ids else "train"
+        f = ep.frames
+        for i in range(len(f)):
+            row = f.iloc[i]
+            if row["action"] < 0 or row["expert_mode"] == "":
+                continue
+            mode = Mode(row["expert_mode"])
+            if mode not in modes:
+                continue
+            label = int(row[f"expert_{mode.value}"])
+            if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
+                continue
+            ex = out[split][mode]
+            if max_frames is not None and len(ex) >= max_frames:
+                continue
+            rgb, depth = ep.rgb(i), ep.depth(i)
+            uv = np.zeros((0, 2))
+            if "fpm" in MODE_INPUTS[mode][0]:
+                uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
+            target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
+            x = mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg)
+            ex.add(x, MODE_ACTIONS[mode].index(Action(label)))
+    return out

@@ -1,0 +1,66 @@
+"""Behaviour cloning of the mode networks: cross-entropy on expert labels, per mode.
+
+The same :class:`~toolkit.rl.networks.ModeNetwork` as PPO: the actor's logits are trained to the mode
+expert's action (the critic is left as it is; PPO after imitation learns it). A mode learns from the
+frames where the paper's switching picks it (``expert_mode``), with its own inputs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from pydantic import Field
+from torch import nn
+
+from toolkit.config import StrictModel
+
+
+class ImitationConfig(StrictModel):
+    """A behaviour-cloning (or DAgger) phase of ``safenav train``."""
+
+    datasets: list[str] = Field(default_factory=list, description="recorded datasets with `labels: expert`")
+    epochs: int = Field(8, ge=1, le=1000)
+    batch_size: int = Field(64, ge=1, le=4096)
+    lr: float = Field(5e-4, gt=0)
+    weight_decay: float = Field(1e-4, ge=0)
+    val_fraction: float = Field(0.15, ge=0, lt=1, description="share of episodes held out for validation")
+    max_frames: int | None = Field(None, ge=1, description="at most this many frames per mode (the first)")
+    seed: int = 0
+    # DAgger
+    rounds: int = Field(0, ge=0, le=50, description="dagger: rounds of learner-driven, expert-labelled recording")
+    episodes_per_round: int = Field(20, ge=1, le=10000, description="dagger: training episodes per round")
+    workers: int = Field(2, ge=1, le=64, description="dagger: recording processes")
+
+
+def cross_entropy_step(
+    net: nn.Module, opt: torch.optim.Optimizer, batch: dict[str, torch.Tensor], labels: torch.Tensor
+) -> float:
+    net.train()
+    logits, _ = net(batch)
+    loss = nn.functional.cross_entropy(logits, labels)
+    opt.zero_grad()
+    loss.backward()
+    nn.utils.clip_grad_norm_(net.parameters(), 1.0)
+    opt.step()
+    return float(loss)
+
+
+@torch.no_grad()
+def evaluate(net: nn.Module, batches, n_actions: int) -> dict:
+    """Mean loss, accuracy and the confusion matrix (rows: expert action, columns: predicted)."""
+    net.eval()
+    confusion = np.zeros((n_actions, n_actions), int)
+    total, loss_sum = 0, 0.0
+    for batch, labels in batches:
+        logits, _ = net(batch)
+        loss_sum += float(nn.functional.cross_entropy(logits, labels, reduction="sum"))
+        pred = logits.argmax(1)
+        np.add.at(confusion, (labels.numpy(), pred.numpy()), 1)
+        total += len(labels)
+    acc = float(np.trace(confusion) / total) if total else float("nan")
+    return {
+        "loss": loss_sum / total if total else float("nan"),
+        "accuracy": acc,
+        "frames": total,
+        "confusion": confusion.tolist(),
+    }
