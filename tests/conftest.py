@@ -76,3 +76,31 @@ def make_tiny_dataset(
     )
     (root / "tiny.yaml").write_text(text)
     return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
+
+
+@pytest.fixture(scope="session")
+def tracked_dataset(tmp_path_factory):
+    """A one-scene generated dataset with (coarse) trackability maps and checked start views."""
+    return make_tiny_dataset(
+        tmp_path_factory.mktemp("tracked"), episodes=3, trackability="{resolution: 1.0, headings: 4}"
+    )
+
+
+@pytest.fixture(scope="session")
+def expert_recording(tmp_path_factory, tracked_dataset):
+    """Three Safe-expert episodes of the tracked dataset with expert labels (ground-truth pose: fast)."""
+    from toolkit.record.recorder import RecordConfig, record
+
+    out = tmp_path_factory.mktemp("expert-rec")
+    cfg = RecordConfig(
+        name="expert",
+        dataset=str(tracked_dataset),
+        split="test",
+        output_dir=str(out),
+        planner="expert",
+        labels="expert",
+        slam=False,
+        workers=1,
+    )
+    record(cfg)
+    return out

@@ -182,27 +182,15 @@ def test_wilson_interval():
     assert lo == pytest.approx(0.711, abs=1e-3) and hi == pytest.approx(0.867, abs=1e-3)
 
 
-def test_expert_drives_and_labels_every_recorded_frame(tmp_path, tracked_dataset):
+def test_expert_drives_and_labels_every_recorded_frame(expert_recording):
     """The Safe expert as a record driver with expert labels (ground-truth pose: fast)."""
     import pandas as pd
 
-    from toolkit.record.recorder import RecordConfig, record
     from toolkit.sim.robot import Action
 
-    cfg = RecordConfig(
-        name="labels",
-        dataset=str(tracked_dataset),
-        split="test",
-        output_dir=str(tmp_path / "rec"),
-        planner="expert",
-        labels="expert",
-        slam=False,
-        workers=1,
-        max_episodes=2,
-    )
-    summary = record(cfg)
-    assert summary["episodes"] == 2
-    for ep in sorted((tmp_path / "rec" / "episodes").iterdir()):
+    episodes = sorted((expert_recording / "episodes").iterdir())
+    assert len(episodes) == 3
+    for ep in episodes:
         f = pd.read_parquet(ep / "frames.parquet")
         assert set(f["expert_mode"]) <= {"normal", "collision_avoidance", "tracking_failure_avoidance"}
         assert f["expert_normal"].isin([Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.BACKWARD]).all()

@@ -42,7 +42,7 @@ def cross_entropy_step(
     loss.backward()
     nn.utils.clip_grad_norm_(net.parameters(), 1.0)
     opt.step()
-    return float(loss)
+    return float(loss.detach())
 
 
 @torch.no_grad()

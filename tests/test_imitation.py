@@ -1,0 +1,128 @@
+"""Behaviour cloning and DAgger phases of `safenav train` on a tiny expert recording."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from toolkit.errors import ConfigError, DataError
+from toolkit.rl.train import TrainConfig
+
+SMALL = {"observation": {"size": [48, 64]}}
+
+
+def _cfg(tmp_path, dataset, phases, **kw) -> TrainConfig:
+    return TrainConfig.model_validate(
+        {
+            "name": "bc",
+            "dataset": str(dataset),
+            "split": "test",
+            "runs_dir": str(tmp_path / "runs"),
+            "phases": phases,
+            "policy": SMALL,
+            "stack": {"pose": "ground_truth"},
+            **kw,
+        }
+    )
+
+
+def test_behaviour_cloning_fits_its_frames_and_lowers_the_validation_loss(tmp_path, tracked_dataset, expert_recording):
+    from toolkit.imitate import train
+
+    phase = {
+        "name": "bc",
+        "kind": "imitation",
+        "act": ["normal"],
+        "learn": ["normal"],
+        "imitation": {"datasets": [str(expert_recording)], "epochs": 25, "lr": 2e-3, "val_fraction": 0.34},
+    }
+    summary = train(_cfg(tmp_path, tracked_dataset, [phase]))
+    assert summary["imitation_steps"] == ["bc"]
+    rows = [json.loads(ln) for ln in (tmp_path / "runs" / "bc" / "imitation.jsonl").read_text().splitlines()]
+    assert rows[-1]["train_accuracy"] >= 0.9, rows[-1]
+    assert rows[-1]["frames_val"] > 0 and min(r["val_loss"] for r in rows) < rows[0]["val_loss"]
+    assert len(rows[-1]["val_confusion"]) == 3  # forward / left / right
+    assert (tmp_path / "runs" / "bc" / "policy.pt").is_file()
+    # rerun: the finished phase is skipped, the log is kept
+    assert train(_cfg(tmp_path, tracked_dataset, [phase]))["imitation_steps"] == ["bc"]
+    assert len((tmp_path / "runs" / "bc" / "imitation.jsonl").read_text().splitlines()) == len(rows)
+
+
+def test_a_dagger_round_adds_expert_labelled_learner_frames_and_resumes(tmp_path, tracked_dataset, expert_recording):
+    import pandas as pd
+
+    from toolkit import imitate
+
+    phase = {
+        "name": "dg",
+        "kind": "dagger",
+        "act": ["normal"],
+        "learn": ["normal"],
+        "imitation": {
+            "datasets": [str(expert_recording)],
+            "epochs": 2,
+            "rounds": 1,
+            "episodes_per_round": 2,
+            "workers": 1,
+        },
+    }
+    cfg = _cfg(tmp_path, tracked_dataset, [phase], env={"max_episode_steps": 30})
+    calls = {"n": 0}
+    real_clone = imitate.Imitator.clone
+
+    def killed_clone(self, *a, **k):  # the run dies after the round's recording, before cloning ends
+        calls["n"] += 1
+        raise KeyboardInterrupt
+
+    imitate.Imitator.clone = killed_clone
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            imitate.train(cfg)
+    finally:
+        imitate.Imitator.clone = real_clone
+    round_dir = tmp_path / "runs" / "bc" / "dagger" / "dg-0"
+    recorded = sorted(p.name for p in (round_dir / "episodes").iterdir())
+    assert len(recorded) == 2
+    summary = imitate.train(cfg)  # resumes: the recorded episodes are kept, the round is cloned
+    assert summary["imitation_steps"] == ["dg/init", "dg/0"]
+    assert sorted(p.name for p in (round_dir / "episodes").iterdir()) == recorded
+    f = pd.read_parquet(round_dir / "episodes" / recorded[0] / "frames.parquet")
+    assert (f["mode"] == "normal").all() and (f["expert_normal"] >= 0).all()  # the learner drove, experts labelled
+
+
+def test_imitation_errors_name_the_fix(tmp_path, tracked_dataset):
+    from toolkit.imitate import train
+    from toolkit.record.recorder import RecordConfig, record
+
+    with pytest.raises(ValueError, match="imitation.datasets"):
+        _cfg(tmp_path, tracked_dataset, [{"name": "x", "kind": "imitation", "act": ["normal"], "learn": ["normal"]}])
+    unlabelled = tmp_path / "plain"
+    record(
+        RecordConfig(
+            name="p",
+            dataset=str(tracked_dataset),
+            output_dir=str(unlabelled),
+            planner="oracle",
+            slam=False,
+            workers=1,
+            max_episodes=1,
+            env={"max_episode_steps": 5},
+        )
+    )
+    phase = {
+        "name": "bc",
+        "kind": "imitation",
+        "act": ["normal"],
+        "learn": ["normal"],
+        "imitation": {"datasets": [str(unlabelled)], "epochs": 1},
+    }
+    with pytest.raises(DataError, match="labels: expert"):
+        train(_cfg(tmp_path, tracked_dataset, [phase]))
+    # a checkpoint of another network (width) is refused before anything runs
+    from toolkit.rl.planner import PolicyConfig, PolicyPlanner
+
+    other = tmp_path / "other.pt"
+    PolicyPlanner(PolicyConfig.model_validate({**SMALL, "network": {"width": 0.25}})).save(other)
+    with pytest.raises(ConfigError, match="policy.network"):
+        train(_cfg(tmp_path, tracked_dataset, [phase], init_from=str(other)))
