@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import plan, ppo, record, render, slam, train
+from toolkit.bench import plan, ppo, record, render, slam, trackability, train
 
 BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "render": render.run,
@@ -14,6 +14,7 @@ BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "ppo-cartpole": ppo.run,
     "train": train.run,
     "record": record.run,
+    "trackability": trackability.run,
 }
 
 
@@ -24,3 +25,4 @@ def add_bench_parsers(sub) -> None:
     ppo.add_parser(sub)
     train.add_parser(sub)
     record.add_parser(sub)
+    trackability.add_parser(sub)
