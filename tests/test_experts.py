@@ -200,3 +200,20 @@ def test_expert_drives_and_labels_every_recorded_frame(expert_recording):
         # waypoint, which the loop's waypoint approximates: most frames agree
         acted = f[(f["action"] >= 0) & (f["mode"] == "normal")]
         assert (acted["action"] == acted["expert_normal"]).mean() > 0.6
+
+
+def test_verify_reports_a_stale_or_missing_trackability_map(tmp_path, tracked_dataset):
+    import shutil
+
+    from toolkit.generate import verify_generated
+
+    copy = tmp_path / "copy"
+    shutil.copytree(tracked_dataset, copy)
+    assert verify_generated(copy) == []
+    path = next(copy.glob("scenes/*/trackability.npz"))
+    tmap = TrackabilityMap.load(path)
+    tmap.key = "0" * 16
+    tmap.save(path)
+    assert any("stale" in p for p in verify_generated(copy))
+    path.unlink()
+    assert any("does not exist" in p for p in verify_generated(copy))

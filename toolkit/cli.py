@@ -73,12 +73,21 @@ def _cmd_record(args: argparse.Namespace) -> None:
 def _cmd_dataset_verify(args: argparse.Namespace) -> None:
     from toolkit.record.manifest import verify
 
-    problems = verify(args.path)
+    generated = (Path(args.path) / "dataset.json").is_file()  # made by safenav generate
+    if generated:
+        from toolkit.generate import verify_generated
+
+        problems = verify_generated(args.path)
+    else:
+        problems = verify(args.path)
     for p in problems:
         print(p)
     if problems:
         raise SystemExit(f"{len(problems)} problem(s) in {args.path}")
-    print(f"{args.path}: every file matches the manifest and the frames schema")
+    if generated:
+        print(f"{args.path}: every scene has its spec, ground-truth map, episodes and a current trackability map")
+    else:
+        print(f"{args.path}: every file matches the manifest and the frames schema")
 
 
 def _cmd_view(args: argparse.Namespace) -> None:
@@ -153,7 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("dataset", help="recorded-dataset utilities")
     dsub = p.add_subparsers(dest="dataset_command", required=True)
-    v = dsub.add_parser("verify", help="check every file against the manifest and the frames schema")
+    v = dsub.add_parser(
+        "verify",
+        help="check a recorded dataset against its manifest and the frames schema, or a generated one's scenes, "
+        "maps and trackability maps",
+    )
     v.add_argument("path", help="a recorded dataset folder")
     v.set_defaults(func=_cmd_dataset_verify)
 

@@ -158,3 +158,37 @@ def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
     atomic_write_text(out / "dataset.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
     atomic_write_text(out / "summary.md", summary_markdown(cfg.name, summary))
     return out
+
+
+def verify_generated(root: str | Path) -> list[str]:
+    """Problems of a generated dataset: per scene a missing scene, ground-truth map or episode file, and a
+    trackability map that is missing, corrupt or stale for the dataset's settings."""
+    from toolkit.planning.trackability import map_key
+    from toolkit.scenes.spec import SceneSpec
+
+    root = Path(root)
+    try:
+        cfg = DatasetConfig.model_validate(json.loads((root / "dataset.json").read_text())["config"])
+    except (OSError, ValueError, KeyError) as e:
+        return [f"{root / 'dataset.json'} is missing or unreadable ({e}); rerun `safenav generate <config>`"]
+    problems = []
+    for split in SPLITS:
+        for i in range(cfg.splits[split].scenes if split in cfg.splits else 0):
+            scene_id = f"{split}_{i:03d}"
+            path = _scene_dir(root, scene_id)
+            try:
+                spec = SceneSpec.load(path / "scene.json")
+            except DataError as e:
+                problems.append(f"{scene_id}: {e}")
+                continue
+            for name in ("gt_map.npy", "gt_map.yaml"):
+                if not (path / name).is_file():
+                    problems.append(f"{scene_id}: missing {name}")
+            if not (root / "episodes" / split / "content" / f"{scene_id}.json.gz").is_file():
+                problems.append(f"{scene_id}: missing its episode file")
+            if cfg.trackability.enabled:
+                try:
+                    TrackabilityMap.load(path / FILE_NAME, map_key(spec, cfg.robot, ORBConfig(), cfg.trackability))
+                except DataError as e:
+                    problems.append(f"{scene_id}: {e}")
+    return problems
