@@ -156,8 +156,43 @@ def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
         }
     meta = {"name": cfg.name, "toolkit_version": __version__, "config": cfg_json, "summary": summary}
     atomic_write_text(out / "dataset.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
-    atomic_write_text(out / "summary.md", summary_markdown(cfg.name, summary))
+    card = summary_markdown(cfg.name, summary)
+    if cfg.trackability.enabled:
+        card += trackability_markdown(out, [f"{s}_{i:03d}" for s, i in jobs])
+    atomic_write_text(out / "summary.md", card)
     return out
+
+
+TRACKABLE = 280  # Th_points: a view with fewer ORB features triggers tracking-failure avoidance
+
+
+def trackability_markdown(out: Path, scene_ids: list[str]) -> str:
+    """The card's trackability section: per scene the share of sampled views that are trackable, and the
+    top-down figure (best and worst heading per position)."""
+    lines = [
+        "",
+        "## Trackability",
+        "",
+        f"Share of sampled poses (position x heading) whose rendered view has at least {TRACKABLE} ORB features "
+        "with depth (Th_points), and of positions where even the worst heading has. Figures: "
+        "`scenes/<scene>/trackability.png` (left: best heading, right: worst; red few features, green many).",
+        "",
+        "| scene | sampled positions x headings | trackable views | positions trackable at every heading | figure |",
+        "|---|---|---|---|---|",
+    ]
+    for scene_id in scene_ids:
+        path = _scene_dir(out, scene_id)
+        try:
+            tmap = TrackabilityMap.load(path / FILE_NAME)
+        except DataError:
+            continue
+        views = tmap.n_depth[tmap.sampled]
+        worst = views.min(axis=1)
+        lines.append(
+            f"| {scene_id} | {int(tmap.sampled.sum())} x {tmap.headings} | {float((views >= TRACKABLE).mean()):.2f} | "
+            f"{float((worst >= TRACKABLE).mean()):.2f} | ![{scene_id}](scenes/{scene_id}/trackability.png) |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 def verify_generated(root: str | Path) -> list[str]:
