@@ -144,6 +144,7 @@ def test_sampled_starts_are_trackable_and_the_expert_refuses_a_stale_map(tracked
         for ep in episodes:
             n_all, n_depth = probe.counts(*ep.start_position[:2], ep.start_yaw)
             assert n_depth >= TrackabilityConfig().min_start_features, (ep.episode_id, n_depth)
+            assert probe.slam_tracks_first_turns(*ep.start_position[:2], ep.start_yaw), ep.episode_id
     finally:
         probe.close()
     assert load_scene_trackability(out, spec, ROBOT).headings == 4
@@ -217,3 +218,19 @@ def test_verify_reports_a_stale_or_missing_trackability_map(tmp_path, tracked_da
     assert any("stale" in p for p in verify_generated(copy))
     path.unlink()
     assert any("does not exist" in p for p in verify_generated(copy))
+
+
+def test_commanded_motion_prior_of_the_camera():
+    """The SLAM's motion prior: forward moves the camera along its optical axis; a turn on the spot swings
+    the camera (0.15 m ahead of the centre) on a circle and rotates it about its (downward) y axis."""
+    from toolkit.planning.stack import camera_motion
+
+    T_bc = ROBOT.T_base_camera
+    fwd = camera_motion(T_bc, 0.2, 0.0, 0.5)
+    assert np.allclose(fwd[:3, 3], [0, 0, 0.1]) and np.allclose(fwd[:3, :3], np.eye(3))
+    theta = math.radians(12)
+    turn = camera_motion(T_bc, 0.0, theta / 0.5, 0.5)
+    assert np.linalg.norm(turn[:3, 3]) == pytest.approx(2 * 0.15 * math.sin(theta / 2), abs=1e-9)
+    assert turn[0, 3] < 0  # a left turn moves the camera to its left (optical x points right)
+    axis_angle = math.atan2(turn[0, 2], turn[2, 2])  # where the optical axis points, in the camera's x-z plane
+    assert axis_angle == pytest.approx(-theta)

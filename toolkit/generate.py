@@ -89,7 +89,9 @@ def scene_job(cfg_json: dict, split: str, index: int, out: str) -> dict:
         def start_ok(x: float, y: float, yaw: float) -> bool:  # the first view must be trackable
             if tmap.at(x, y, yaw) < _PREFILTER * tcfg.min_start_features:
                 return False
-            return probe.counts(x, y, yaw)[1] >= tcfg.min_start_features
+            if probe.counts(x, y, yaw)[1] < tcfg.min_start_features:
+                return False
+            return not tcfg.check_slam or probe.slam_tracks_first_turns(x, y, yaw)
 
     try:
         episodes = sample_episodes(

@@ -93,9 +93,9 @@ def run_episode(
     held_steps, terminated, collided, env_reward = 0, False, False, 0.0
     no_path_plans, last_plan_failed = 0, False
     max_steps = base.cfg.max_episode_steps
-    step = 0
+    step, command = 0, None  # command: the (v, omega) sent since the last frame (the SLAM's motion prior)
     while True:
-        p = stack.perceive(obs, info, step * robot.action_duration)
+        p = stack.perceive(obs, info, step * robot.action_duration, command)
         lost += p.state.value != "OK"
         task_end = terminated or p.tracking_failure or step >= max_steps
         if p.tracking_failure and not terminated:
@@ -130,8 +130,10 @@ def run_episode(
         if planner.action_mode == "velocity":
             velocity = tuple(float(a) for a in action)
             action = np.array(velocity, np.float32)
+            command = velocity
         else:
             action = int(action)
+            command = robot.velocities(action)
         if observer is not None:
             observer(StepRecord(step, t, obs, info, p, wp, path, nav, action, planner.step_info(), stack, collided))
         obs, reward, terminated, truncated, info = env.step(action)

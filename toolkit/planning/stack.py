@@ -53,6 +53,11 @@ class StackConfig(StrictModel):
     map_every: int = Field(4, ge=1, description="ground_truth pose: integrate every n-th depth frame")
     proxy_min_features: int = Field(50, ge=0, description="ground_truth pose: fewer ORB features = a failed frame")
     proxy_frames: int = Field(3, ge=1, description="ground_truth pose: failed frames in a row = tracking failure")
+    odometry: bool = Field(
+        True,
+        description="slam: give Nav-SLAM the commanded motion of the last action as its motion prior (what wheel "
+        "odometry gives a robot); false: the constant-velocity model alone, as ORB-SLAM2 in the paper",
+    )
 
 
 @dataclass
@@ -78,6 +83,16 @@ class Perception:
 class _DepthFrame:  # what NavMap.insert reads of a keyframe
     T_wc: np.ndarray
     depth_cloud: np.ndarray
+
+
+def camera_motion(T_base_camera: np.ndarray, v: float, omega: float, dt: float) -> np.ndarray:
+    """The camera's motion ``T_prev_cur`` when the base drives (v, omega) for ``dt`` s on its arc."""
+    dth = omega * dt
+    if abs(omega) < 1e-9:
+        dx, dy = v * dt, 0.0
+    else:
+        dx, dy = v / omega * math.sin(dth), v / omega * (1 - math.cos(dth))
+    return np.linalg.inv(T_base_camera) @ se2_to_matrix(dx, dy, dth) @ T_base_camera
 
 
 def _yaw(T: np.ndarray) -> float:
@@ -118,10 +133,14 @@ class NavStack:
         """How pose and tracking failure were obtained, for every output."""
         return "Nav-SLAM" if self.slam is not None else "ground-truth pose, feature-count tracking proxy"
 
-    def perceive(self, obs: dict, info: dict, t: float) -> Perception:
-        """Track (or read) the pose of this frame and update the nav map."""
+    def perceive(self, obs: dict, info: dict, t: float, command: tuple[float, float] | None = None) -> Perception:
+        """Track (or read) the pose of this frame and update the nav map. ``command``: the (v, omega) the
+        robot was commanded since the last frame (the motion prior with ``odometry``)."""
         if self.slam is not None:
-            r = self.slam.track(obs["rgb"], obs["depth"], t)
+            prior = None
+            if self.cfg.odometry and command is not None:
+                prior = camera_motion(self.T_base_camera, command[0], command[1], self.robot.action_duration)
+            r = self.slam.track(obs["rgb"], obs["depth"], t, prior)
             T_map_base = r.T_world_camera @ np.linalg.inv(self.T_base_camera)
             p = Perception((T_map_base[0, 3], T_map_base[1, 3], _yaw(T_map_base)), r.state, r.features, r.n_inliers, r)
         else:

@@ -16,8 +16,8 @@ from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.spec import SceneSpec
 from toolkit.scenes.trackability import FILE_NAME, TrackabilityConfig, TrackabilityMap, trackability_key
 from toolkit.sim.kinematics import Pose2D
-from toolkit.sim.robot import RobotConfig
-from toolkit.slam.config import ORBConfig
+from toolkit.sim.robot import Action, RobotConfig
+from toolkit.slam.config import ORBConfig, SlamConfig
 from toolkit.slam.features import ORBExtractor
 
 
@@ -41,16 +41,45 @@ class ViewProbe:
         self.env = make_env(spec, [], config=EnvConfig(robot=robot))
         self.env.reset(seed=0)
         self.extractor = extractor_for(orb)
+        self.slam_cfg = SlamConfig(orb=orb)
 
-    def counts(self, x: float, y: float, yaw: float) -> tuple[int, int]:
-        """(all features, features with depth) of the view from base pose (x, y, yaw)."""
+    def view(self, x: float, y: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
+        """RGB and depth of the robot camera at base pose (x, y, yaw)."""
         base = self.env.unwrapped
         base.pose = Pose2D(float(x), float(y), float(yaw))
         base._place_robot()
         obs = base._render_rgbd()
-        rgb, depth = obs["rgb"][0].numpy(), obs["depth"][0].numpy()
+        return obs["rgb"][0].numpy(), obs["depth"][0].numpy()
+
+    def counts(self, x: float, y: float, yaw: float) -> tuple[int, int]:
+        """(all features, features with depth) of the view from base pose (x, y, yaw)."""
+        rgb, depth = self.view(x, y, yaw)
         feats = self.extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth)
         return len(feats), int((feats.depth > 0).sum())
+
+    def slam_tracks_first_turns(self, x: float, y: float, yaw: float) -> bool:
+        """Whether Nav-SLAM initialises on the view from (x, y, yaw) and keeps tracking after a first left
+        turn and, separately, a first right turn (many features on an aliasing or repeated texture pass a
+        feature count but lose the track on the first move)."""
+        from toolkit.planning.stack import camera_motion
+        from toolkit.slam.camera import PinholeCamera
+        from toolkit.slam.system import NavSLAM, TrackingState
+
+        robot = self.env.unwrapped.cfg.robot
+        rgb0, depth0 = self.view(x, y, yaw)
+        for action in (Action.TURN_LEFT, Action.TURN_RIGHT):
+            slam = NavSLAM(PinholeCamera.from_config(robot.camera), self.slam_cfg, T_world_camera0=robot.T_base_camera)
+            if slam.track(rgb0, depth0, 0.0).state != TrackingState.OK:
+                return False
+            v, w = robot.velocities(action)
+            pose, _, _ = self.env.unwrapped.collision_world.move(
+                Pose2D(x, y, yaw), v, w, robot.action_duration, robot.radius
+            )
+            rgb1, depth1 = self.view(pose.x, pose.y, pose.yaw)
+            prior = camera_motion(robot.T_base_camera, v, w, robot.action_duration)
+            if slam.track(rgb1, depth1, robot.action_duration, prior).state != TrackingState.OK:
+                return False
+        return True
 
     def close(self) -> None:
         self.env.close()

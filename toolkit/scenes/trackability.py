@@ -46,6 +46,10 @@ class TrackabilityConfig(StrictModel):
         ge=0,
         description="ORB features with depth that an episode's first view needs (Nav-SLAM initialises with 300)",
     )
+    check_slam: bool = Field(
+        True,
+        description="a start is also checked by running Nav-SLAM on its view and a first left / right turn",
+    )
     workers: int = Field(2, ge=1, le=64, description="processes rendering scenes in parallel")
 
 

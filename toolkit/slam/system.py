@@ -97,6 +97,7 @@ class NavSLAM:
         self.ba_runs, self.ba_stalled = 0, 0  # local BAs, and those that left the window unchanged
         self._T_last = self.T0.copy()
         self._velocity: np.ndarray | None = None
+        self._odom: np.ndarray | None = None  # motion prior accumulated since the last tracked pose
         self._ref_kf: int | None = None
         self._fails = 0
         self._frames_since_kf = 0
@@ -142,9 +143,18 @@ class NavSLAM:
         return gray, d
 
     # ---- the main entry point ------------------------------------------------------------------------
-    def track(self, rgb: np.ndarray, depth: np.ndarray, t: float) -> TrackResult:
-        """Track one RGB-D frame (depth in metres as float, or raw 16-bit scaled by ``depth_scale``)."""
+    def track(self, rgb: np.ndarray, depth: np.ndarray, t: float, T_prior: np.ndarray | None = None) -> TrackResult:
+        """Track one RGB-D frame (depth in metres as float, or raw 16-bit scaled by ``depth_scale``).
+
+        ``T_prior``, when given, is the camera's motion since the previous frame (``T_prev_cur``, e.g. from
+        wheel odometry or the commanded velocities): it replaces the constant-velocity model's prediction,
+        which is off by a whole turn whenever the robot's action changes (and unknown on the first frame
+        after initialisation)."""
         t0 = time.perf_counter()
+        if T_prior is None:
+            self._odom = None
+        else:
+            self._odom = (self._odom if self._odom is not None else np.eye(4)) @ T_prior
         gray, d = self._check(rgb, depth, t)
         self._last_t = t
         feats = self.extractor.detect(gray, d)
@@ -162,6 +172,7 @@ class NavSLAM:
             if self.state == TrackingState.OK:
                 self._velocity = orthonormalize(inv(self._T_last) @ T_wc)
                 self._T_last = T_wc
+                self._odom = None
                 self._frames_since_kf += 1
                 if self._need_keyframe(inliers, feats):
                     t1 = time.perf_counter()
@@ -173,7 +184,7 @@ class NavSLAM:
                     T_wc = self.map.keyframes[kf.id].T_wc.copy() if not loop else T_wc
                     self._T_last = self.map.keyframes[kf.id].T_wc.copy()
             else:
-                T_wc = self._T_last @ self._velocity if self._velocity is not None else self._T_last
+                T_wc = self._prediction()  # _odom keeps the motion since the last tracked pose
         ref = self._ref_kf if self._ref_kf is not None else -1
         T_ref_c = inv(self.map.keyframes[ref].T_wc) @ T_wc if ref >= 0 else np.eye(4)
         self.frames.append(FrameRecord(t, self.state, T_wc.copy(), len(feats), inliers, ref, T_ref_c))
@@ -254,7 +265,7 @@ class NavSLAM:
         tc = self.cfg.tracking
         t0 = time.perf_counter()
         ids, P, D = self._local_map()
-        T_pred = self._T_last @ self._velocity if self._velocity is not None else self._T_last
+        T_pred = self._prediction()
         best_T, best = T_pred, np.zeros((0, 2), int)
         if len(ids) and len(feats):
             candidates = []
@@ -300,6 +311,13 @@ class NavSLAM:
             if reloc is not None:
                 return reloc
         return T_pred, inliers, {}
+
+    def _prediction(self) -> np.ndarray:
+        """The pose this frame is predicted at: the last tracked pose moved by the motion prior since then,
+        or by the constant-velocity model (ORB-SLAM's) without one."""
+        if self._odom is not None:
+            return self._T_last @ self._odom
+        return self._T_last @ self._velocity if self._velocity is not None else self._T_last
 
     def _plausible(self, T_pred: np.ndarray, T_wc: np.ndarray) -> bool:
         """Reject an estimate that jumps away from both the motion model and the last pose (a repeated
