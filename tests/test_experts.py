@@ -144,7 +144,7 @@ def test_sampled_starts_are_trackable_and_the_expert_refuses_a_stale_map(tracked
         for ep in episodes:
             n_all, n_depth = probe.counts(*ep.start_position[:2], ep.start_yaw)
             assert n_depth >= TrackabilityConfig().min_start_features, (ep.episode_id, n_depth)
-            assert probe.slam_tracks_first_turns(*ep.start_position[:2], ep.start_yaw), ep.episode_id
+            assert probe.slam_tracks_first_turns(*ep.start_position[:2], ep.start_yaw, 3), ep.episode_id
     finally:
         probe.close()
     assert load_scene_trackability(out, spec, ROBOT).headings == 4

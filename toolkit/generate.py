@@ -91,7 +91,7 @@ def scene_job(cfg_json: dict, split: str, index: int, out: str) -> dict:
                 return False
             if probe.counts(x, y, yaw)[1] < tcfg.min_start_features:
                 return False
-            return not tcfg.check_slam or probe.slam_tracks_first_turns(x, y, yaw)
+            return tcfg.check_slam_turns == 0 or probe.slam_tracks_first_turns(x, y, yaw, tcfg.check_slam_turns)
 
     try:
         episodes = sample_episodes(

@@ -57,10 +57,10 @@ class ViewProbe:
         feats = self.extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth)
         return len(feats), int((feats.depth > 0).sum())
 
-    def slam_tracks_first_turns(self, x: float, y: float, yaw: float) -> bool:
-        """Whether Nav-SLAM initialises on the view from (x, y, yaw) and keeps tracking after a first left
-        turn and, separately, a first right turn (many features on an aliasing or repeated texture pass a
-        feature count but lose the track on the first move)."""
+    def slam_tracks_first_turns(self, x: float, y: float, yaw: float, turns: int = 3) -> bool:
+        """Whether Nav-SLAM initialises on the view from (x, y, yaw) and keeps tracking through ``turns``
+        left turns and, separately, ``turns`` right turns (many features on an aliasing or repeated texture
+        pass a feature count but lose the track on the first moves)."""
         from toolkit.planning.stack import camera_motion
         from toolkit.slam.camera import PinholeCamera
         from toolkit.slam.system import NavSLAM, TrackingState
@@ -72,13 +72,15 @@ class ViewProbe:
             if slam.track(rgb0, depth0, 0.0).state != TrackingState.OK:
                 return False
             v, w = robot.velocities(action)
-            pose, _, _ = self.env.unwrapped.collision_world.move(
-                Pose2D(x, y, yaw), v, w, robot.action_duration, robot.radius
-            )
-            rgb1, depth1 = self.view(pose.x, pose.y, pose.yaw)
             prior = camera_motion(robot.T_base_camera, v, w, robot.action_duration)
-            if slam.track(rgb1, depth1, robot.action_duration, prior).state != TrackingState.OK:
-                return False
+            pose = Pose2D(x, y, yaw)
+            for k in range(1, turns + 1):
+                pose, hit, _ = self.env.unwrapped.collision_world.move(pose, v, w, robot.action_duration, robot.radius)
+                if hit:
+                    break
+                rgb, depth = self.view(pose.x, pose.y, pose.yaw)
+                if slam.track(rgb, depth, k * robot.action_duration, prior).state != TrackingState.OK:
+                    return False
         return True
 
     def close(self) -> None:

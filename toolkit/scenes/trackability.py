@@ -46,9 +46,12 @@ class TrackabilityConfig(StrictModel):
         ge=0,
         description="ORB features with depth that an episode's first view needs (Nav-SLAM initialises with 300)",
     )
-    check_slam: bool = Field(
-        True,
-        description="a start is also checked by running Nav-SLAM on its view and a first left / right turn",
+    check_slam_turns: int = Field(
+        3,
+        ge=0,
+        le=15,
+        description="a start is also checked by Nav-SLAM tracking this many left turns and, separately, right turns "
+        "from its view (0: feature count only)",
     )
     workers: int = Field(2, ge=1, le=64, description="processes rendering scenes in parallel")
 
