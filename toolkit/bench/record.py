@@ -1,5 +1,6 @@
-"""``safenav bench record``: frames recorded per second with 2 workers (SLAM on and off, 640x480) and
-the peak memory of a worker (target: >= 25 frames/s with SLAM on)."""
+"""``safenav bench record``: frames recorded per second with 2 workers (the oracle with SLAM on and off,
+and the Safe expert writing expert labels with SLAM off, 640x480) and the peak memory of a worker
+(target: >= 25 frames/s with SLAM on)."""
 
 from __future__ import annotations
 
@@ -21,7 +22,12 @@ def run(args: argparse.Namespace) -> dict:
     from toolkit.record.recorder import RecordConfig, record
 
     result: dict = {"benchmark": "record", "workers": args.workers, "resolution": "640x480"}
-    for slam in (True, False):
+    runs = {
+        "slam_on": ("oracle", "none", True),
+        "slam_off": ("oracle", "none", False),
+        "expert_labels": ("expert", "expert", False),
+    }
+    for key, (planner, labels, slam) in runs.items():
         with tempfile.TemporaryDirectory() as tmp:
             cfg = validate_model(
                 {
@@ -30,7 +36,8 @@ def run(args: argparse.Namespace) -> dict:
                     "split": "train",
                     "max_episodes": args.episodes,
                     "output_dir": tmp,
-                    "planner": "oracle",
+                    "planner": planner,
+                    "labels": labels,
                     "slam": slam,
                     "workers": args.workers,
                     "episodes_per_job": 1,
@@ -40,7 +47,6 @@ def run(args: argparse.Namespace) -> dict:
             )
             t0 = time.perf_counter()
             summary = record(cfg)
-            key = "slam_on" if slam else "slam_off"
             result[f"frames_per_s_{key}"] = round(summary["frames_now"] / (time.perf_counter() - t0), 2)
             result[f"frames_{key}"] = summary["frames_now"]
     result["peak_worker_rss_mb"] = round(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024, 1)
