@@ -120,16 +120,6 @@ def test_trackability_file_roundtrip_and_stale_key(tmp_path, half_plain_room):
     assert (tmp_path / "trackability.png").is_file()
 
 
-@pytest.fixture(scope="module")
-def tracked_dataset(tmp_path_factory):
-    """A one-scene generated dataset with (coarse) trackability maps and checked start views."""
-    from conftest import make_tiny_dataset
-
-    return make_tiny_dataset(
-        tmp_path_factory.mktemp("tracked"), episodes=3, trackability="{resolution: 1.0, headings: 4}"
-    )
-
-
 def test_sampled_starts_are_trackable_and_the_expert_refuses_a_stale_map(tracked_dataset):
     from toolkit.episodes.dataset import load_split
     from toolkit.experts.safe import load_scene_trackability
