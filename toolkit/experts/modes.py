@@ -106,8 +106,9 @@ class ModeExperts:
         gain = field.cost(pose.x, pose.y) - field.cost(nxt.x, nxt.y)
         return gain if math.isfinite(gain) else -1.0
 
-    def collision_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
-        """Restore clearance (free space ahead + around the body, ``horizon`` steps on) while keeping progress."""
+    def collision_avoidance(self, pose: Pose2D, field: CostField | None = None, prefer: Action | None = None) -> Action:
+        """Restore clearance (free space ahead + around the body, ``horizon`` steps on) while keeping progress;
+        ``prefer`` (the last turn taken) gets a small bonus so that the robot does not dither left and right."""
         best, best_score = None, -math.inf
         for a in TURNS:
             poses = self.rollout(pose, a)
@@ -117,6 +118,7 @@ class ModeExperts:
             around = float(self.collision.clearance(np.array([[end.x, end.y]]))[0]) - self.robot.radius
             score = self.free_ahead(end) + 0.5 * min(around, 0.3) + len(poses) / self.cfg.horizon
             score += self.cfg.progress_weight * self._progress(pose, poses[0], field)
+            score += 0.1 if a == prefer and a != Action.FORWARD else 0.0
             if score > best_score:
                 best, best_score = a, score
         return best if best is not None else self._first_free(pose, (*TURNS, Action.BACKWARD))

@@ -82,6 +82,7 @@ class SafeExpertPlanner(LocalPlanner):
         self.switch.reset()
         self._history: list[tuple[float, float]] = []
         self._backing = 0
+        self._last_action: Action | None = None
         self._mode_steps = {m.value: 0 for m in self.switch.enabled}
         self.last_mode = None
 
@@ -97,11 +98,15 @@ class SafeExpertPlanner(LocalPlanner):
         mode = self.mode_for(inp, pose)
         self.last_mode = mode
         self._mode_steps[mode.value] += 1
-        if mode == Mode.COLLISION_AVOIDANCE:
-            return self.experts.collision_avoidance(pose, self.field)
-        if mode == Mode.TRACKING_FAILURE_AVOIDANCE:
-            return self.experts.tracking_failure_avoidance(pose, self.field)
-        return self._unstuck(pose) or self.experts.normal(pose, self.field)
+        action = self._unstuck(pose)  # in any mode: stuck for STUCK_STEPS, back up
+        if action is None and mode == Mode.COLLISION_AVOIDANCE:
+            action = self.experts.collision_avoidance(pose, self.field, prefer=self._last_action)
+        elif action is None and mode == Mode.TRACKING_FAILURE_AVOIDANCE:
+            action = self.experts.tracking_failure_avoidance(pose, self.field)
+        elif action is None:
+            action = self.experts.normal(pose, self.field)
+        self._last_action = action
+        return action
 
     def _unstuck(self, pose: Pose2D) -> Action | None:
         """Back up a few steps when the robot has not moved 0.1 m in STUCK_STEPS steps (e.g. at a door jamb)."""
