@@ -18,6 +18,7 @@ episodes: {{min_geodesic: 1.0, max_geodesic: 8.0}}
 splits:
   train: {{scenes: 2, episodes_per_scene: 3}}
   test: {{scenes: 1, episodes_per_scene: 2, featureless_schedule: linspace}}
+trackability: {{resolution: 1.5, headings: 4, check_slam_turns: 1}}
 """
 
 
