@@ -41,9 +41,10 @@ def test_observation_spaces_and_dtypes(env):
 def test_rgb_is_textured_and_depth_hits_the_known_wall(env):
     obs, _ = env.reset(options={"episode_index": 0})
     assert obs["rgb"].std() > 10  # not a constant image
-    # the robot at x = 2.0 looks along +x at the wall face x = 3.95: the centre ray is 1.95 m long
+    # the robot at x = 2.0 looks along +x at the wall face x = 3.95 with its camera 0.15 m ahead of the
+    # centre (the front of the body): the centre ray is 1.80 m long
     h, w = obs["depth"].shape
-    assert obs["depth"][h // 2, w // 2] == pytest.approx(1.95, abs=0.01)
+    assert obs["depth"][h // 2, w // 2] == pytest.approx(1.80, abs=0.01)
     # floor pixels at the bottom row: plausible, valid depth within [near, far]
     valid = obs["depth"][obs["depth"] > 0]
     assert valid.min() >= 0.1 and valid.max() <= 10.0
@@ -54,6 +55,7 @@ def test_camera_frame_convention(env):
     T = info["T_world_camera"]
     assert T[:3, 2] == pytest.approx([0.0, 1.0, 0.0], abs=1e-6)  # optical z = forward
     assert T[:3, 1] == pytest.approx([0.0, 0.0, -1.0], abs=1e-6)  # optical y = down
+    assert T[:3, 3] == pytest.approx([1.0, 1.15, 0.45], abs=1e-6)  # 0.15 m ahead of the base, 0.45 m up
 
 
 def test_forward_action_moves_ten_centimetres_in_the_env(env):
