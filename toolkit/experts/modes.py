@@ -21,7 +21,7 @@ from pydantic import Field
 
 from toolkit.config import StrictModel
 from toolkit.experts.field import CostField
-from toolkit.geometry import wrap_angle
+from toolkit.planning.oracle import steer_order
 from toolkit.planning.path import point_along
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.trackability import TrackabilityMap
@@ -80,14 +80,7 @@ class ModeExperts:
     def normal(self, pose: Pose2D, field: CostField) -> Action:
         """Follow ``field``'s path towards its target."""
         target = point_along(field.path(pose.x, pose.y), self.cfg.lookahead)
-        angle = float(wrap_angle(math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.yaw))
-        toward = Action.TURN_LEFT if angle > 0 else Action.TURN_RIGHT
-        away = Action.TURN_RIGHT if angle > 0 else Action.TURN_LEFT
-        if abs(angle) > math.radians(self.robot.omega_deg) / 2:
-            order = [toward, away, Action.BACKWARD]
-        else:
-            order = [Action.FORWARD, toward, away, Action.BACKWARD]
-        return self._first_free(pose, order)
+        return self._first_free(pose, steer_order(pose.x, pose.y, pose.yaw, target, self.robot.omega_deg))
 
     def rollout(self, pose: Pose2D, action: Action, steps: int | None = None) -> list[Pose2D]:
         """The poses of ``action`` repeated ``steps`` (default ``horizon``) times, until the first that would

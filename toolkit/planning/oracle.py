@@ -41,6 +41,17 @@ def descend(dist: np.ndarray, start: tuple[int, int], max_len: int = 100_000) ->
     return path
 
 
+def steer_order(x: float, y: float, yaw: float, target, omega_deg: float) -> list[Action]:
+    """The discrete actions in order of preference for heading to ``target`` (world xy): forward when
+    within half a turn step of facing it, else the turn towards it; then the other turn, then backing up."""
+    angle = float(wrap_angle(math.atan2(target[1] - y, target[0] - x) - yaw))
+    toward = Action.TURN_LEFT if angle > 0 else Action.TURN_RIGHT
+    away = Action.TURN_RIGHT if angle > 0 else Action.TURN_LEFT
+    if abs(angle) > math.radians(omega_deg) / 2:
+        return [toward, away, Action.BACKWARD]
+    return [Action.FORWARD, toward, away, Action.BACKWARD]
+
+
 STUCK_STEPS = 12  # moved less than 0.1 m in this many steps: stuck
 BACKUP_STEPS = 3
 
@@ -98,14 +109,7 @@ class Oracle:
             self._backing = BACKUP_STEPS - 1
             if self._free(x, y, yaw, Action.BACKWARD):
                 return Action.BACKWARD
-        target = point_along(self.path(x, y), self.lookahead)
-        angle = float(wrap_angle(math.atan2(target[1] - y, target[0] - x) - yaw))
-        toward = Action.TURN_LEFT if angle > 0 else Action.TURN_RIGHT
-        away = Action.TURN_RIGHT if angle > 0 else Action.TURN_LEFT
-        if abs(angle) > math.radians(self.robot.omega_deg) / 2:
-            order = [toward, away, Action.BACKWARD]
-        else:
-            order = [Action.FORWARD, toward, away, Action.BACKWARD]
+        order = steer_order(x, y, yaw, point_along(self.path(x, y), self.lookahead), self.robot.omega_deg)
         if self.collision is None:
             return order[0]
         for action in order:
