@@ -187,10 +187,14 @@ def test_expert_drives_and_labels_every_recorded_frame(expert_recording):
         assert f["expert_normal"].isin([Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.BACKWARD]).all()
         assert f["expert_tracking_failure_avoidance"].between(0, 3).all()
         assert f["trackability_predicted"].notna().all()
-        # the driver is the Safe expert: in normal mode it takes the normal expert's action towards ITS
-        # waypoint, which the loop's waypoint approximates: most frames agree
-        acted = f[(f["action"] >= 0) & (f["mode"] == "normal")]
-        assert (acted["action"] == acted["expert_normal"]).mean() > 0.6
+        # the normal label steers to the held waypoint (map frame -> world frame): a left-turn label where
+        # the waypoint lies to the left, a right-turn label where it lies to the right
+        f = f[f["action"] >= 0]
+        far = f["waypoint_distance"] > 0.3
+        left = f[far & (f["expert_normal"] == Action.TURN_LEFT)]["waypoint_angle"]
+        right = f[far & (f["expert_normal"] == Action.TURN_RIGHT)]["waypoint_angle"]
+        assert len(left) + len(right) > 0
+        assert ((left > 0).sum() + (right < 0).sum()) / (len(left) + len(right)) > 0.9
 
 
 def test_verify_reports_a_stale_or_missing_trackability_map(tmp_path, tracked_dataset):
