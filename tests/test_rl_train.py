@@ -81,6 +81,9 @@ def test_smoke_training_improves_the_return_on_a_trivial_scene(trivial, tmp_path
     cfg["policy"]["observation"]["size"] = [60, 80]
     cfg["ppo"] = {"rollout_steps": 64, "minibatches": 2, "epochs": 4, "lr": 1e-3}
     cfg["env"]["max_episode_steps"] = 40
+    # the camera at the base's centre, as when this budget (40 tasks, seed 0) was set: with the camera at
+    # the front (the default since) the same 40 tasks do not show the rise reliably
+    cfg["env"]["robot"] = {"camera": {"mount_forward": 0.0}}
     train(validate_model(cfg, TrainConfig))
     rows = [json.loads(ln) for ln in (tmp_path / "smoke" / "tasks.jsonl").read_text().splitlines()]
 

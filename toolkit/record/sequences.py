@@ -195,8 +195,10 @@ def _zigzag(out: Path, cfg: EnvConfig) -> Path:
 
 
 def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None, seed: int = 3) -> Path:
-    """Render the named test sequence into ``out`` (a TUM folder)."""
-    cfg = config or EnvConfig()
+    """Render the named test sequence into ``out`` (a TUM folder). The default camera sits at the base's
+    centre (``mount_forward`` 0), so that the rotation sequence is a pure camera rotation and the SLAM
+    figures stay comparable across robot mounts."""
+    cfg = config or EnvConfig(robot={"camera": {"mount_forward": 0.0}})
     out = Path(out)
     makers = {
         "tour": lambda: _tour(out, cfg, seed),
