@@ -115,7 +115,7 @@ class NavStack:
         else:
             self.slam = None
             o = cfg.slam.orb
-            self.extractor = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
+            self.extractor = ORBExtractor.from_config(o)
             self.navmap = NavMap(cfg.slam.navmap, self.T_base_camera)
         self._frames = 0
         self._failed_run = 0

@@ -21,11 +21,6 @@ from toolkit.slam.config import ORBConfig, SlamConfig
 from toolkit.slam.features import ORBExtractor
 
 
-def extractor_for(orb: ORBConfig) -> ORBExtractor:
-    """The SLAM's ORB extractor for these settings."""
-    return ORBExtractor(orb.n_features, orb.scale_factor, orb.n_levels, orb.ini_fast, orb.min_fast, orb.cell_px)
-
-
 def map_key(spec: SceneSpec, robot: RobotConfig, orb: ORBConfig, cfg: TrackabilityConfig) -> str:
     """The key a scene's map must carry for these camera and extractor settings."""
     camera = robot.camera.model_dump(mode="json")
@@ -40,7 +35,7 @@ class ViewProbe:
 
         self.env = make_env(spec, [], config=EnvConfig(robot=robot))
         self.env.reset(seed=0)
-        self.extractor = extractor_for(orb)
+        self.extractor = ORBExtractor.from_config(orb)
         self.slam_cfg = SlamConfig(orb=orb)
 
     def view(self, x: float, y: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:

@@ -83,7 +83,7 @@ def load_mode_examples(
 ) -> dict[str, dict[Mode, ModeExamples]]:
     """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets."""
     o = orb or ORBConfig()
-    extractor = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
+    extractor = ORBExtractor.from_config(o)
     episodes = []
     for root in roots:
         ds = RecordedDataset(root)

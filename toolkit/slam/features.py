@@ -64,6 +64,11 @@ class ORBExtractor:
 
         self.strong, self.weak = orb(ini_fast), orb(min_fast)
 
+    @classmethod
+    def from_config(cls, cfg) -> ORBExtractor:
+        """The extractor of an :class:`~toolkit.slam.config.ORBConfig` (the SLAM's settings)."""
+        return cls(cfg.n_features, cfg.scale_factor, cfg.n_levels, cfg.ini_fast, cfg.min_fast, cfg.cell_px)
+
     def _distribute(self, kps: list, shape: tuple[int, int]) -> list:
         """Keep the strongest keypoints per grid cell, round-robin over cells until n_features."""
         if len(kps) <= self.n_features:

@@ -87,7 +87,7 @@ class NavSLAM:
         self.cfg = config or SlamConfig()
         self.camera = dataclasses.replace(camera, baseline=self.cfg.tracking.virtual_baseline)
         o = self.cfg.orb
-        self.extractor = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
+        self.extractor = ORBExtractor.from_config(o)
         self.T0 = np.eye(4) if T_world_camera0 is None else np.asarray(T_world_camera0, float)
         self.map = Map()
         self.state = TrackingState.NOT_INITIALIZED

@@ -70,7 +70,7 @@ def log_episode(folder: str | Path, save: str | Path | None = None, spawn: bool 
         rec.spawn()
     rec.send_blueprint(_blueprint())
     o = ORBConfig()
-    orb = ORBExtractor(o.n_features, o.scale_factor, o.n_levels, o.ini_fast, o.min_fast, o.cell_px)
+    orb = ORBExtractor.from_config(o)
     start = ep["episode"]["start_position"]
     q = ep["episode"]["start_rotation"]
     yaw0 = 2 * np.arctan2(q[2], q[3])
