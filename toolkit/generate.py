@@ -21,14 +21,14 @@ from toolkit import __version__
 from toolkit.episodes.dataset import (
     SPLITS,
     DatasetConfig,
-    _existing_scene,
-    _histogram,
-    _scene_dir,
-    _stats,
-    _topdown,
+    existing_scene,
     featureless_levels,
+    geodesic_histogram,
+    geodesic_stats,
+    scene_dir,
     scene_seed,
     summary_markdown,
+    topdown_image,
 )
 from toolkit.episodes.episode import read_episodes, write_episodes
 from toolkit.episodes.sampler import sample_episodes
@@ -62,10 +62,10 @@ def scene_job(cfg_json: dict, split: str, index: int, out: str) -> dict:
     out_dir = Path(out)
     scene_id = f"{split}_{index:03d}"
     seed = scene_seed(cfg.seed, split, index)
-    path = _scene_dir(out_dir, scene_id)
+    path = scene_dir(out_dir, scene_id)
     content = out_dir / "episodes" / split / "content" / f"{scene_id}.json.gz"
     gen = cfg.scenes.model_dump(mode="json")
-    spec = _existing_scene(path, seed, gen)
+    spec = existing_scene(path, seed, gen)
     if spec is not None and content.is_file() and (not tcfg.enabled or _map_is_current(path, spec, cfg, orb)):
         return {
             "split": split,
@@ -107,7 +107,7 @@ def scene_job(cfg_json: dict, split: str, index: int, out: str) -> dict:
     finally:
         if probe is not None:
             probe.close()
-    _, png = cv2.imencode(".png", _topdown(spec, grid, cfg.robot, episodes[0] if episodes else None))
+    _, png = cv2.imencode(".png", topdown_image(spec, grid, cfg.robot, episodes[0] if episodes else None))
     atomic_write_bytes(path / "topdown.png", png.tobytes())
     write_episodes(content, episodes)
     spec.dump(path / "scene.json")  # last: its presence marks the scene complete
@@ -147,8 +147,8 @@ def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
         summary[split] = {
             "scenes": cfg.splits[split].scenes,
             "episodes": len(episodes),
-            "geodesic_m": _stats(geo),
-            "geodesic_histogram": _histogram(geo),
+            "geodesic_m": geodesic_stats(geo),
+            "geodesic_histogram": geodesic_histogram(geo),
             "featureless_mean": {
                 k: round(float(np.mean([lv[k] for lv in levels])), 3) for k in ("walls", "floor", "furniture")
             }
@@ -183,7 +183,7 @@ def trackability_markdown(out: Path, scene_ids: list[str]) -> str:
         "|---|---|---|---|---|",
     ]
     for scene_id in scene_ids:
-        path = _scene_dir(out, scene_id)
+        path = scene_dir(out, scene_id)
         try:
             tmap = TrackabilityMap.load(path / FILE_NAME)
         except DataError:
@@ -212,7 +212,7 @@ def verify_generated(root: str | Path) -> list[str]:
     for split in SPLITS:
         for i in range(cfg.splits[split].scenes if split in cfg.splits else 0):
             scene_id = f"{split}_{i:03d}"
-            path = _scene_dir(root, scene_id)
+            path = scene_dir(root, scene_id)
             try:
                 spec = SceneSpec.load(path / "scene.json")
             except DataError as e:

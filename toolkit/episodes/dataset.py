@@ -108,11 +108,11 @@ def featureless_levels(
     return FeaturelessLevels(*(float(rng.uniform(r.lo, r.hi)) for r in (ranges.walls, ranges.floor, ranges.furniture)))
 
 
-def _scene_dir(out: Path, scene_id: str) -> Path:
+def scene_dir(out: Path, scene_id: str) -> Path:
     return out / "scenes" / scene_id
 
 
-def _existing_scene(path: Path, seed: int, gen: dict) -> SceneSpec | None:
+def existing_scene(path: Path, seed: int, gen: dict) -> SceneSpec | None:
     try:
         spec = SceneSpec.load(path / "scene.json")
     except DataError:
@@ -122,7 +122,9 @@ def _existing_scene(path: Path, seed: int, gen: dict) -> SceneSpec | None:
     return spec if ok and maps_ok else None
 
 
-def _topdown(spec: SceneSpec, grid: OccupancyGrid, robot: RobotConfig, episode: PointNavEpisode | None) -> np.ndarray:
+def topdown_image(
+    spec: SceneSpec, grid: OccupancyGrid, robot: RobotConfig, episode: PointNavEpisode | None
+) -> np.ndarray:
     view = TopDown(spec, grid, robot.height)
     if episode is not None:
         graph = GridGraph.from_mask(grid.navigable(robot.radius))
@@ -137,14 +139,14 @@ def _topdown(spec: SceneSpec, grid: OccupancyGrid, robot: RobotConfig, episode: 
     return view.image
 
 
-def _stats(values: list[float]) -> dict:
+def geodesic_stats(values: list[float]) -> dict:
     if not values:
         return {}
     a = np.asarray(values)
     return {"min": round(float(a.min()), 3), "mean": round(float(a.mean()), 3), "max": round(float(a.max()), 3)}
 
 
-def _histogram(values: list[float], width: float = 2.0) -> dict[str, int]:
+def geodesic_histogram(values: list[float], width: float = 2.0) -> dict[str, int]:
     if not values:
         return {}
     top = int(math.ceil(max(values) / width))
@@ -179,5 +181,5 @@ def load_split(dataset_dir: str | Path, split: str) -> tuple[list[PointNavEpisod
     """Episodes of a split and the scene file of each scene they use."""
     dataset_dir = Path(dataset_dir)
     episodes = read_episodes(dataset_dir / "episodes" / split / f"{split}.json.gz")
-    scenes = {e.scene_id: _scene_dir(dataset_dir, e.scene_id) / "scene.json" for e in episodes}
+    scenes = {e.scene_id: scene_dir(dataset_dir, e.scene_id) / "scene.json" for e in episodes}
     return episodes, scenes
