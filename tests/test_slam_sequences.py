@@ -17,7 +17,10 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def sequences(tmp_path_factory):
     root = tmp_path_factory.mktemp("seq")
-    return {name: render_sequence(name, root / name) for name in ("rotation", "featureless_turn", "zigzag", "loop")}
+    return {
+        name: render_sequence(name, root / name)
+        for name in ("rotation", "featureless_turn", "zigzag", "loop", "far_wall")
+    }
 
 
 def test_sequences_are_tum_folders_with_camera_and_groundtruth(sequences):
@@ -75,9 +78,17 @@ def test_turns_that_reverse_every_step_keep_tracking(sequences, tmp_path):
     assert m["ate_rmse_m"] < 0.01 and m["local_ba"]["stalled"] == 0
 
 
-def test_loop_closure_corrects_the_drift_of_the_loop(sequences, tmp_path):
-    closed = run_slam(sequences["loop"], tmp_path / "closed", SlamConfig())
+def _drifting() -> SlamConfig:
+    """Tracking against the local map alone, keyframes by inlier count only: the loop drifts ~1.3 cm, enough
+    for the closure to have something to correct (with the defaults the open loop drifts 0.8 cm)."""
     cfg = SlamConfig()
+    cfg.tracking.vo_points, cfg.keyframes.min_visible_ratio = False, 0.0
+    return cfg
+
+
+def test_loop_closure_corrects_the_drift_of_the_loop(sequences, tmp_path):
+    closed = run_slam(sequences["loop"], tmp_path / "closed", _drifting())
+    cfg = _drifting()
     cfg.loop.enabled = False
     open_ = run_slam(sequences["loop"], tmp_path / "open", cfg)
     assert closed["loop_closures"] >= 1 and open_["loop_closures"] == 0
@@ -101,3 +112,40 @@ def test_orbslam3_peer_tracks_the_rotation_with_the_same_camera_and_orb_settings
     assert voc.levels == 4 and m["frames"] == 31 and (tmp_path / "orb" / "trajectory.txt").is_file()
     assert sum(m["states"].values()) == 31 and m["states"]["OK"] >= 15 and np.isfinite(m["ate_rmse_m"])
     # no accuracy bound: threaded ORB-SLAM3 sometimes closes a wrong loop at the end of the turn (1.8 m off)
+
+
+def _lazy_keyframes(vo_points: bool) -> SlamConfig:
+    """Keyframes only when the map-point inliers run out: the map lags behind the view in every turn."""
+    cfg = SlamConfig()
+    cfg.keyframes.min_visible_ratio, cfg.keyframes.ref_ratio, cfg.keyframes.max_frames = 0.0, 0.05, 1000
+    cfg.tracking.vo_points = vo_points
+    return cfg
+
+
+def test_last_frame_points_carry_tracking_through_a_turn_the_map_has_not_seen(sequences, tmp_path):
+    """ORB-SLAM2's RGB-D visual-odometry points: with keyframes that lag behind a 12 deg-per-frame turn,
+    the local map alone loses the track; the last frame's unmapped keypoints (with depth) keep it."""
+    without = run_slam(sequences["rotation"], tmp_path / "without", _lazy_keyframes(False))
+    with_vo = run_slam(sequences["rotation"], tmp_path / "with", _lazy_keyframes(True))
+    assert without["states"]["OK"] < without["frames"]
+    assert with_vo["states"]["OK"] == with_vo["frames"] and with_vo["ate_rmse_m"] < 0.03
+
+
+def test_keyframes_follow_a_turn_before_the_view_leaves_the_map(sequences, tmp_path):
+    """A keyframe is inserted once less than min_visible_ratio of the reference keyframe's points are in
+    view: a 360 deg turn of 12 deg frames needs one at least every 2-3 frames (57 deg field of view)."""
+    cfg = SlamConfig()
+    cfg.tracking.vo_points = False
+    m = run_slam(sequences["rotation"], tmp_path / "out", cfg)
+    assert m["states"]["OK"] == m["frames"] and m["keyframes"] >= m["frames"] // 3
+
+
+def test_a_textured_wall_nine_metres_away_is_tracked(sequences, tmp_path):
+    """The only texture in view is 9.3 m ahead: within the camera's 10 m range it initialises and tracks
+    the approach; depth cut at 8 m (the old default) leaves nothing to start from."""
+    m = run_slam(sequences["far_wall"], tmp_path / "out", SlamConfig())
+    # depth at 9 m weighs little (sigma_z = z^2 / (b f) ~ 0.23 m per pixel), so the approach is known to cm
+    assert m["states"]["OK"] == m["frames"] >= 12 and m["ate_rmse_m"] < 0.08
+    near = SlamConfig()
+    near.tracking.max_depth = 8.0
+    assert run_slam(sequences["far_wall"], tmp_path / "near", near)["states"]["OK"] == 0

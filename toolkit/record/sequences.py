@@ -6,6 +6,8 @@
 * ``featureless_turn``: in a room with one plain white wall and a plain floor, the robot turns from a
   textured wall until the white wall fills its view;
 * ``rotation``: a pure in-place rotation of 360 degrees in a textured room;
+* ``far_wall``: a 10.5 m long room whose only texture is its far end wall, 9.3 m ahead of the camera at
+  the start; the robot drives towards it in gentle arcs;
 * ``zigzag``: 20 arcs that turn left and right in turn, so the constant-velocity prediction is wrong by
   two turns every frame.
 
@@ -31,7 +33,7 @@ from toolkit.sim.env import EnvConfig, make_env
 from toolkit.sim.kinematics import CollisionWorld
 from toolkit.slam.camera import PinholeCamera
 
-SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag")
+SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag", "far_wall")
 TOUR_LENGTH_M = 21.0  # issue #4: a textured tour of at least 20 m
 
 
@@ -206,7 +208,22 @@ def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None,
         "featureless_turn": lambda: _featureless_turn(out, cfg),
         "rotation": lambda: _rotation(out, cfg),
         "zigzag": lambda: _zigzag(out, cfg),
+        "far_wall": lambda: _far_wall(out, cfg),
     }
     if name not in makers:
         raise ValueError(f"unknown sequence '{name}'; use one of {SEQUENCES}")
     return makers[name]()
+
+
+def _far_wall(out: Path, cfg: EnvConfig) -> Path:
+    spec = box_room(
+        10.5, 3.0, walls=("white", "white", "white", "brick"), floor="plain_floor", scene_id="far_wall_room"
+    )
+    r = cfg.robot
+    state = {"n": 0}
+
+    def controller(x, y, yaw):  # forward, in arcs a quarter of a turn wide to either side
+        state["n"] += 1
+        return None if state["n"] > 12 else (r.v_max, 0.25 * r.omega * (1 if (state["n"] // 3) % 2 else -1))
+
+    return _drive(spec, (1.2, 1.5, 0.0), controller, out, cfg, max_steps=13)

@@ -25,7 +25,12 @@ class TrackingConfig(StrictModel):
         "trick), so b sets its weight: sigma_z = z^2 / (b f) per pixel of sigma (0.6 m: 2.8 mm at 1 m, 1.8 cm at "
         "2.5 m, right for rendered depth; ORB-SLAM2 uses 0.08 for a Kinect)",
     )
-    max_depth: float = Field(8.0, gt=0, description="m; farther depth is treated as missing")
+    max_depth: float = Field(
+        10.0,
+        gt=0,
+        description="m; farther depth is treated as missing (10: the simulated camera's far plane; a wall across "
+        "a long room is often the only texture in view, and dropping it lost the track in turns)",
+    )
     init_min_features: int = Field(300, ge=10, description="features with depth needed to initialise")
     min_inliers: int = Field(30, ge=6, description="pose inliers for OK (ORB-SLAM's TrackLocalMap threshold)")
     lost_after: int = Field(3, ge=1, description="consecutive failed frames before LOST (earlier: RECENTLY_LOST)")
@@ -39,6 +44,11 @@ class TrackingConfig(StrictModel):
     local_radius_px: float = Field(4.0, gt=0, description="search radius when tracking the local map")
     local_keyframes: int = Field(10, ge=1, description="covisible keyframes whose points form the local map")
     match_ratio: float = Field(0.8, gt=0, le=1, description="Lowe ratio for brute-force matching")
+    vo_points: bool = Field(
+        True,
+        description="also match the last frame's unmapped keypoints with depth (ORB-SLAM2's RGB-D 'visual "
+        "odometry' points): tracking survives a turn into a part of the room no keyframe has mapped yet",
+    )
     max_jump_m: float = Field(0.15, gt=0, description="largest accepted deviation from the motion model, m")
     max_jump_deg: float = Field(20.0, gt=0, description="largest accepted deviation from the motion model, deg")
     pnp: str = Field(
@@ -58,13 +68,20 @@ class KeyframeConfig(StrictModel):
         "the last keyframe (ORB-SLAM2 RGB-D: 0.75 of the reference keyframe's points)",
     )
     min_tracked: int = Field(15, ge=0, description="never insert with fewer inliers")
+    min_visible_ratio: float = Field(
+        0.7,
+        ge=0,
+        le=1,
+        description="insert when fewer than this share of the reference keyframe's map points project into the "
+        "frame (0: off): in a turn the view leaves the map before the inlier count falls below ref_ratio",
+    )
     max_new_points: int = Field(
         1000,
         ge=0,
         description="new map points per keyframe (closest first; ORB-SLAM2 "
         "RGB-D creates every point with depth in the first keyframe and all close ones later)",
     )
-    max_point_depth: float = Field(6.0, gt=0, description="m; farther keypoints create no map point")
+    max_point_depth: float = Field(10.0, gt=0, description="m; farther keypoints create no map point")
     close_depth: float = Field(3.2, gt=0, description="m; ORB-SLAM's 'close' points (40 x the 0.08 m baseline)")
 
 

@@ -103,6 +103,7 @@ class NavSLAM:
         self._frames_since_kf = 0
         self._last_t: float | None = None
         self._tracked_kps: dict[int, int] = {}
+        self._last_frame: tuple[Features, np.ndarray] | None = None  # last tracked non-keyframe: VO points
         self._map_epoch = 0  # bumped whenever keyframe processing may have changed map points
         self._local_cache: tuple | None = None
         self._peak_inliers = 0
@@ -169,12 +170,15 @@ class NavSLAM:
         else:
             T_wc, inliers, matches = self._track_frame(feats)
             self._tracked_kps = matches
+            self._last_frame = None
             if self.state == TrackingState.OK:
                 self._velocity = orthonormalize(inv(self._T_last) @ T_wc)
                 self._T_last = T_wc
                 self._odom = None
                 self._frames_since_kf += 1
-                if self._need_keyframe(inliers, feats):
+                self._last_frame = (feats, T_wc.copy())
+                if self._need_keyframe(inliers, len(matches), feats, T_wc):
+                    self._last_frame = None  # its points are in the map now
                     t1 = time.perf_counter()
                     kf = self._create_keyframe(feats, d, T_wc, matches, t)
                     is_kf = True
@@ -212,6 +216,18 @@ class NavSLAM:
             self._local_cache = (key, local, angles)
         _, local, self._local_angles = self._local_cache
         return local
+
+    def _last_frame_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ORB-SLAM2's RGB-D "visual odometry" points: the last tracked frame's keypoints that have depth but no
+        map point, back-projected at its pose. Matched beside the local map, they carry tracking through a
+        turn into a part of the room that no keyframe has mapped yet; they never enter the map."""
+        if self._last_frame is None or not self.cfg.tracking.vo_points:
+            return np.zeros((0, 3)), np.zeros((0, 32), np.uint8), np.zeros(0, np.float32)
+        f, T_wc = self._last_frame
+        free = (f.depth > 0) & ~np.isin(np.arange(len(f)), list(self._tracked_kps))
+        P = transform(T_wc, self.camera.backproject(f.uv[free], f.depth[free]))
+        angles = f.angle[free] if f.angle is not None else np.zeros(int(free.sum()), np.float32)
+        return P, f.desc[free], angles.astype(np.float32)
 
     def _consistent(self, pairs: np.ndarray, angles: np.ndarray, feats: Features) -> np.ndarray:
         """Keep (point row, keypoint) pairs passing the orientation-histogram check."""
@@ -265,6 +281,10 @@ class NavSLAM:
         tc = self.cfg.tracking
         t0 = time.perf_counter()
         ids, P, D = self._local_map()
+        P_vo, D_vo, a_vo = self._last_frame_points()
+        if len(P_vo):  # VO points get id -1: they help the pose, never the map's statistics
+            ids, P, D = np.r_[ids, np.full(len(P_vo), -1)], np.r_[P, P_vo], np.r_[D, D_vo]
+            self._local_angles = np.r_[self._local_angles, a_vo]
         T_pred = self._prediction()
         best_T, best = T_pred, np.zeros((0, 2), int)
         if len(ids) and len(feats):
@@ -295,15 +315,16 @@ class NavSLAM:
                 if len(inl3) > len(best):
                     best_T, best = T3, inl3
             _, vis = self._project(best_T, P)
-            for i in ids[vis]:
+            for i in ids[vis & (ids >= 0)]:
                 self.map.points[int(i)].n_visible += 1
             for i in ids[best[:, 0]]:
-                self.map.points[int(i)].n_found += 1
+                if i >= 0:
+                    self.map.points[int(i)].n_found += 1
         self._tick("track", t0)
         inliers = len(best)
         if inliers >= tc.min_inliers and np.all(np.isfinite(best_T)) and self._plausible(T_pred, best_T):
             self.state, self._fails = TrackingState.OK, 0
-            return best_T, inliers, {int(k): int(ids[p]) for p, k in best}
+            return best_T, inliers, {int(k): int(ids[p]) for p, k in best if ids[p] >= 0}
         self._fails += 1
         self.state = TrackingState.RECENTLY_LOST if self._fails < tc.lost_after else TrackingState.LOST
         if self.state == TrackingState.LOST:
@@ -361,18 +382,32 @@ class NavSLAM:
         return None
 
     # ---- keyframes ------------------------------------------------------------------------------------------
-    def _need_keyframe(self, inliers: int, feats: Features) -> bool:
+    def _need_keyframe(self, inliers: int, map_inliers: int, feats: Features, T_wc: np.ndarray) -> bool:
+        """``inliers``: all pose inliers; ``map_inliers``: those on map points (the rest are VO points)."""
         kc = self.cfg.keyframes
         if inliers < kc.min_tracked:
             return False
+        if map_inliers < self.cfg.tracking.min_inliers:  # tracked by VO points alone: map this view now
+            return True
+        if kc.min_visible_ratio > 0 and self._ref_visible_share(T_wc) < kc.min_visible_ratio:
+            return True
         # ORB-SLAM compares with the points the reference keyframe tracks; ours gain their later observations
         # only through keyframes, so we compare with the most inliers tracked since the last keyframe
-        self._peak_inliers = max(self._peak_inliers, inliers)
+        self._peak_inliers = max(self._peak_inliers, map_inliers)
         # ORB-SLAM2's RGB-D criterion: few close points tracked but many could be created
         close = (feats.depth > 0) & (feats.depth <= kc.close_depth)
         tracked_close = int(close[list(self._tracked_kps)].sum()) if self._tracked_kps else 0
         need_close = tracked_close < 100 and int(close.sum()) - tracked_close > 70
-        return self._frames_since_kf >= kc.max_frames or inliers < kc.ref_ratio * self._peak_inliers or need_close
+        return self._frames_since_kf >= kc.max_frames or map_inliers < kc.ref_ratio * self._peak_inliers or need_close
+
+    def _ref_visible_share(self, T_wc: np.ndarray) -> float:
+        """The share of the reference keyframe's map points that project into a frame at ``T_wc``."""
+        kf = self.map.keyframes.get(self._ref_kf)
+        ids = [i for i in kf.point_ids if i >= 0 and i in self.map.points] if kf is not None else []
+        if not ids:
+            return 1.0
+        _, vis = self._project(T_wc, np.array([self.map.points[i].position for i in ids]))
+        return float(vis.mean())
 
     def _create_keyframe(
         self, feats: Features, depth: np.ndarray, T_wc: np.ndarray, matches: dict[int, int], t: float
