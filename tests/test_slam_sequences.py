@@ -149,3 +149,20 @@ def test_a_textured_wall_nine_metres_away_is_tracked(sequences, tmp_path):
     near = SlamConfig()
     near.tracking.max_depth = 8.0
     assert run_slam(sequences["far_wall"], tmp_path / "near", near)["states"]["OK"] == 0
+
+
+def test_late_initialisation_anchors_the_map_at_the_frame_that_initialises(sequences, tmp_path):
+    """The featureless turn played backwards: it starts at a plain white wall (nothing to initialise on)
+    and turns to texture; the map is anchored at the ground truth of the frame that initialises it (not
+    frame 0's, 60+ deg away), and the frames before it are reported but not scored."""
+    from toolkit.record.tum import SequenceWriter
+
+    seq = sequences["featureless_turn"]
+    frames, (_, T) = read_sequence(seq), read_trajectory(seq / "groundtruth.txt")
+    writer = SequenceWriter(tmp_path / "backwards", PinholeCamera.from_yaml(seq / "camera.yaml"))
+    for k, (f, T_k) in enumerate(zip(frames[::-1], T[::-1], strict=True)):
+        writer.add(0.5 * k, *f.load(), T_k)
+    m = run_slam(writer.close(), tmp_path / "out", SlamConfig())
+    late = m["states"]["NOT_INITIALIZED"]
+    assert late >= 2 and m["ate_frames"] == m["frames"] - late
+    assert m["ate_origin_rmse_m"] < 0.02 and m["ate_ok_frames"] >= m["frames"] - late - 1

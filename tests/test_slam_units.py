@@ -333,3 +333,37 @@ def test_navmap_rebuilds_after_a_loop_only_when_a_keyframe_moved_by_half_a_cell(
         kf.T_wc = T0 @ exp_se3(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, -0.2])
     assert nav.rebuild(kfs)
     assert np.array_equal(np.unique(np.nonzero(nav.grid == OCCUPIED)[1]), wall_cols - 4)
+
+
+def test_camera_from_a_tum_style_text_file_or_yaml_and_a_clear_error_otherwise(tmp_path):
+    from toolkit.errors import DataError
+    from toolkit.slam.run import load_camera
+
+    txt = tmp_path / "camera.txt"
+    txt.write_text("# fx fy cx cy width height\n517.3 516.5 318.6 255.3 640 480\n")
+    cam = load_camera(tmp_path, str(txt))
+    assert (cam.fx, cam.fy, cam.cx, cam.cy, cam.width, cam.height) == (517.3, 516.5, 318.6, 255.3, 640, 480)
+    yml = tmp_path / "camera.yaml"
+    yml.write_text(cam.to_yaml())
+    assert load_camera(tmp_path, str(yml)) == cam
+    bad = tmp_path / "bad.txt"
+    bad.write_text("517.3 516.5 318.6\n")
+    with pytest.raises(DataError, match="fx fy cx cy width height"):
+        load_camera(tmp_path, str(bad))
+
+
+def test_initialisation_after_moving_anchors_at_the_odometry_pose():
+    """Frames without texture first, while the robot drives 0.1 m: the first keyframe sits where the motion
+    prior says the camera is, not at frame 0's pose."""
+    cam = PinholeCamera(500.0, 500.0, 319.5, 239.5, 640, 480)
+    slam = NavSLAM(cam)
+    step = np.eye(4)
+    step[2, 3] = 0.05  # 5 cm along the optical axis per frame
+    blank = np.full((480, 640, 3), 128, np.uint8)
+    depth = np.full((480, 640), 2.0, np.float32)
+    for k in range(2):
+        r = slam.track(blank, depth, float(k), None if k == 0 else step)
+        assert r.state == TrackingState.NOT_INITIALIZED
+    tex = np.ascontiguousarray(load_texture("terrazzo/3")[:480, :640])
+    r = slam.track(tex, depth, 2.0, step)
+    assert r.state == TrackingState.OK and np.allclose(r.T_world_camera[:3, 3], [0, 0, 0.1])

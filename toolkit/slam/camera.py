@@ -79,6 +79,27 @@ class PinholeCamera:
         return cls(**yaml.safe_load(path.read_text()))
 
     @classmethod
+    def from_file(cls, path: str | Path) -> PinholeCamera:
+        """A camera.yaml (fx, fy, cx, cy, width, height[, baseline, depth_scale]) or a text file with one line
+        ``fx fy cx cy width height`` (TUM-style ``camera.txt``; ``#`` starts a comment)."""
+        path = Path(path)
+        if path.suffix.lower() in (".yaml", ".yml"):
+            return cls.from_yaml(path)
+        rows = [ln.split("#")[0].split() for ln in path.read_text().splitlines()]
+        rows = [r for r in rows if r]
+        try:
+            values = [float(v) for v in rows[0]] if len(rows) == 1 else []
+        except ValueError:
+            values = []
+        if len(values) != 6:
+            raise DataError(
+                f"{path}: a camera text file needs one line 'fx fy cx cy width height' (6 numbers), or use a "
+                "camera.yaml with those keys"
+            )
+        fx, fy, cx, cy, w, h = values
+        return cls(fx, fy, cx, cy, width=int(w), height=int(h))
+
+    @classmethod
     def preset(cls, name: str, width: int = 640, height: int = 480) -> PinholeCamera:
         if name not in TUM_PRESETS:
             raise DataError(f"unknown camera preset '{name}'; use one of {sorted(TUM_PRESETS)} or a camera.yaml")

@@ -19,7 +19,9 @@ def add_parser(sub) -> None:
     p.add_argument("--out", required=True, help="output folder (run, sequences) or file (vocab)")
     p.add_argument("--config", help="SLAM YAML (see docs/slam.md); default: built-in defaults")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a SLAM config value")
-    p.add_argument("--camera", help="camera.yaml, or a preset (tum1, tum2, tum3) for real TUM sequences")
+    p.add_argument(
+        "--camera", help="camera.yaml, a camera.txt ('fx fy cx cy width height'), or a preset (tum1, tum2, tum3)"
+    )
     p.add_argument("--max-frames", type=int)
     p.add_argument(
         "--backend",

@@ -27,7 +27,7 @@ def load_camera(sequence: Path, camera: str | None) -> PinholeCamera:
     if camera is None or camera == "auto":
         return PinholeCamera.from_yaml(sequence / "camera.yaml")
     if Path(camera).is_file():
-        return PinholeCamera.from_yaml(camera)
+        return PinholeCamera.from_file(camera)
     return PinholeCamera.preset(camera)
 
 
@@ -45,14 +45,16 @@ def run_slam(
     frames = read_sequence(sequence)[:max_frames]
     gt_path = sequence / "groundtruth.txt"
     t_gt, T_gt = read_trajectory(gt_path) if gt_path.is_file() else (np.zeros(0), np.zeros((0, 4, 4)))
-    T0 = None
+    gt_at: dict[int, np.ndarray] = {}  # frame index -> ground-truth pose (start_at_groundtruth)
     if start_at_groundtruth and len(t_gt) and frames:
-        i_est, i_gt = associate(np.array([frames[0].timestamp]), t_gt, max_dt=0.02)
-        T0 = T_gt[i_gt[0]] if len(i_gt) else None
-    slam = NavSLAM(cam, config or SlamConfig(), T_world_camera0=T0)
+        i_est, i_gt = associate(np.array([f.timestamp for f in frames]), t_gt, max_dt=0.02)
+        gt_at = {int(i): T_gt[j] for i, j in zip(i_est, i_gt, strict=True)}
+    slam = NavSLAM(cam, config or SlamConfig(), T_world_camera0=gt_at.get(0))
     t0 = time.perf_counter()
-    for f in frames:
+    for k, f in enumerate(frames):
         rgb, depth = f.load(cam.depth_scale)
+        if slam.state == TrackingState.NOT_INITIALIZED and k in gt_at:
+            slam.T0 = gt_at[k]  # the map is anchored at the frame that initialises it
         slam.track(rgb, depth, f.timestamp)
     elapsed = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
@@ -83,14 +85,24 @@ def run_slam(
     }
     if len(t_gt):
         i_est, i_gt = associate(t, t_gt)
+        # frames before initialisation have no pose: they are counted in `states`, never scored
+        posed = np.array([states[i] != TrackingState.NOT_INITIALIZED for i in i_est], bool)
+        i_est, i_gt = i_est[posed], i_gt[posed]
         ok = np.array([states[i] == TrackingState.OK for i in i_est], bool)
         est, gt = T[i_est], T_gt[i_gt]
+
+        def _ate(mask: np.ndarray, mode: str) -> float | None:
+            return round(ate(est[mask], gt[mask], mode)["rmse"], 4) if mask.sum() > 2 else None
+
+        every = np.ones(len(est), bool)
         metrics.update(
             {
-                "ate_rmse_m": round(ate(est, gt, "se3")["rmse"], 4),
-                "ate_origin_rmse_m": round(ate(est, gt, "origin")["rmse"], 4),
-                "ate_ok_frames_rmse_m": round(ate(est[ok], gt[ok], "se3")["rmse"], 4) if ok.sum() > 2 else None,
-                **{f"rpe_{k}": round(v, 4) for k, v in rpe(est, gt).items() if k != "n"},
+                "ate_rmse_m": _ate(every, "se3"),
+                "ate_origin_rmse_m": _ate(every, "origin"),
+                "ate_frames": int(len(est)),
+                "ate_ok_frames_rmse_m": _ate(ok, "se3"),
+                "ate_ok_frames": int(ok.sum()),
+                **({f"rpe_{k}": round(v, 4) for k, v in rpe(est, gt).items() if k != "n"} if len(est) > 2 else {}),
                 "max_error_while_ok_m": round(float(np.max(np.linalg.norm((est[ok] - gt[ok])[:, :3, 3], axis=1))), 4)
                 if ok.any()
                 else None,

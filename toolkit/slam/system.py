@@ -162,11 +162,15 @@ class NavSLAM:
         self._tick("orb", t0)
         is_kf, loop = False, False
         if self.state == TrackingState.NOT_INITIALIZED:
+            # anchored where this frame is: the start pose moved by the motion prior since frame 0 (a map that
+            # initialises at frame k > 0 must not put frame k at frame 0's pose)
+            T_here = self.T0 @ self._odom if self._odom is not None else self.T0.copy()
             if int((feats.depth > 0).sum()) >= self.cfg.tracking.init_min_features:
-                self._create_keyframe(feats, d, self.T0, {}, t)
-                self.state, inliers, T_wc, is_kf = TrackingState.OK, int((feats.depth > 0).sum()), self.T0.copy(), True
+                self._create_keyframe(feats, d, T_here, {}, t)
+                self.state, inliers, T_wc, is_kf = TrackingState.OK, int((feats.depth > 0).sum()), T_here.copy(), True
+                self._T_last, self._odom = T_here.copy(), None
             else:
-                inliers, T_wc = 0, self.T0.copy()
+                inliers, T_wc = 0, T_here.copy()
         else:
             T_wc, inliers, matches = self._track_frame(feats)
             self._tracked_kps = matches
