@@ -75,11 +75,11 @@ class ORBExtractor:
             return kps
         h, w = shape
         cols = max(1, w // self.cell)
-        pts = np.array([k.pt for k in kps])
+        pts = cv2.KeyPoint_convert(kps)  # in C++: a Python loop over 3000 keypoints cost ~4 ms a frame
         cell_id = np.minimum(pts[:, 1] // self.cell, h // self.cell) * cols + np.minimum(
             pts[:, 0] // self.cell, cols - 1
         )
-        resp = np.array([k.response for k in kps])
+        resp = np.fromiter((k.response for k in kps), np.float64, len(kps))
         order = np.lexsort((-resp, cell_id))  # by cell, strongest first
         cell_sorted = cell_id[order]
         rank = np.arange(len(order)) - np.searchsorted(cell_sorted, cell_sorted, side="left")
@@ -98,7 +98,7 @@ class ORBExtractor:
         kps, desc = self.strong.compute(gray, kps)
         if desc is None or not kps:
             return Features.empty()
-        uv = np.array([k.pt for k in kps], np.float32)
+        uv = cv2.KeyPoint_convert(kps).astype(np.float32)
         octave = np.array([k.octave & 0xFF for k in kps], int)
         angle = np.array([k.angle for k in kps], np.float32)
         z = np.zeros(len(kps), np.float32)
