@@ -4,6 +4,7 @@ import csv
 import json
 import shutil
 
+import numpy as np
 import pytest
 from conftest import make_tiny_dataset
 
@@ -149,3 +150,58 @@ def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, t
         DataError, match=r"nope\.pt does not exist; train it with `safenav train policies/safenav\.yaml`"
     ):
         evaluate(cfg)
+
+
+def test_mcnemar_exact_agrees_with_scipy_binomial_test():
+    from scipy.stats import binomtest
+
+    from toolkit.metrics.navigation import mcnemar_exact
+
+    assert mcnemar_exact(0, 0) == 1.0 and mcnemar_exact(3, 3) == 1.0
+    assert mcnemar_exact(0, 6) == pytest.approx(2 * 0.5**6)
+    for only_a, only_b in ((10, 2), (1, 9), (7, 12), (0, 20)):
+        want = binomtest(only_a, only_a + only_b, 0.5).pvalue
+        assert mcnemar_exact(only_a, only_b) == pytest.approx(want, rel=1e-9)
+
+
+def test_bootstrap_intervals_at_the_extremes_and_near_the_normal_approximation():
+    from toolkit.metrics.navigation import bootstrap_mean_interval, paired_bootstrap
+
+    assert bootstrap_mean_interval([0.0] * 20) == (0.0, 0.0) and bootstrap_mean_interval([1.0] * 20) == (1.0, 1.0)
+    assert bootstrap_mean_interval([0.4]) == (0.4, 0.4)
+    x = np.random.default_rng(1).normal(0.5, 0.2, 400)
+    lo, hi = bootstrap_mean_interval(x)
+    half = 1.96 * x.std() / np.sqrt(len(x))
+    assert lo < x.mean() < hi and abs((hi - lo) / 2 - half) < 0.15 * half
+    assert bootstrap_mean_interval(x, seed=3) == bootstrap_mean_interval(x, seed=3)  # reproducible
+    same = paired_bootstrap(x, x)
+    assert same["mean"] == 0.0 and same["p"] == 1.0
+    shifted = paired_bootstrap(x, x + 0.1 + np.random.default_rng(2).normal(0, 0.01, 400))
+    assert shifted["mean"] == pytest.approx(0.1, abs=0.005) and shifted["p"] < 0.001
+    assert shifted["ci95"][0] < 0.1 < shifted["ci95"][1]
+
+
+def test_paired_comparison_counts_discordant_runs_and_says_which_is_better():
+    from toolkit.evaluation.compare import paired_comparison
+
+    def run(method, k, ok, outcome=None):
+        return {
+            "method": method,
+            "episode_id": f"e{k}",
+            "trial": 0,
+            "success": ok,
+            "spl": 0.9 if ok else 0.0,
+            "outcome": "success" if ok else (outcome or "tracking_failure"),
+        }
+
+    # A succeeds in 5 of 30, B in 25 of 30; the 5 of A are among B's; B's failures are collisions
+    rows = [run("A", k, k < 5) for k in range(30)] + [run("B", k, k < 25, "collision") for k in range(30)]
+    c = paired_comparison(rows, "A", "B")
+    assert c["pairs"] == 30 and c["success"]["only_a"] == 0 and c["success"]["only_b"] == 20
+    assert c["success"]["p"] == pytest.approx(2 * 0.5**20, abs=1e-4)
+    assert c["verdicts"][0].startswith("SR: B better than A")
+    assert c["verdicts"][1].startswith("TFR: B better than A")  # 25 tracking failures against none
+    assert c["verdicts"][2].startswith("CR: A better than B") or "not distinguishable" in c["verdicts"][2]
+    assert c["spl"]["mean_diff"] == pytest.approx(0.6) and c["verdicts"][3].startswith("SPL: B better than A")
+    tie = paired_comparison([run("A", 0, True), run("B", 0, True)], "A", "B")
+    assert all("not distinguishable" in v for v in tie["verdicts"])

@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from toolkit.evaluation.compare import paired_comparison
 from toolkit.io import atomic_write_bytes, atomic_write_text
-from toolkit.metrics.navigation import wilson_interval
+from toolkit.metrics.navigation import bootstrap_mean_interval, wilson_interval
 
 PRIVILEGED_PLANNERS = ("oracle", "expert")  # planners that read ground truth: upper bounds
 
@@ -68,12 +69,17 @@ def aggregate(rows: list[dict]) -> dict:
         "steps": round(float(np.mean([r["steps"] for r in rows])), 1),
         "mode_share": {k: round(v / total_mode, 4) for k, v in sorted(modes.items())} if total_mode else {},
         "ci95": {
-            key: [round(v, 4) for v in wilson_interval(sum(pred(r) for r in rows), n)]
-            for key, pred in (
-                ("success_rate", lambda r: bool(r["success"])),
-                ("collision_rate", lambda r: r["outcome"] == "collision"),
-                ("tracking_failure_rate", lambda r: r["outcome"] == "tracking_failure"),
-            )
+            **{
+                key: [round(v, 4) for v in wilson_interval(sum(pred(r) for r in rows), n)]
+                for key, pred in (
+                    ("success_rate", lambda r: bool(r["success"])),
+                    ("collision_rate", lambda r: r["outcome"] == "collision"),
+                    ("tracking_failure_rate", lambda r: r["outcome"] == "tracking_failure"),
+                )
+            },
+            **{  # not binomial: percentile bootstrap of the mean
+                key: [round(v, 4) for v in bootstrap_mean_interval([r[key] for r in rows])] for key in ("spl", "ate_cm")
+            },
         },
     }
 
@@ -125,13 +131,20 @@ def markdown(cfg, results: dict, digests: dict) -> str:
             body.append(row)
         hdr = ["Scene"] + [f"{m} {x}" for m in (a, b) for x in ("SR", "SPL", "CR", "TFR")]
         parts += [f"## Table {3 + k}: {a} vs {b} per scene\n", _table(hdr, body)]
+        cmp = next((c for c in results.get("comparisons", []) if (c["a"], c["b"]) == (a, b)), None)
+        if cmp is not None:
+            parts.append(
+                f"Paired on the same {cmp['pairs']} runs (McNemar's exact test; SPL: paired bootstrap, "
+                f"{b} - {a} = {cmp['spl']['mean_diff']:+.3f} [{cmp['spl']['ci95'][0]:+.3f}, "
+                f"{cmp['spl']['ci95'][1]:+.3f}]):\n\n" + "\n".join(f"- {v}" for v in cmp["verdicts"]) + "\n"
+            )
     privileged = {x.name for x in cfg.methods if x.planner in PRIVILEGED_PLANNERS}
     body = [
         [
             f"{m} (privileged)" if m in privileged else m,
             v["runs"],
             _ci(v, "success_rate"),
-            _f(v["spl"]),
+            _ci(v, "spl"),
             _ci(v, "collision_rate"),
             _ci(v, "tracking_failure_rate"),
             _f(v["timeout_rate"]),
@@ -146,7 +159,7 @@ def markdown(cfg, results: dict, digests: dict) -> str:
         "Method",
         "runs",
         "SR [95 % CI]",
-        "SPL",
+        "SPL [95 % CI]",
         "CR [95 % CI]",
         "TFR [95 % CI]",
         "timeout",
@@ -162,8 +175,9 @@ def markdown(cfg, results: dict, digests: dict) -> str:
             "scene's trackability map) - an upper bound, not a method the robot could run.\n"
         )
     parts.append(
-        "Intervals: Wilson 95 % over the runs counted in `runs` (episodes x trials); with n runs a rate is "
-        "resolved to about +-1/sqrt(n), so two methods whose intervals overlap are not told apart by this table.\n"
+        "Intervals: Wilson 95 % for the rates, percentile bootstrap (2000 resamples, seeded) for SPL, over the runs "
+        "counted in `runs` (episodes x trials); with n runs a rate is resolved to about +-1/sqrt(n). Two methods "
+        "are compared by the paired tests under each per-scene table, not by whether their intervals overlap.\n"
     )
     return "\n".join(parts)
 
@@ -253,6 +267,9 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
             m.name: {s: aggregate([r for r in by_method[m.name] if r["scene"] == s]) for s in scenes}
             for m in cfg.methods
         },
+        "comparisons": [
+            paired_comparison(rows, a, b) for a, b in cfg.comparisons() if by_method.get(a) and by_method.get(b)
+        ],
         "config": cfg.model_dump(mode="json"),
     }
     results["config"].pop("workers")
