@@ -205,3 +205,28 @@ def test_paired_comparison_counts_discordant_runs_and_says_which_is_better():
     assert c["spl"]["mean_diff"] == pytest.approx(0.6) and c["verdicts"][3].startswith("SPL: B better than A")
     tie = paired_comparison([run("A", 0, True), run("B", 0, True)], "A", "B")
     assert all("not distinguishable" in v for v in tie["verdicts"])
+
+
+def test_failure_breakdown_by_reason_step_mode_and_sparse_views():
+    from toolkit.evaluation.failures import failure_breakdown, failures_markdown
+
+    def run(k, outcome, steps, feats, mode):
+        return {
+            "scene": f"s{k % 2}",
+            "outcome": outcome,
+            "steps": steps,
+            "path_length": steps * 0.05,
+            "modes": ["normal"] * (steps - 1) + [mode],
+            "features": feats,
+        }
+
+    rows = [run(0, "success", 50, [900] * 50, "normal")]
+    rows += [run(k, "tracking_failure", 10 + k, [900, 100, 0], "tracking_failure_avoidance") for k in range(3)]
+    rows += [run(1, "collision", 30, [900, 900, 900], "collision_avoidance")]
+    b = failure_breakdown(rows, 280)
+    assert set(b) == {"tracking_failure", "collision"}
+    tf = b["tracking_failure"]
+    assert tf["runs"] == 3 and tf["share"] == 0.6 and tf["median_step"] == 11.0
+    assert tf["last_mode"] == "tracking_failure_avoidance" and tf["sparse_view_share"] == pytest.approx(0.67, abs=0.01)
+    assert tf["scenes"] == {"s0": 2, "s1": 1} and b["collision"]["sparse_view_share"] == 0.0
+    assert "| M | tracking_failure | 3 | 0.60 | 11 |" in failures_markdown({"M": b}, 280)

@@ -17,9 +17,12 @@ from pathlib import Path
 import numpy as np
 
 from toolkit.evaluation.compare import paired_comparison
+from toolkit.evaluation.failures import failure_breakdown, failures_markdown
 from toolkit.io import atomic_write_bytes, atomic_write_text
 from toolkit.metrics.navigation import bootstrap_mean_interval, wilson_interval
+from toolkit.rl.modes import SwitchConfig
 
+TH_POINTS = SwitchConfig().th_points  # the paper's Th_points: what counts as a sparse view in the failure table
 PRIVILEGED_PLANNERS = ("oracle", "expert")  # planners that read ground truth: upper bounds
 
 MODE_COLORS = {  # BGR-free matplotlib colours, as in the paper's Figs. 9-13
@@ -169,6 +172,8 @@ def markdown(cfg, results: dict, digests: dict) -> str:
         "mode share",
     ]
     parts += ["## All methods\n", _table(hdr, body)]
+    if results.get("failures"):
+        parts.append(failures_markdown(results["failures"], TH_POINTS))
     if privileged:
         parts.append(
             "(privileged): reads the simulator's ground truth (pose, obstacles; the Safe expert also the "
@@ -270,6 +275,7 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
         "comparisons": [
             paired_comparison(rows, a, b) for a, b in cfg.comparisons() if by_method.get(a) and by_method.get(b)
         ],
+        "failures": {m.name: failure_breakdown(by_method[m.name], TH_POINTS) for m in cfg.methods},
         "config": cfg.model_dump(mode="json"),
     }
     results["config"].pop("workers")

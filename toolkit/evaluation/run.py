@@ -146,14 +146,15 @@ def eval_job(
     for i, (ep, seed) in enumerate(zip(episodes, seeds, strict=True)):
         spec = SimpleNamespace(**dict(method), env=env_cfg, seed=seed, dataset=cfg.dataset)  # what make_planner reads
         planner = make_planner(spec, env)
-        est, gt, xy, modes = [], [], [], []
+        est, gt, xy, modes, features = [], [], [], [], []
 
-        def observe(rec, est=est, gt=gt, xy=xy, modes=modes):
+        def observe(rec, est=est, gt=gt, xy=xy, modes=modes, features=features):
             est.append(rec.stack.T_map_camera(rec.perception))
             gt.append(np.asarray(rec.info["T_world_camera"], float).reshape(4, 4))
             T = np.asarray(rec.info["T_world_base"], float).reshape(4, 4)
             xy.append([round(float(T[0, 3]), 3), round(float(T[1, 3]), 3)])
             modes.append(rec.planner_info.get("mode", ""))
+            features.append(int(rec.perception.n_features))
 
         t0 = time.perf_counter()
         o = run_episode(env, i, planner, cfg.stack, observer=observe)
@@ -179,6 +180,7 @@ def eval_job(
                 "goal": [round(float(v), 3) for v in ep.goal.position[:2]],
                 "trajectory": xy,
                 "modes": modes,
+                "features": features,
                 "seconds": round(time.perf_counter() - t0, 2),
             }
         )
