@@ -239,3 +239,50 @@ def test_export_run_ships_float16_weights_with_the_logs_and_names_a_missing_poli
     assert read_checkpoint(out / "policy.pt")["meta"]["weights"] == "float16"
     with pytest.raises(DataError, match="safenav train"):
         export_run(tmp_path / "runs" / "none", tmp_path / "other")
+
+
+def test_corrupt_empty_or_non_finite_checkpoints_are_refused(tmp_path):
+    """A flipped byte or an overwritten block in a shipped checkpoint, NaN weights, no networks: a clear
+    DataError naming the file, never a policy that drives with those weights."""
+    import io
+    import shutil
+    from pathlib import Path
+
+    import torch
+
+    from toolkit.errors import DataError
+    from toolkit.rl.planner import read_checkpoint, with_digest
+
+    shipped = Path(__file__).parents[1] / "policies" / "trained" / "safenav" / "policy.pt"
+    read_checkpoint(shipped)
+    data = shipped.read_bytes()
+    for where in (len(data) // 3, len(data) // 2, 2 * len(data) // 3):
+        bad = bytearray(data)
+        bad[where] ^= 0x10
+        path = tmp_path / f"flip{where}.pt"
+        path.write_bytes(bytes(bad))
+        with pytest.raises(DataError, match=str(path.name)):
+            read_checkpoint(path)
+    block = bytearray(data)
+    block[len(data) // 2 : len(data) // 2 + 4096] = bytes(4096)
+    (tmp_path / "block.pt").write_bytes(bytes(block))
+    with pytest.raises(DataError, match="block.pt"):
+        read_checkpoint(tmp_path / "block.pt")
+
+    ck = torch.load(shipped, map_location="cpu", weights_only=True)
+
+    def write(name, ck):
+        buf = io.BytesIO()
+        torch.save(ck, buf)
+        (tmp_path / name).write_bytes(buf.getvalue())
+        return tmp_path / name
+
+    first = next(iter(ck["networks"].values()))
+    key = next(k for k, t in first.items() if t.is_floating_point())
+    first[key] = torch.full_like(first[key], float("nan"))
+    with pytest.raises(DataError, match="non-finite"):
+        read_checkpoint(write("nan.pt", with_digest({k: v for k, v in ck.items() if k != "digest"})))
+    with pytest.raises(DataError, match="no networks"):
+        read_checkpoint(write("empty.pt", with_digest({**ck, "networks": {}})))
+    shutil.copy(shipped, tmp_path / "copy.pt")
+    assert read_checkpoint(tmp_path / "copy.pt")["digest"] == read_checkpoint(shipped)["digest"]

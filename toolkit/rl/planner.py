@@ -208,17 +208,39 @@ class PolicyPlanner(LocalPlanner):
 
     # ---- persistence -----------------------------------------------------------------------------
     def state_dict(self, meta: dict | None = None) -> dict:
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "config": self.cfg.model_dump(mode="json"),
-            "networks": {m.value: net.state_dict() for m, net in self.networks.items()},
-            "meta": meta or {},
-        }
+        return with_digest(
+            {
+                "format": CHECKPOINT_FORMAT,
+                "config": self.cfg.model_dump(mode="json"),
+                "networks": {m.value: net.state_dict() for m, net in self.networks.items()},
+                "meta": meta or {},
+            }
+        )
 
     def save(self, path: str | Path, meta: dict | None = None) -> None:
         buf = io.BytesIO()
         torch.save(self.state_dict(meta), buf)
         atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def checkpoint_digest(ck: dict) -> str:
+    """SHA-256 of a checkpoint's config and every tensor's name, dtype, shape and bytes (what a flipped byte
+    or an overwritten block changes even where the zip container still reads)."""
+    import hashlib
+    import json
+
+    h = hashlib.sha256(json.dumps(ck.get("config", {}), sort_keys=True).encode())
+    for mode, sd in sorted(ck["networks"].items()):
+        for key, t in sorted(sd.items()):
+            t = t.detach().cpu().contiguous()
+            h.update(f"{mode}/{key}:{t.dtype}:{tuple(t.shape)}".encode())
+            h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    return h.hexdigest()
+
+
+def with_digest(ck: dict) -> dict:
+    """The checkpoint with its ``digest`` (call after the last change to its tensors)."""
+    return {**ck, "digest": checkpoint_digest(ck)}
 
 
 def read_checkpoint(path: str | Path) -> dict:
@@ -236,6 +258,20 @@ def read_checkpoint(path: str | Path) -> dict:
         raise DataError(msg) from e
     if not isinstance(ck, dict) or ck.get("format") != CHECKPOINT_FORMAT:
         raise DataError(f"{path} is not a Safe-Nav policy checkpoint (expected format '{CHECKPOINT_FORMAT}')")
+    nets = ck.get("networks")
+    if not isinstance(nets, dict) or not nets or not all(isinstance(sd, dict) and sd for sd in nets.values()):
+        raise DataError(f"{path} holds no networks: it is not a trained policy; re-train it (safenav train CONFIG)")
+    if "digest" not in ck:
+        raise DataError(
+            f"{path} carries no digest of its weights (written before digests existed): re-export it with "
+            "`safenav export RUN_DIR OUT_DIR` or re-train it"
+        )
+    if checkpoint_digest(ck) != ck["digest"]:
+        raise DataError(f"{path} is corrupt: its weights do not match their digest; re-copy or re-train it")
+    for mode, sd in nets.items():
+        bad = [k for k, t in sd.items() if t.is_floating_point() and not torch.isfinite(t).all()]
+        if bad:
+            raise DataError(f"{path}: network '{mode}' has non-finite weights ({', '.join(bad[:3])}); re-train it")
     return ck
 
 
@@ -258,7 +294,7 @@ def compact_checkpoint(src: str | Path, dst: str | Path) -> Path:
     }
     ck["meta"] = {**ck["meta"], "weights": "float16"}
     buf = io.BytesIO()
-    torch.save(ck, buf)
+    torch.save(with_digest(ck), buf)
     return atomic_write_bytes(Path(dst), buf.getvalue())
 
 
