@@ -101,3 +101,25 @@ def test_corrupt_and_invalid_files_are_detected(tmp_path, scene_and_grid):
     (tmp_path / "inv.json.gz").write_bytes(gzip.compress(json.dumps(doc).encode()))
     with pytest.raises(DataError, match="geodesic_distance is smaller"):
         read_episodes(tmp_path / "inv.json.gz")
+
+
+@pytest.mark.parametrize("field", ["episode_id", "scene_id"])
+@pytest.mark.parametrize("value", ["../../../x", "a/b", "..", ".hidden", "", "x" * 200])
+def test_ids_that_would_escape_or_nest_an_output_folder_are_refused(tmp_path, scene_and_grid, field, value):
+    _, grid = scene_and_grid
+    p = write_episodes(tmp_path / "e.json.gz", sample_episodes(grid, "s7", 2, EpisodeSamplerConfig(), 0.18, seed=0))
+    doc = json.loads(gzip.decompress(p.read_bytes()))
+    doc["episodes"][0][field] = value
+    (tmp_path / "bad.json.gz").write_bytes(gzip.compress(json.dumps(doc).encode()))
+    with pytest.raises(DataError, match="not a safe name"):
+        read_episodes(tmp_path / "bad.json.gz")
+
+
+def test_duplicate_episode_ids_are_refused(tmp_path, scene_and_grid):
+    _, grid = scene_and_grid
+    p = write_episodes(tmp_path / "e.json.gz", sample_episodes(grid, "s7", 2, EpisodeSamplerConfig(), 0.18, seed=0))
+    doc = json.loads(gzip.decompress(p.read_bytes()))
+    doc["episodes"][1]["episode_id"] = doc["episodes"][0]["episode_id"]
+    (tmp_path / "dup.json.gz").write_bytes(gzip.compress(json.dumps(doc).encode()))
+    with pytest.raises(DataError, match="more than once"):
+        read_episodes(tmp_path / "dup.json.gz")

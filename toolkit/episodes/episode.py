@@ -11,9 +11,10 @@ from __future__ import annotations
 import gzip
 import json
 import math
+import re
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from toolkit.errors import DataError
 from toolkit.geometry import quat_xyzw_to_yaw
@@ -21,6 +22,17 @@ from toolkit.io import atomic_write_bytes, gzip_bytes
 
 FORMAT = "PointNav-v1"
 COORDINATE_FRAME = {"up": "z", "units": "m", "rotation": "quaternion xyzw about +z", "handedness": "right"}
+SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}")  # ids become folder names: no '/', no leading '.'
+
+
+def check_safe_id(value: str, what: str = "id") -> str:
+    """``value`` if it can name a file or folder inside an output root (no path separators, no '..')."""
+    if not SAFE_ID.fullmatch(value):
+        raise ValueError(
+            f"{what} {value!r} is not a safe name: use letters, digits, '_', '-' and '.', starting with a letter "
+            "or digit, at most 128 characters (it becomes a folder name)"
+        )
+    return value
 
 
 class Goal(BaseModel):
@@ -45,6 +57,11 @@ class PointNavEpisode(BaseModel):
     start_rotation: tuple[float, float, float, float]
     goals: list[Goal] = Field(min_length=1)
     info: EpisodeInfo
+
+    @field_validator("episode_id", "scene_id")
+    @classmethod
+    def _safe_ids(cls, v: str, info) -> str:
+        return check_safe_id(v, info.field_name)
 
     @model_validator(mode="after")
     def _check(self) -> PointNavEpisode:
@@ -92,6 +109,11 @@ def read_episodes(path: str | Path) -> list[PointNavEpisode]:
             "habitat (y-up) files must be converted first"
         )
     try:
-        return [PointNavEpisode.model_validate(e) for e in doc["episodes"]]
-    except (KeyError, ValidationError) as exc:
+        episodes = [PointNavEpisode.model_validate(e) for e in doc["episodes"]]
+    except (KeyError, TypeError, ValidationError) as exc:
         raise DataError(f"{path}: invalid episode record: {exc}") from exc
+    seen: set[str] = set()
+    dup = next((e.episode_id for e in episodes if e.episode_id in seen or seen.add(e.episode_id)), None)
+    if dup is not None:
+        raise DataError(f"{path}: episode_id {dup!r} appears more than once; ids must be unique in a split")
+    return episodes
