@@ -86,3 +86,20 @@ def test_overrides_index_lists_and_explain_bad_paths():
         _set_dotted(data, "phases.3.tasks", 1)
     with pytest.raises(ConfigError, match="is a value, not a section"):
         _set_dotted(data, "ppo.lr.x", 1)
+
+
+@pytest.mark.parametrize("bad", ["../out", "a/b", "..", ".x", "", "runs/../../etc"])
+def test_names_that_become_folders_cannot_escape_their_root(bad):
+    from toolkit.config import validate_model
+    from toolkit.evaluation.config import EvalConfig, MethodConfig
+    from toolkit.rl.train import TrainConfig
+
+    for model, data in (
+        (EvalConfig, {"name": bad, "dataset": "d", "methods": [{"name": "DWA", "planner": "dwa"}]}),
+        (MethodConfig, {"name": bad, "planner": "dwa"}),
+        (TrainConfig, {"name": bad, "dataset": "d"}),
+    ):
+        with pytest.raises(ConfigError, match="not a safe name"):
+            validate_model(data, model, "test")
+    ok = validate_model({"name": "Safe expert (IL)", "planner": "dwa"}, MethodConfig, "test")
+    assert ok.name == "Safe expert (IL)"

@@ -10,15 +10,37 @@ reads a YAML file, keeps the line of each key, and turns a ``ValidationError`` i
 from __future__ import annotations
 
 import difflib
+import re
 from pathlib import Path
-from typing import Any, TypeVar, get_args, get_origin
+from typing import Annotated, Any, TypeVar, get_args, get_origin
 
 import yaml
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError
 
 from toolkit.errors import ConfigError
 
 M = TypeVar("M", bound=BaseModel)
+
+_SAFE = {  # names that become a file or folder name inside an output root
+    False: re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}"),
+    True: re.compile(r"[A-Za-z0-9][A-Za-z0-9 _.+()\-]{0,127}"),  # row labels such as "Safe expert (IL)"
+}
+
+
+def check_safe_name(value: str, what: str = "name", spaces: bool = False) -> str:
+    """``value`` if it can name a file or folder inside an output root: no path separators, no leading '.',
+    no '..', at most 128 characters; else ValueError saying what is allowed."""
+    if not _SAFE[spaces].fullmatch(value) or ".." in value:
+        allowed = "letters, digits, '_', '-', '.'" + (", spaces, '+', '(', ')'" if spaces else "")
+        raise ValueError(
+            f"{what} {value!r} is not a safe name: use {allowed}, starting with a letter or digit, no '..', at "
+            "most 128 characters (it becomes a file or folder name)"
+        )
+    return value
+
+
+SafeName = Annotated[str, AfterValidator(lambda v: check_safe_name(v))]
+SafeLabel = Annotated[str, AfterValidator(lambda v: check_safe_name(v, "label", spaces=True))]
 
 
 class StrictModel(BaseModel):

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import Field, model_validator
 
-from toolkit.config import StrictModel
+from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.episode import PointNavEpisode, read_episodes
 from toolkit.episodes.geodesic import GridGraph, shortest_path
 from toolkit.episodes.sampler import EpisodeSamplerConfig
@@ -75,7 +75,7 @@ class SplitConfig(StrictModel):
 class DatasetConfig(StrictModel):
     """A generated PointGoal dataset: scenes, featureless levels, episode rules, splits."""
 
-    name: str
+    name: SafeName
     seed: int = 0
     output_dir: str = Field(description="where the dataset is written (relative to the working directory)")
     robot: RobotConfig = RobotConfig()

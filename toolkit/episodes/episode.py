@@ -11,28 +11,17 @@ from __future__ import annotations
 import gzip
 import json
 import math
-import re
 from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from toolkit.config import check_safe_name
 from toolkit.errors import DataError
 from toolkit.geometry import quat_xyzw_to_yaw
 from toolkit.io import atomic_write_bytes, gzip_bytes
 
 FORMAT = "PointNav-v1"
 COORDINATE_FRAME = {"up": "z", "units": "m", "rotation": "quaternion xyzw about +z", "handedness": "right"}
-SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.\-]{0,127}")  # ids become folder names: no '/', no leading '.'
-
-
-def check_safe_id(value: str, what: str = "id") -> str:
-    """``value`` if it can name a file or folder inside an output root (no path separators, no '..')."""
-    if not SAFE_ID.fullmatch(value):
-        raise ValueError(
-            f"{what} {value!r} is not a safe name: use letters, digits, '_', '-' and '.', starting with a letter "
-            "or digit, at most 128 characters (it becomes a folder name)"
-        )
-    return value
 
 
 class Goal(BaseModel):
@@ -61,7 +50,7 @@ class PointNavEpisode(BaseModel):
     @field_validator("episode_id", "scene_id")
     @classmethod
     def _safe_ids(cls, v: str, info) -> str:
-        return check_safe_id(v, info.field_name)
+        return check_safe_name(v, info.field_name)
 
     @model_validator(mode="after")
     def _check(self) -> PointNavEpisode:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
-from toolkit.config import StrictModel
+from toolkit.config import SafeLabel, SafeName, StrictModel
 from toolkit.errors import ConfigError
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.planning.dwa import DWAConfig
@@ -13,7 +13,7 @@ from toolkit.sim.env import EnvConfig
 
 
 class MethodConfig(StrictModel):
-    name: str = Field(description="the row label, e.g. Safe-Nav")
+    name: SafeLabel = Field(description="the row label, e.g. Safe-Nav (also a folder name of its parts)")
     planner: str = Field(pattern="^(dwa|oracle|expert|random|policy)$")
     checkpoint: str | None = Field(None, description="planner policy: policy.pt")
     train_config: str | None = Field(None, description="the training config that makes the checkpoint (for errors)")
@@ -24,7 +24,7 @@ class MethodConfig(StrictModel):
 
 
 class EvalConfig(StrictModel):
-    name: str = Field(description="outputs go to <results_dir>/<name>/")
+    name: SafeName = Field(description="outputs go to <results_dir>/<name>/")
     dataset: str
     split: str = "test"
     episodes_per_scene: int | None = Field(None, ge=1, description="the first N episodes of each scene")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from pydantic import Field
 
-from toolkit.config import StrictModel
+from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.dataset import load_split
 from toolkit.errors import ConfigError
 from toolkit.parallel import run_jobs
@@ -34,7 +34,7 @@ from toolkit.sim.env import EnvConfig
 class RecordConfig(StrictModel):
     """What to record, with which driver, and how to run it."""
 
-    name: str
+    name: SafeName
     dataset: str = Field(description="a generated dataset (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1, description="the first N episodes of the split")

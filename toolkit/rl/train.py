@@ -28,7 +28,7 @@ import torch
 import yaml
 from pydantic import Field, model_validator
 
-from toolkit.config import StrictModel
+from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.dataset import load_split
 from toolkit.errors import ConfigError, DataError
 from toolkit.io import atomic_write_bytes, atomic_write_text
@@ -75,7 +75,7 @@ class PhaseConfig(StrictModel):
 
 
 class TrainConfig(StrictModel):
-    name: str = Field(description="run name: outputs go to <runs_dir>/<name>/")
+    name: SafeName = Field(description="run name: outputs go to <runs_dir>/<name>/")
     dataset: str = Field(description="a generated dataset (safenav generate) with a training split")
     split: str = "train"
     max_geodesic: float | None = Field(None, gt=0, description="train only on tasks up to this geodesic length, m")
