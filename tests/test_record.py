@@ -161,3 +161,23 @@ def test_docs_list_every_frames_column():
 
     doc = (Path(__file__).parents[1] / "docs" / "datasets.md").read_text()
     assert all(f"`{name}`" in doc for name, _, _ in COLUMNS)
+
+
+def test_verify_refuses_manifest_entries_outside_the_dataset_and_malformed_manifests(recorded, tmp_path):
+    import json
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(recorded, copy)
+    (tmp_path / "secret").write_text("not yours")
+    m = json.loads((copy / "manifest.json").read_text())
+    m["files"]["../secret"] = "0" * 64
+    m["episodes"].append("../../etc")
+    (copy / "manifest.json").write_text(json.dumps(m))
+    problems = verify(copy)
+    assert "outside the dataset (refused, not read): ../secret" in problems
+    assert any("episode name outside the dataset" in p for p in problems)
+    for bad in (b"\xff\xfe binary", b"[1, 2]", json.dumps({"format": m["format"]}).encode()):
+        (copy / "manifest.json").write_bytes(bad)
+        [problem] = verify(copy)
+        assert "manifest" in problem or "JSON" in problem

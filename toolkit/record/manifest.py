@@ -120,16 +120,21 @@ def verify(root: str | Path) -> list[str]:
     if not path.is_file():
         return [f"{path} is missing: not a recorded dataset, or the recording has not finished (rerun safenav record)"]
     try:
-        manifest = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
+        manifest = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
         return [f"{path} is not valid JSON ({e})"]
-    if manifest.get("format") != MANIFEST_FORMAT:
+    if not isinstance(manifest, dict) or manifest.get("format") != MANIFEST_FORMAT:
         return [f"{path} is not a Safe-Nav recording manifest"]
+    listed, episodes = manifest.get("files"), manifest.get("episodes")
+    if not isinstance(listed, dict) or not isinstance(episodes, list):
+        return [f"{path} is malformed: it needs a 'files' mapping and an 'episodes' list (re-run safenav record)"]
     problems = []
-    listed = manifest["files"]
+    inside = root.resolve()
     for rel, digest in sorted(listed.items()):
         f = root / rel
-        if not f.is_file():
+        if not f.resolve().is_relative_to(inside):
+            problems.append(f"outside the dataset (refused, not read): {rel}")
+        elif not f.is_file():
             problems.append(f"missing: {rel}")
         elif sha256_file(f) != digest:
             problems.append(f"corrupt (SHA-256 differs from the manifest): {rel}")
@@ -151,7 +156,9 @@ def verify(root: str | Path) -> list[str]:
                     f"frames schema differs: {fp.relative_to(root)} (missing {sorted(want - have)}, "
                     f"extra {sorted(have - want)})"
                 )
-    for name in manifest["episodes"]:
-        if not (root / "episodes" / name).is_dir():
+    for name in episodes:
+        if not isinstance(name, str) or not (root / "episodes" / name).resolve().is_relative_to(inside):
+            problems.append(f"episode name outside the dataset (refused): {name!r}")
+        elif not (root / "episodes" / name).is_dir():
             problems.append(f"missing episode folder: episodes/{name}")
     return problems
