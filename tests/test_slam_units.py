@@ -367,3 +367,21 @@ def test_initialisation_after_moving_anchors_at_the_odometry_pose():
     tex = np.ascontiguousarray(load_texture("terrazzo/3")[:480, :640])
     r = slam.track(tex, depth, 2.0, step)
     assert r.state == TrackingState.OK and np.allclose(r.T_world_camera[:3, 3], [0, 0, 0.1])
+
+
+def test_json_outputs_never_hold_nan(tmp_path):
+    """Non-finite numbers are written as null: a bare NaN is not JSON."""
+    import json
+
+    from toolkit.io import json_text
+    from toolkit.record.tum import SequenceWriter
+    from toolkit.slam.run import run_slam
+
+    assert json.loads(json_text({"a": float("nan"), "b": [1.0, float("inf")], "c": (2,)})) == {
+        "a": None,
+        "b": [1.0, None],
+        "c": [2],
+    }
+    seq = SequenceWriter(tmp_path / "empty", PinholeCamera(500.0, 500.0, 319.5, 239.5, 640, 480)).close()
+    m = run_slam(seq, tmp_path / "out")
+    assert m["frames"] == 0 and json.loads((tmp_path / "out" / "metrics.json").read_text())["frames"] == 0

@@ -10,7 +10,7 @@ import numpy as np
 from toolkit.episodes.dataset import load_split
 from toolkit.errors import DataError
 from toolkit.images import depth_to_color, write_png
-from toolkit.io import atomic_write_text
+from toolkit.io import atomic_write_text, json_text
 from toolkit.planning.oracle import Oracle
 from toolkit.scenes.spec import SceneSpec
 from toolkit.scenes.topdown import TopDown
@@ -62,7 +62,7 @@ def run_demo(dataset: Path, out: Path, steps: int = 150, split: str = "test") ->
         "path_length_m": round(float(info["path_length"]), 3),
         "geodesic_distance_m": episode.info.geodesic_distance,
     }
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+    atomic_write_text(out / "summary.json", json_text(summary, indent=1) + "\n")
     print(json.dumps(summary))
     env.close()
     return out

@@ -33,7 +33,7 @@ from toolkit.episodes.dataset import (
 from toolkit.episodes.episode import read_episodes, write_episodes
 from toolkit.episodes.sampler import sample_episodes
 from toolkit.errors import DataError
-from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.io import atomic_write_bytes, atomic_write_text, json_text
 from toolkit.parallel import run_jobs
 from toolkit.progress import progress
 from toolkit.scenes.generator import generate_scene
@@ -157,7 +157,7 @@ def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
             "featureless_per_scene": levels,
         }
     meta = {"name": cfg.name, "toolkit_version": __version__, "config": cfg_json, "summary": summary}
-    atomic_write_text(out / "dataset.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "dataset.json", json_text(meta, indent=1, sort_keys=True) + "\n")
     card = summary_markdown(cfg.name, summary)
     if cfg.trackability.enabled:
         card += trackability_markdown(out, [f"{s}_{i:03d}" for s, i in jobs])

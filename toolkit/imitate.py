@@ -28,7 +28,7 @@ import torch
 import yaml
 
 from toolkit.errors import ConfigError
-from toolkit.io import atomic_write_text
+from toolkit.io import atomic_write_text, json_text
 from toolkit.record.mode_frames import load_mode_examples
 from toolkit.rl.imitation import cross_entropy_step, evaluate
 from toolkit.rl.modes import MODE_ACTIONS
@@ -61,7 +61,7 @@ class Imitator:
         if self.log_path.is_file():  # drop the log rows of an interrupted phase or round
             rows = [json.loads(ln) for ln in self.log_path.read_text().splitlines() if ln.strip()]
             kept = [r for r in rows if r["step"] in done]
-            atomic_write_text(self.log_path, "".join(json.dumps(r) + "\n" for r in kept))
+            atomic_write_text(self.log_path, "".join(json_text(r) + "\n" for r in kept))
         return done
 
     def _save(self, step: str, done: list[str]) -> None:
@@ -69,7 +69,7 @@ class Imitator:
         meta = {"run": self.cfg.name, "imitation": step, "dataset": self.cfg.dataset, "seed": self.cfg.seed}
         planner.save(self.out / "imitation.pt", meta)
         planner.save(self.out / "policy.pt", meta)
-        atomic_write_text(self.state_path, json.dumps({"done": [*done, step]}, indent=1) + "\n")
+        atomic_write_text(self.state_path, json_text({"done": [*done, step]}, indent=1) + "\n")
 
     # ---- cloning -----------------------------------------------------------------------------------
     def clone(self, phase: PhaseConfig, datasets: list[str], step: str) -> list[dict]:
@@ -117,7 +117,7 @@ class Imitator:
                 }
                 rows.append(row)
                 with open(self.log_path, "a") as f:
-                    f.write(json.dumps(row) + "\n")
+                    f.write(json_text(row) + "\n")
         return rows
 
     # ---- DAgger ------------------------------------------------------------------------------------

@@ -9,6 +9,8 @@ from __future__ import annotations
 import gzip
 import hashlib
 import io
+import json
+import math
 import os
 import tempfile
 from collections.abc import Callable
@@ -59,3 +61,19 @@ def sha256_file(path: str | Path, chunk: int = 1 << 20) -> str:
         while block := f.read(chunk):
             h.update(block)
     return h.hexdigest()
+
+
+def _finite(obj):
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    return obj
+
+
+def json_text(obj, **kwargs) -> str:
+    """``json.dumps`` that always writes valid JSON: NaN and infinities become ``null`` (a bare ``NaN`` is
+    not JSON and breaks other readers)."""
+    return json.dumps(_finite(obj), allow_nan=False, **kwargs)

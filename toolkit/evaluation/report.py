@@ -18,7 +18,7 @@ import numpy as np
 
 from toolkit.evaluation.compare import paired_comparison
 from toolkit.evaluation.failures import failure_breakdown, failures_markdown
-from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.io import atomic_write_bytes, atomic_write_text, json_text
 from toolkit.metrics.navigation import bootstrap_mean_interval, wilson_interval
 from toolkit.rl.modes import SwitchConfig
 
@@ -280,7 +280,7 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
     }
     results["config"].pop("workers")
     results["config"].pop("executor")
-    atomic_write_text(out / "results.json", json.dumps(results, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "results.json", json_text(results, indent=1, sort_keys=True) + "\n")
     atomic_write_text(out / "results.md", markdown(cfg, results, digests))
     buf = io.StringIO()
     w = csv.DictWriter(buf, CSV_FIELDS, extrasaction="ignore")
@@ -288,7 +288,7 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
     for r in rows:
         w.writerow({**r, "mode_steps": json.dumps(r["mode_steps"], sort_keys=True)})
     atomic_write_text(out / "episodes.csv", buf.getvalue())
-    atomic_write_text(out / "timing.json", json.dumps(timing, indent=1) + "\n")
+    atomic_write_text(out / "timing.json", json_text(timing, indent=1) + "\n")
     figs = out / "figures"
     if scenes:
         _bar_charts(results, figs / "metrics_per_scene.png")

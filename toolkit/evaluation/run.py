@@ -26,7 +26,7 @@ from toolkit.episodes.episode import PointNavEpisode
 from toolkit.errors import DataError
 from toolkit.evaluation.config import EvalConfig, MethodConfig
 from toolkit.geometry import yaw_to_quat_xyzw
-from toolkit.io import atomic_write_text, sha256_file
+from toolkit.io import atomic_write_text, json_text, sha256_file
 from toolkit.parallel import run_jobs
 from toolkit.planning.navigate import group_by_scene
 from toolkit.progress import progress
@@ -187,7 +187,7 @@ def eval_job(
     env.close()
     path = _part_path(Path(out), method.name, Path(scene_path).parent.name, trial)
     path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(path, json.dumps({"key": key, "rows": rows}, sort_keys=True) + "\n")
+    atomic_write_text(path, json_text({"key": key, "rows": rows}, sort_keys=True) + "\n")
     return rows
 
 

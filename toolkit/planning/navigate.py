@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -14,7 +13,7 @@ from toolkit.config import StrictModel
 from toolkit.episodes.dataset import load_split
 from toolkit.episodes.episode import PointNavEpisode
 from toolkit.errors import ConfigError
-from toolkit.io import atomic_write_text
+from toolkit.io import atomic_write_text, json_text
 from toolkit.planning.dwa import DWA, DWAConfig
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.loop import EpisodeOutcome, run_episode
@@ -143,6 +142,6 @@ def navigate(cfg: NavigateConfig) -> dict:
                 bar.advance(task)
             env.close()
     summary = {"planner": cfg.planner, "pose": cfg.stack.pose, **summarize(outcomes)}
-    atomic_write_text(out / "episodes.jsonl", "".join(json.dumps(asdict(o), sort_keys=True) + "\n" for o in outcomes))
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "episodes.jsonl", "".join(json_text(asdict(o), sort_keys=True) + "\n" for o in outcomes))
+    atomic_write_text(out / "summary.json", json_text(summary, indent=1, sort_keys=True) + "\n")
     return summary

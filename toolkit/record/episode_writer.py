@@ -16,7 +16,6 @@ Layout of ``episodes/<episode_id>/``:
 
 from __future__ import annotations
 
-import json
 import shutil
 from dataclasses import asdict
 from pathlib import Path
@@ -24,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
-from toolkit.io import atomic_write, atomic_write_text
+from toolkit.io import atomic_write, atomic_write_text, json_text
 from toolkit.planning.loop import EpisodeOutcome, StepRecord
 from toolkit.record.frames import frame_row, to_table
 from toolkit.record.tum import SequenceWriter, write_trajectory
@@ -82,7 +81,7 @@ class EpisodeWriter:
             self.stack.navmap.save(self.tmp / "navmap")
         out = {k: v for k, v in asdict(outcome).items() if k != "seconds"}  # timing is not part of the data
         record = {"episode": self.episode.model_dump(mode="json"), "outcome": out, "frames": len(self.rows)}
-        atomic_write_text(self.tmp / "episode.json", json.dumps(record, indent=1, sort_keys=True) + "\n")
+        atomic_write_text(self.tmp / "episode.json", json_text(record, indent=1, sort_keys=True) + "\n")
         if self.rerun:
             from toolkit.viz.rerun_log import log_episode
 

@@ -17,7 +17,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from toolkit import __version__
-from toolkit.io import atomic_write_bytes, atomic_write_text, sha256_file
+from toolkit.io import atomic_write_bytes, atomic_write_text, json_text, sha256_file
 from toolkit.record.frames import COLUMNS, SCHEMA
 
 MANIFEST_FORMAT = "safenav-recording/1"
@@ -55,7 +55,7 @@ def write_manifest(root: Path, cfg, run: dict) -> dict:
         "files": files,
         "run": run,
     }
-    atomic_write_text(root / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(root / "manifest.json", json_text(manifest, indent=1, sort_keys=True) + "\n")
     return manifest
 
 

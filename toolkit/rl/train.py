@@ -31,7 +31,7 @@ from pydantic import Field, model_validator
 from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.dataset import load_split
 from toolkit.errors import ConfigError, DataError
-from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.io import atomic_write_bytes, atomic_write_text, json_text
 from toolkit.planning.loop import run_episode
 from toolkit.planning.navigate import group_by_scene
 from toolkit.planning.stack import StackConfig
@@ -256,7 +256,7 @@ class Trainer:
             self._agree_to_stop()
         if self.rank == 0:
             with open(self.out / "updates.jsonl", "a") as f:
-                f.write(json.dumps(row) + "\n")
+                f.write(json_text(row) + "\n")
             if self.writer is not None:
                 for k, v in stats.items():
                     self.writer.add_scalar(f"{mode.value}/{k}", v, self.learners[mode].updates)
@@ -321,7 +321,7 @@ class Trainer:
         self.task = int(st["task"])
         rows = self._rows()[: self.task]  # tasks after the checkpoint are redone
         if self.rank == 0:
-            atomic_write_text(self.out / "tasks.jsonl", "".join(json.dumps(r) + "\n" for r in rows))
+            atomic_write_text(self.out / "tasks.jsonl", "".join(json_text(r) + "\n" for r in rows))
         return True
 
     def _rows(self) -> list[dict]:
@@ -361,7 +361,7 @@ class Trainer:
                 }
                 if self.rank == 0:
                     with open(self.out / "tasks.jsonl", "a") as f:
-                        f.write(json.dumps(row) + "\n")
+                        f.write(json_text(row) + "\n")
                 if self.writer is not None:
                     for k in ("success", "collision", "tracking_failure"):
                         self.writer.add_scalar(f"tasks/{k}", float(outcome.outcome == k), self.task)
@@ -387,7 +387,7 @@ class Trainer:
             "processes": self.world,
         }
         if self.rank == 0:
-            atomic_write_text(self.out / "summary.json", json.dumps(summary, indent=1) + "\n")
+            atomic_write_text(self.out / "summary.json", json_text(summary, indent=1) + "\n")
         if self._writer is not None:
             self._writer.close()
         return summary

@@ -10,7 +10,6 @@ original ``ORBvoc.txt``): pass it with ``--vocabulary`` or ``PYORBSLAM3_VOCAB``.
 
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 import time
@@ -19,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from toolkit.errors import ConfigError, DataError
-from toolkit.io import atomic_write_text
+from toolkit.io import atomic_write_text, json_text
 from toolkit.metrics.trajectory import associate, ate
 from toolkit.record.tum import read_sequence, read_trajectory, write_trajectory
 from toolkit.slam.camera import PinholeCamera
@@ -149,5 +148,5 @@ def run_orbslam3(
         metrics["ate_ok_frames"] = len(est)
         metrics["ate_rmse_m"] = round(ate(est, gt, "se3")["rmse"], 4)
         metrics["ate_origin_rmse_m"] = round(ate(est_start, gt, "none")["rmse"], 4)
-    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "metrics.json", json_text(metrics, indent=1, sort_keys=True) + "\n")
     return metrics

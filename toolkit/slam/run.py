@@ -9,13 +9,12 @@ as a COLMAP model), and ``metrics.json`` with
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from toolkit.io import atomic_write_text
+from toolkit.io import atomic_write_text, json_text
 from toolkit.metrics.trajectory import associate, ate, rpe
 from toolkit.record.tum import read_sequence, read_trajectory, write_trajectory
 from toolkit.slam.camera import PinholeCamera
@@ -108,5 +107,5 @@ def run_slam(
                 else None,
             }
         )
-    atomic_write_text(out / "metrics.json", json.dumps(metrics, indent=1, sort_keys=True) + "\n")
+    atomic_write_text(out / "metrics.json", json_text(metrics, indent=1, sort_keys=True) + "\n")
     return metrics
