@@ -9,10 +9,27 @@ tasks to ``ray_address`` (or a local Ray started here).
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
+import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from toolkit.errors import ConfigError
+
+PARENT_POLL_S = 0.5
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """Pool-worker initialiser: exit as soon as the parent is gone (killed by SIGKILL or the OOM killer, a
+    dead terminal), instead of finishing the job and publishing results nobody collects."""
+
+    def watch() -> None:
+        while os.getppid() == parent_pid:
+            time.sleep(PARENT_POLL_S)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
 def run_jobs(
@@ -43,7 +60,7 @@ def run_jobs(
             on_done(fn(*args))
         return
     ctx = mp.get_context("spawn")
-    pool = ctx.Pool(workers, maxtasksperchild=1)
+    pool = ctx.Pool(workers, initializer=_exit_with_parent, initargs=(os.getpid(),), maxtasksperchild=1)
     try:
         pending = [pool.apply_async(fn, args) for args in jobs]
         for res in pending:
