@@ -1,6 +1,7 @@
 import gzip
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -103,23 +104,24 @@ def test_corrupt_and_invalid_files_are_detected(tmp_path, scene_and_grid):
         read_episodes(tmp_path / "inv.json.gz")
 
 
+def _edited_episode_file(tmp_path, grid, edit) -> Path:
+    """A two-episode file whose JSON document ``edit`` changed in place."""
+    p = write_episodes(tmp_path / "e.json.gz", sample_episodes(grid, "s7", 2, EpisodeSamplerConfig(), 0.18, seed=0))
+    doc = json.loads(gzip.decompress(p.read_bytes()))
+    edit(doc["episodes"])
+    (tmp_path / "edited.json.gz").write_bytes(gzip.compress(json.dumps(doc).encode()))
+    return tmp_path / "edited.json.gz"
+
+
 @pytest.mark.parametrize("field", ["episode_id", "scene_id"])
 @pytest.mark.parametrize("value", ["../../../x", "a/b", "..", ".hidden", "", "x" * 200])
 def test_ids_that_would_escape_or_nest_an_output_folder_are_refused(tmp_path, scene_and_grid, field, value):
-    _, grid = scene_and_grid
-    p = write_episodes(tmp_path / "e.json.gz", sample_episodes(grid, "s7", 2, EpisodeSamplerConfig(), 0.18, seed=0))
-    doc = json.loads(gzip.decompress(p.read_bytes()))
-    doc["episodes"][0][field] = value
-    (tmp_path / "bad.json.gz").write_bytes(gzip.compress(json.dumps(doc).encode()))
+    path = _edited_episode_file(tmp_path, scene_and_grid[1], lambda eps: eps[0].update({field: value}))
     with pytest.raises(DataError, match="not a safe name"):
-        read_episodes(tmp_path / "bad.json.gz")
+        read_episodes(path)
 
 
 def test_duplicate_episode_ids_are_refused(tmp_path, scene_and_grid):
-    _, grid = scene_and_grid
-    p = write_episodes(tmp_path / "e.json.gz", sample_episodes(grid, "s7", 2, EpisodeSamplerConfig(), 0.18, seed=0))
-    doc = json.loads(gzip.decompress(p.read_bytes()))
-    doc["episodes"][1]["episode_id"] = doc["episodes"][0]["episode_id"]
-    (tmp_path / "dup.json.gz").write_bytes(gzip.compress(json.dumps(doc).encode()))
+    path = _edited_episode_file(tmp_path, scene_and_grid[1], lambda eps: eps[1].update(episode_id=eps[0]["episode_id"]))
     with pytest.raises(DataError, match="more than once"):
-        read_episodes(tmp_path / "dup.json.gz")
+        read_episodes(path)
