@@ -106,6 +106,7 @@ class NavSLAM:
         self._last_frame: tuple[Features, np.ndarray] | None = None  # last tracked non-keyframe: VO points
         self._map_epoch = 0  # bumped whenever keyframe processing may have changed map points
         self._local_cache: tuple | None = None
+        self._ref_points: tuple | None = None  # (key, positions) of the reference keyframe's map points
         self._peak_inliers = 0
         from toolkit.slam.loop_closing import LoopCloser
         from toolkit.slam.navmap import NavMap
@@ -406,11 +407,15 @@ class NavSLAM:
 
     def _ref_visible_share(self, T_wc: np.ndarray) -> float:
         """The share of the reference keyframe's map points that project into a frame at ``T_wc``."""
-        kf = self.map.keyframes.get(self._ref_kf)
-        ids = [i for i in kf.point_ids if i >= 0 and i in self.map.points] if kf is not None else []
-        if not ids:
+        key = (self._ref_kf, self._map_epoch)  # points move or vanish only when a keyframe is processed
+        if self._ref_points is None or self._ref_points[0] != key:
+            kf = self.map.keyframes.get(self._ref_kf)
+            ids = [i for i in kf.point_ids if i >= 0 and i in self.map.points] if kf is not None else []
+            self._ref_points = (key, np.array([self.map.points[i].position for i in ids]).reshape(-1, 3))
+        P = self._ref_points[1]
+        if not len(P):
             return 1.0
-        _, vis = self._project(T_wc, np.array([self.map.points[i].position for i in ids]))
+        _, vis = self._project(T_wc, P)
         return float(vis.mean())
 
     def _create_keyframe(
