@@ -19,10 +19,11 @@ from pydantic import Field
 from toolkit.config import StrictModel
 from toolkit.errors import DataError
 from toolkit.experts.field import CostField, FieldConfig
+from toolkit.experts.lattice import LatticeConfig, LatticePlanner, Plan, ViewCounts
 from toolkit.experts.modes import ExpertConfig, ModeExperts
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.path import WAYPOINT_DISTANCE
-from toolkit.planning.trackability import map_key
+from toolkit.planning.trackability import ViewProbe, map_key
 from toolkit.rl.modes import Mode, ModeSwitch, SwitchConfig
 from toolkit.rl.rewards import depth_stats
 from toolkit.scenes.trackability import FILE_NAME, TrackabilityConfig, TrackabilityMap
@@ -37,6 +38,13 @@ BACKUP_STEPS = 3
 class SafeExpertConfig(StrictModel):
     """The Safe expert's path cost, mode experts and switching."""
 
+    planner: str = Field(
+        "lattice",
+        pattern="^(lattice|field)$",
+        description="lattice: view-aware Hybrid A* over (x, y, heading) with rendered views (docs/planning.md); "
+        "field: the planar feature-aware cost field with the greedy mode experts (session-5 expert)",
+    )
+    lattice: LatticeConfig = LatticeConfig()
     path: FieldConfig = FieldConfig()
     experts: ExpertConfig = ExpertConfig()
     switch: SwitchConfig = SwitchConfig()
@@ -54,6 +62,21 @@ def load_scene_trackability(dataset_dir: str | Path, spec, robot, orb: ORBConfig
         raise DataError(f"{meta_path} is missing or unreadable ({e}); regenerate with `safenav generate`") from e
     key = map_key(spec, robot, orb or ORBConfig(), tcfg)
     return TrackabilityMap.load(dataset_dir / "scenes" / spec.scene_id / FILE_NAME, expected_key=key)
+
+
+_SCENE_VIEWS: dict[tuple, ViewCounts] = {}
+_SCENE_VIEWS_KEPT = 4
+
+
+def scene_views(scene_id: str, tmap: TrackabilityMap, grid, heading_bins: int) -> ViewCounts:
+    """The view counts of a scene, shared by the planners of all its episodes in this process (the
+    prediction is computed once and every rendered view is kept); the last few scenes are kept."""
+    key = (scene_id, tmap.key, heading_bins, grid.shape)
+    if key not in _SCENE_VIEWS:
+        while len(_SCENE_VIEWS) >= _SCENE_VIEWS_KEPT:
+            _SCENE_VIEWS.pop(next(iter(_SCENE_VIEWS)))
+        _SCENE_VIEWS[key] = ViewCounts(tmap, grid, heading_bins)
+    return _SCENE_VIEWS[key]
 
 
 class SafeExpertPlanner(LocalPlanner):
@@ -85,6 +108,17 @@ class SafeExpertPlanner(LocalPlanner):
         self._last_action: Action | None = None
         self._mode_steps = {m.value: 0 for m in self.switch.enabled}
         self.last_mode = None
+        self.lattice: LatticePlanner | None = None
+        self._plan: Plan | None = None
+        self._plan_i, self._expected = 0, None
+        self._lattice_stats = {"plans": 0, "expansions": 0, "incomplete_plans": 0, "fallback_steps": 0}
+        if self.cfg.planner == "lattice":
+            views = scene_views(spec.scene_id, tmap, base.gt_map, self.cfg.lattice.heading_bins)
+            probe = ViewProbe(None, robot, ORBConfig(), env=self.env)
+            views.render_fn = lambda x, y, yaw: probe.counts(x, y, yaw)[1]  # features with depth
+            self._renders0 = views.renders
+            ep = base.episode
+            self.lattice = LatticePlanner(base.gt_map, robot, goal, ep.goal.radius, views, self.cfg.lattice)
 
     def mode_for(self, inp: LocalPlannerInput, pose: Pose2D) -> Mode:
         d_min, _ = depth_stats(inp.obs["depth"], self.cfg.far)
@@ -98,14 +132,54 @@ class SafeExpertPlanner(LocalPlanner):
         mode = self.mode_for(inp, pose)
         self.last_mode = mode
         self._mode_steps[mode.value] += 1
-        action = self._unstuck(pose)  # in any mode: stuck for STUCK_STEPS, back up
-        if action is None and mode == Mode.COLLISION_AVOIDANCE:
-            action = self.experts.collision_avoidance(pose, self.field, prefer=self._last_action)
-        elif action is None and mode == Mode.TRACKING_FAILURE_AVOIDANCE:
-            action = self.experts.tracking_failure_avoidance(pose, self.field)
-        elif action is None:
-            action = self.experts.normal(pose, self.field)
+        action = self._lattice_action(pose) if self.lattice is not None else None
+        if action is None:
+            if self.lattice is not None:
+                self._lattice_stats["fallback_steps"] += 1
+            action = self._mode_expert_action(pose, mode)
         self._last_action = action
+        return action
+
+    def _mode_expert_action(self, pose: Pose2D, mode: Mode) -> Action:
+        """The session-5 expert: back up when stuck, else the greedy expert of the mode."""
+        action = self._unstuck(pose)  # in any mode: stuck for STUCK_STEPS, back up
+        if action is not None:
+            return action
+        if mode == Mode.COLLISION_AVOIDANCE:
+            return self.experts.collision_avoidance(pose, self.field, prefer=self._last_action)
+        if mode == Mode.TRACKING_FAILURE_AVOIDANCE:
+            return self.experts.tracking_failure_avoidance(pose, self.field)
+        return self.experts.normal(pose, self.field)
+
+    def _on_plan(self, pose: Pose2D) -> bool:
+        if self._plan is None or self._plan_i >= len(self._plan.actions):
+            return False
+        if self._expected is None:
+            return True
+        e = self._expected
+        dyaw = abs((pose.yaw - e.yaw + math.pi) % (2 * math.pi) - math.pi)
+        return math.hypot(pose.x - e.x, pose.y - e.y) < 0.01 and dyaw < math.radians(0.5)
+
+    def _lattice_action(self, pose: Pose2D) -> Action | None:
+        """The next action of the view-aware plan, replanning when the robot left it, it ran out, or the
+        rendered views ahead contradict it; None when no plan has an action (the mode experts act)."""
+        lat, cfg = self.lattice, self.cfg.lattice
+        fresh = not self._on_plan(pose) or lat.contradicted(self._plan, cfg.verify_steps, self._plan_i)
+        if fresh:
+            blind = int(lat.views.render(pose.x, pose.y, pose.yaw) < cfg.bad)
+            self._plan = lat.plan(pose, blind)
+            self._plan_i, self._expected = 0, None
+            self._lattice_stats["plans"] += 1
+            self._lattice_stats["expansions"] += self._plan.expansions
+            self._lattice_stats["incomplete_plans"] += not self._plan.complete
+        if not self._plan.actions:
+            return None
+        action = self._plan.actions[self._plan_i]
+        if self.experts.step(pose, action)[1]:  # the exact kinematics disagree with the planning grid
+            self._plan = None
+            return None
+        self._expected = self._plan.poses[self._plan_i]
+        self._plan_i += 1
         return action
 
     def _unstuck(self, pose: Pose2D) -> Action | None:
@@ -127,4 +201,7 @@ class SafeExpertPlanner(LocalPlanner):
         return {"mode": self.last_mode.value if self.last_mode is not None else ""}
 
     def stats(self) -> dict[str, Any]:
-        return {"mode_steps": dict(self._mode_steps)}
+        out: dict[str, Any] = {"mode_steps": dict(self._mode_steps)}
+        if self.lattice is not None:
+            out["lattice"] = {**self._lattice_stats, "renders": self.lattice.views.renders - self._renders0}
+        return out

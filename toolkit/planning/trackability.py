@@ -28,22 +28,34 @@ def map_key(spec: SceneSpec, robot: RobotConfig, orb: ORBConfig, cfg: Trackabili
 
 
 class ViewProbe:
-    """Renders the robot camera at any pose of a scene and counts ORB features (privileged: ground truth)."""
+    """Renders the robot camera at any pose of a scene and counts ORB features (privileged: ground truth).
 
-    def __init__(self, spec: SceneSpec, robot: RobotConfig, orb: ORBConfig):
+    With ``env`` it borrows a running episode's env (no second scene to build) and puts the robot back
+    where it was after every view; without, it builds its own."""
+
+    def __init__(self, spec: SceneSpec | None, robot: RobotConfig, orb: ORBConfig, env=None):
         from toolkit.sim.env import EnvConfig, make_env
 
-        self.env = make_env(spec, [], config=EnvConfig(robot=robot))
-        self.env.reset(seed=0)
+        self._borrowed = env is not None
+        if env is None:
+            env = make_env(spec, [], config=EnvConfig(robot=robot))
+            env.reset(seed=0)
+        self.env = env
         self.extractor = ORBExtractor.from_config(orb)
         self.slam_cfg = SlamConfig(orb=orb)
 
     def view(self, x: float, y: float, yaw: float) -> tuple[np.ndarray, np.ndarray]:
         """RGB and depth of the robot camera at base pose (x, y, yaw)."""
         base = self.env.unwrapped
+        saved = base.pose
         base.pose = Pose2D(float(x), float(y), float(yaw))
         base._place_robot()
-        obs = base._render_rgbd()
+        try:
+            obs = base._render_rgbd()
+        finally:
+            if self._borrowed:
+                base.pose = saved
+                base._place_robot()
         return obs["rgb"][0].numpy(), obs["depth"][0].numpy()
 
     def counts(self, x: float, y: float, yaw: float) -> tuple[int, int]:
@@ -79,7 +91,8 @@ class ViewProbe:
         return True
 
     def close(self) -> None:
-        self.env.close()
+        if not self._borrowed:
+            self.env.close()
 
 
 def sampled_cells(grid: OccupancyGrid, radius: float, resolution: float) -> tuple[np.ndarray, tuple[float, float]]:

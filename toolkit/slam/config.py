@@ -11,9 +11,15 @@ class ORBConfig(StrictModel):
     n_features: int = Field(1000, ge=50, description="features per frame (ORB-SLAM2: 1000)")
     scale_factor: float = Field(1.2, gt=1.0, description="pyramid scale between levels")
     n_levels: int = Field(8, ge=1, description="pyramid levels")
-    ini_fast: int = Field(20, ge=1, description="FAST threshold")
+    ini_fast: int = Field(20, ge=1, description="FAST threshold (low_texture: frame only)")
     min_fast: int = Field(7, ge=1, description="FAST threshold where the first finds too little")
     cell_px: int = Field(40, ge=8, description="grid cell for spreading features evenly")
+    low_texture: str = Field(
+        "everywhere",
+        pattern="^(everywhere|frame)$",
+        description="everywhere: corners at min_fast in every grid cell, the cell's strongest kept (ORB-SLAM's "
+        "per-cell retry in one pass); frame: min_fast only when the whole frame finds < n_features (session 5)",
+    )
 
 
 class TrackingConfig(StrictModel):

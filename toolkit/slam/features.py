@@ -1,8 +1,13 @@
 """ORB features spread evenly over the image, as ORB-SLAM's extractor does.
 
 OpenCV's ORB keeps the strongest FAST corners of each pyramid level, which cluster on a few textured
-patches. Like ORB-SLAM we over-detect (FAST threshold 20, and 7 where a cell finds nothing), then keep
-the strongest corners of each cell of a grid so the kept features cover the image evenly.
+patches. Like ORB-SLAM we over-detect, then keep the strongest corners of each cell of a grid so the
+kept features cover the image evenly. ORB-SLAM retries a cell with the low FAST threshold (7) where the
+high one (20) finds nothing; here (``low_texture: everywhere``, the default) the low threshold detects
+in every cell at once and the grid keeps each cell's strongest corners, which costs one pyramid pass
+instead of two. The session-5 extractor (``low_texture: frame``) used the low threshold only when the
+whole frame had fewer than ``n_features`` corners, so a faint surface beside a strong texture got no
+features, and turning onto it lost the track with 1000 features in view (docs/slam.md).
 """
 
 from __future__ import annotations
@@ -48,8 +53,11 @@ class ORBExtractor:
         ini_fast: int = 20,
         min_fast: int = 7,
         cell: int = 40,
+        low_texture: str = "everywhere",
     ):
-        self.n_features, self.cell = n_features, cell
+        if low_texture not in ("everywhere", "frame"):
+            raise ValueError(f"low_texture must be 'everywhere' or 'frame', not {low_texture!r}")
+        self.n_features, self.cell, self.low_texture = n_features, cell, low_texture
         self.scale_factor, self.n_levels = scale_factor, n_levels
 
         def orb(fast_threshold: int):  # over-detect 3x: the grid keeps n_features of them
@@ -67,7 +75,9 @@ class ORBExtractor:
     @classmethod
     def from_config(cls, cfg) -> ORBExtractor:
         """The extractor of an :class:`~toolkit.slam.config.ORBConfig` (the SLAM's settings)."""
-        return cls(cfg.n_features, cfg.scale_factor, cfg.n_levels, cfg.ini_fast, cfg.min_fast, cfg.cell_px)
+        return cls(
+            cfg.n_features, cfg.scale_factor, cfg.n_levels, cfg.ini_fast, cfg.min_fast, cfg.cell_px, cfg.low_texture
+        )
 
     def _distribute(self, kps: list, shape: tuple[int, int]) -> list:
         """Keep the strongest keypoints per grid cell, round-robin over cells until n_features."""
@@ -88,8 +98,11 @@ class ORBExtractor:
 
     def detect(self, gray: np.ndarray, depth: np.ndarray | None = None) -> Features:
         """Features of a greyscale uint8 image; ``depth`` (metres) samples each keypoint's depth."""
-        kps = list(self.strong.detect(gray, None))
-        if len(kps) < self.n_features:  # low texture: lower the FAST threshold, as ORB-SLAM does per cell
+        if self.low_texture == "everywhere":
+            kps = list(self.weak.detect(gray, None))
+        else:
+            kps = list(self.strong.detect(gray, None))
+        if self.low_texture == "frame" and len(kps) < self.n_features:  # too few: retry at the low threshold
             seen = {(round(k.pt[0]), round(k.pt[1]), k.octave) for k in kps}
             kps += [k for k in self.weak.detect(gray, None) if (round(k.pt[0]), round(k.pt[1]), k.octave) not in seen]
         kps = self._distribute(kps, gray.shape)
