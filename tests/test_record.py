@@ -74,7 +74,20 @@ def test_episode_folders_are_tum_and_frames_follow_the_schema(recorded):
         assert frames["action"].iloc[-1] == -1 and (frames["action"].iloc[:-1] >= 0).all()
         assert np.allclose(frames[["gt_tx", "gt_ty", "gt_tz"]].to_numpy(), gt.positions_xyz)
         assert (ep / "navmap.npy").is_file() and (ep / "navmap.yaml").is_file()
-    assert (recorded / "README.md").read_text().count("![") == 2
+        # the world-frame estimate needs no alignment: evo's unaligned APE is the SLAM's error (cm)
+        from evo.core import metrics, sync
+
+        world = file_interface.read_tum_trajectory_file(str(ep / "estimated_world.txt"))
+        ref, est_w = sync.associate_trajectories(gt, world)
+        ape = metrics.APE(metrics.PoseRelation.translation_part)
+        ape.process_data((ref, est_w))
+        unaligned = ape.get_statistic(metrics.StatisticsType.rmse)
+        assert unaligned < 0.05, unaligned
+        assert info["ate"]["origin_rmse_m"] == pytest.approx(unaligned, abs=1e-4)
+        assert info["ate"]["rmse_m"] <= info["ate"]["origin_rmse_m"] + 1e-6
+        assert info["ate"]["frames"] == table.num_rows and 0 < info["ate"]["ok_frames"] <= table.num_rows
+    card = (recorded / "README.md").read_text()
+    assert card.count("![") == 2 and "Trajectory error (ATE RMSE" in card
 
 
 def test_verify_detects_a_flipped_byte_and_a_missing_file(recorded, tmp_path):

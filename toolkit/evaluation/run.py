@@ -176,6 +176,7 @@ def eval_job(
                 "lost_frames": o.lost_frames,
                 "ate_cm": round(100 * err, 2),
                 "mode_steps": steps_by_mode,
+                "planner_stats": {k: v for k, v in o.extra.items() if k != "mode_steps"},
                 "pose_source": o.pose_source,
                 "goal": [round(float(v), 3) for v in ep.goal.position[:2]],
                 "trajectory": xy,

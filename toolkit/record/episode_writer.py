@@ -9,7 +9,12 @@ Layout of ``episodes/<episode_id>/``:
 * ``rgb/``, ``depth/`` (16-bit PNG, depth x 5000), ``rgb.txt``, ``depth.txt``, ``associations.txt``,
   ``groundtruth.txt`` (camera in the world frame), ``camera.yaml`` -- the TUM RGB-D layout;
 * ``estimated.txt``: the stack's camera trajectory (TUM format, map frame; SLAM or ground truth);
-* ``frames.parquet`` (see :mod:`toolkit.record.frames`), ``episode.json`` (episode spec and outcome);
+* ``estimated_world.txt``: the same poses in the world frame of ``groundtruth.txt`` (the map frame is the
+  start base frame, so this composes each pose with the episode's start pose; no alignment is fitted):
+  ``evo_ape tum groundtruth.txt estimated_world.txt`` compares them as they are, ``-a`` aligns;
+* ``frames.parquet`` (see :mod:`toolkit.record.frames`), ``episode.json`` (episode spec, outcome and the
+  trajectory's ATE against ground truth: ``ate`` with ``rmse_m`` SE(3)-aligned, ``origin_rmse_m`` as
+  recorded in the world frame, over ``frames`` frames and over the ``ok_frames`` the stack tracked);
 * ``navmap.npy`` / ``navmap.png`` / ``navmap.yaml``: the final 2D navigation map (ROS map_server style);
 * ``episode.rrd`` when ``rerun: true``.
 """
@@ -23,7 +28,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from toolkit.geometry import se2_to_matrix
 from toolkit.io import atomic_write, atomic_write_text, json_text
+from toolkit.metrics.trajectory import ate
 from toolkit.planning.loop import EpisodeOutcome, StepRecord
 from toolkit.record.frames import frame_row, to_table
 from toolkit.record.tum import SequenceWriter, write_trajectory
@@ -56,12 +63,17 @@ class EpisodeWriter:
         self.tum = SequenceWriter(self.tmp, camera)
         self.rows: list[dict] = []
         self.est: list[np.ndarray] = []
+        self.gt: list[np.ndarray] = []
+        self.ok: list[bool] = []
         self.stack = None
         self.rerun = rerun
         self.labeler = labeler  # an ExpertLabeler: label columns per frame
 
     def __call__(self, rec: StepRecord) -> None:
-        self.tum.add(rec.t, rec.obs["rgb"], rec.obs["depth"], np.asarray(rec.info["T_world_camera"]).reshape(4, 4))
+        T_world_camera = np.asarray(rec.info["T_world_camera"], float).reshape(4, 4)
+        self.tum.add(rec.t, rec.obs["rgb"], rec.obs["depth"], T_world_camera)
+        self.gt.append(T_world_camera)
+        self.ok.append(rec.perception.state.value == "OK")
         if self.labeler is not None and rec.step == 0:
             self.labeler.start()  # the env has been reset for this episode
         labels = self.labeler(rec) if self.labeler is not None else None
@@ -70,17 +82,46 @@ class EpisodeWriter:
         self.est.append(s.T_map_camera(rec.perception))
         self.stack = s
 
+    def trajectory_error(self, world: list[np.ndarray]) -> dict:
+        """ATE of the recorded trajectory (world frame) against ground truth, m."""
+        est, gt, ok = np.array(world), np.array(self.gt), np.array(self.ok, bool)
+        if len(est) < 3:
+            return {"rmse_m": None, "origin_rmse_m": None, "ok_rmse_m": None, "frames": len(est), "ok_frames": 0}
+        ok_rmse = ate(est[ok], gt[ok], "se3")["rmse"] if ok.sum() >= 3 else None
+        return {
+            "rmse_m": round(ate(est, gt, "se3")["rmse"], 5),
+            "origin_rmse_m": round(ate(est, gt, "none")["rmse"], 5),
+            "ok_rmse_m": None if ok_rmse is None else round(ok_rmse, 5),
+            "frames": int(len(est)),
+            "ok_frames": int(ok.sum()),
+        }
+
     def finish(self, outcome: EpisodeOutcome) -> Path:
         """Write the tables and rename the folder into place; returns the episode folder."""
         self.tum.close()
         ts = [r["timestamp"] for r in self.rows]
         write_trajectory(self.tmp / "estimated.txt", ts, self.est)
+        ep = self.episode
+        T_world_map = se2_to_matrix(ep.start_position[0], ep.start_position[1], ep.start_yaw)
+        world = [T_world_map @ T for T in self.est]
+        write_trajectory(
+            self.tmp / "estimated_world.txt",
+            ts,
+            world,
+            comment="camera in the world frame of groundtruth.txt: map-frame poses composed with the start pose, "
+            "not aligned",
+        )
         table = to_table(self.rows)
         atomic_write(self.tmp / "frames.parquet", lambda f: pq.write_table(table, f, compression="zstd"))
         if self.stack is not None and self.stack.navmap is not None:
             self.stack.navmap.save(self.tmp / "navmap")
         out = {k: v for k, v in asdict(outcome).items() if k != "seconds"}  # timing is not part of the data
-        record = {"episode": self.episode.model_dump(mode="json"), "outcome": out, "frames": len(self.rows)}
+        record = {
+            "episode": self.episode.model_dump(mode="json"),
+            "outcome": out,
+            "frames": len(self.rows),
+            "ate": self.trajectory_error(world),
+        }
         atomic_write_text(self.tmp / "episode.json", json_text(record, indent=1, sort_keys=True) + "\n")
         if self.rerun:
             from toolkit.viz.rerun_log import log_episode

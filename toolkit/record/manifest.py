@@ -71,11 +71,13 @@ def write_card(root: Path, manifest: dict) -> None:
     """The dataset card: counts, outcome shares, feature-count and tracking-state histograms, thumbnails."""
     import cv2
 
-    outcomes, frames, feats, states = Counter(), 0, [], Counter()
+    outcomes, frames, feats, states, errors = Counter(), 0, [], Counter(), []
     thumbs = []
     for folder in episode_folders(root):
         ep = json.loads((folder / "episode.json").read_text())
         outcomes[ep["outcome"]["outcome"]] += 1
+        if (ep.get("ate") or {}).get("rmse_m") is not None:
+            errors.append(100 * ep["ate"]["rmse_m"])
         t = pq.read_table(folder / "frames.parquet", columns=["n_features", "tracking_state", "timestamp"])
         frames += t.num_rows
         feats += t.column("n_features").to_pylist()
@@ -99,7 +101,13 @@ def write_card(root: Path, manifest: dict) -> None:
         "| outcome | episodes | share |",
         "|---|---|---|",
         *[f"| {k} | {v} | {v / n:.2f} |" for k, v in sorted(outcomes.items())],
-        "\nORB features per frame:\n",
+        (
+            f"\nTrajectory error (ATE RMSE, SE(3)-aligned, per episode; `ate` in episode.json): median "
+            f"{np.median(errors):.2f} cm, max {np.max(errors):.2f} cm over {len(errors)} episodes.\n"
+            if errors
+            else "\nTrajectory error: no episode has 3 frames or more.\n"
+        ),
+        "ORB features per frame:\n",
         _histogram(np.array(feats), np.arange(0, 1101, 100)),
         "Tracking state of the frames:\n",
         "| state | frames |",

@@ -21,8 +21,9 @@ from toolkit.slam.se3 import from_tum, to_tum
 DEPTH_SCALE = 5000.0
 
 
-def write_trajectory(path: str | Path, timestamps, poses) -> Path:
-    lines = ["# timestamp tx ty tz qx qy qz qw"]
+def write_trajectory(path: str | Path, timestamps, poses, comment: str | None = None) -> Path:
+    """A TUM trajectory file; ``comment`` becomes a header line (``#``) above the column names."""
+    lines = ([f"# {comment}"] if comment else []) + ["# timestamp tx ty tz qx qy qz qw"]
     lines += [f"{t:.6f} " + " ".join(f"{v:.9f}" for v in to_tum(T)) for t, T in zip(timestamps, poses, strict=True)]
     return atomic_write_text(path, "\n".join(lines) + "\n")
 
