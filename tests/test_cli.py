@@ -75,3 +75,31 @@ def test_demo_writes_pictures(tmp_path):
     assert main(["demo", "--dataset", str(data), "--out", str(tmp_path / "demo"), "--steps", "20"]) == 0
     names = {p.name for p in (tmp_path / "demo").iterdir()}
     assert {"rgb_000.png", "depth_000.png", "topdown.png", "frames.png", "summary.json"} <= names
+
+
+def test_a_bad_set_is_blamed_on_the_command_line_not_the_file(tmp_path, capsys):
+    cfg = tiny(tmp_path)
+    assert main(["generate", str(cfg), "--set", "seed=abc"]) == 2
+    err = capsys.readouterr().err
+    assert "--set seed=abc: seed:" in err and "tiny.yaml:" not in err
+    assert main(["generate", str(cfg), "--set", "nosuch.key=1"]) == 2
+    assert "--set nosuch.key=1: nosuch: unknown key" in capsys.readouterr().err
+
+
+def test_cli_misuse_gets_a_message_not_a_traceback(tmp_path, capsys):
+    assert main(["slam", "sequences", "nosuchseq", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "unknown sequence(s) nosuchseq" in err and "Traceback" not in err
+    assert not (tmp_path / "s").exists()
+
+
+def test_help_texts_are_plain_and_every_set_is_explained():
+    from toolkit.cli import build_parser
+
+    parser = build_parser()
+    assert "``" not in parser.format_help()
+    subs = next(a for a in parser._actions if a.dest == "command").choices
+    for name, sub in subs.items():
+        for action in sub._actions:
+            if "--set" in action.option_strings:
+                assert action.help and "--set" in action.help, name

@@ -117,20 +117,29 @@ def _cmd_bench(args: argparse.Namespace) -> None:
     print(json.dumps(result, sort_keys=True))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="safenav", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    p = sub.add_parser("generate", help="generate scenes and PointGoal episode splits from a dataset config")
-    p.add_argument("config", help="dataset YAML, e.g. datasets/demo.yaml")
-    p.add_argument("--out", help="output folder (default: the config's output_dir)")
+def _add_set(p: argparse.ArgumentParser, example: str) -> None:
     p.add_argument(
         "--set",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a config value, e.g. --set splits.train.scenes=4",
+        help=f"override a config value (dotted key, YAML value; repeatable), e.g. --set {example}",
     )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="safenav",
+        description="The Safe-Nav toolkit: generate datasets, record, train, evaluate and inspect safe PointGoal "
+        "navigation with visual SLAM in the loop. Each sub-command prints where it wrote its outputs; "
+        "`safenav COMMAND --help` for one.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("generate", help="generate scenes and PointGoal episode splits from a dataset config")
+    p.add_argument("config", help="dataset YAML, e.g. datasets/demo.yaml")
+    p.add_argument("--out", help="output folder (default: the config's output_dir)")
+    _add_set(p, "splits.train.scenes=4")
     p.set_defaults(func=_cmd_generate)
 
     p = sub.add_parser("demo", help="drive the oracle in a demo scene and write RGB, depth and map pictures")
@@ -141,12 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("navigate", help="run PointGoal episodes: SLAM -> A* -> local planner -> env")
     p.add_argument("config", help="navigation YAML, e.g. evaluation/navigate-demo.yaml")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(p, "planner=oracle")
     p.set_defaults(func=_cmd_navigate)
 
     p = sub.add_parser("train", help="train PPO mode policies (normal, collision/tracking-failure avoidance)")
     p.add_argument("config", help="training YAML, e.g. policies/normal.yaml; a restarted run resumes")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(p, "seed=1")
     p.set_defaults(func=_cmd_train)
 
     p = sub.add_parser("export", help="a trained run made small for shipping: float16 policy.pt + config and logs")
@@ -157,7 +166,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("record", help="record episodes (RGB-D, poses, ORB counts, tracking state) with a driver")
     p.add_argument("config", help="recording YAML, e.g. datasets/record-demo.yaml; a restarted run resumes")
     p.add_argument("--out", help="output folder (default: the config's output_dir)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(p, "max_episodes=4")
     p.set_defaults(func=_cmd_record)
 
     p = sub.add_parser("dataset", help="recorded-dataset utilities")
@@ -178,7 +187,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("eval", help="evaluate methods against ground truth: SR, SPL, CR, TFR tables and figures")
     p.add_argument("config", help="evaluation YAML, e.g. evaluation/demo.yaml; a restarted run resumes")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _add_set(p, "trials=1")
     p.set_defaults(func=_cmd_eval)
 
     from toolkit.slam.cli import add_parser as add_slam_parser

@@ -88,14 +88,24 @@ def _allowed_keys(model: type[BaseModel], loc: tuple) -> list[str]:
     return list(getattr(current, "model_fields", {}).keys())
 
 
-def format_validation_error(err: ValidationError, model: type[BaseModel], source: str, lines: dict[tuple, int]) -> str:
-    """Render a pydantic error as ``file:line: dotted.key: message`` lines."""
+def format_validation_error(
+    err: ValidationError,
+    model: type[BaseModel],
+    source: str,
+    lines: dict[tuple, int],
+    overrides: dict[str, Any] | None = None,
+) -> str:
+    """Render a pydantic error as ``file:line: dotted.key: message`` lines; an error in a value that came
+    from ``--set`` (``overrides``, dotted keys) names that ``--set`` instead of the file."""
     out = []
+    set_at = {tuple(k.split(".")): f"--set {k}={v}" for k, v in (overrides or {}).items()}
     for e in err.errors():
         loc = tuple(e["loc"])
         dotted = ".".join(str(p) for p in loc) or "<root>"
+        key = tuple(str(p) for p in loc)
+        from_set = next((v for k, v in set_at.items() if k[: len(key)] == key or key[: len(k)] == k), None)
         line = next((lines[loc[:i]] for i in range(len(loc), 0, -1) if loc[:i] in lines), None)
-        where = f"{source}:{line}" if line else source
+        where = from_set if from_set else f"{source}:{line}" if line else source
         msg = e["msg"]
         if e["type"] == "extra_forbidden":
             allowed = _allowed_keys(model, loc[:-1])
@@ -133,7 +143,7 @@ def load_yaml_model(path: str | Path, model: type[M], overrides: dict[str, Any] 
         return model.model_validate(data)
     except ValidationError as exc:
         lines = _key_lines(node) if node is not None else {}
-        raise ConfigError(format_validation_error(exc, model, str(path), lines)) from None
+        raise ConfigError(format_validation_error(exc, model, str(path), lines, overrides)) from None
 
 
 def validate_model(data: dict[str, Any], model: type[M], source: str = "<config>") -> M:

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from toolkit.errors import ConfigError
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
@@ -18,7 +20,13 @@ def add_parser(sub) -> None:
     p.add_argument("more", nargs="*", help="vocab: more TUM folders; sequences: names to render")
     p.add_argument("--out", required=True, help="output folder (run, sequences) or file (vocab)")
     p.add_argument("--config", help="SLAM YAML (see docs/slam.md); default: built-in defaults")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a SLAM config value")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a SLAM config value (dotted key, YAML value; repeatable), e.g. --set tracking.min_inliers=20",
+    )
     p.add_argument(
         "--camera", help="camera.yaml, a camera.txt ('fx fy cx cy width height'), or a preset (tum1, tum2, tum3)"
     )
@@ -56,6 +64,10 @@ def run(args: argparse.Namespace) -> None:
     if args.target == "sequences":
         from toolkit.record.sequences import SEQUENCES, render_sequence
 
+        unknown = [n for n in args.more if n not in SEQUENCES]
+        if unknown:
+            names = ", ".join(SEQUENCES)
+            raise ConfigError(f"unknown sequence(s) {', '.join(unknown)}; the test sequences are {names}")
         for name in args.more or SEQUENCES:
             out = render_sequence(name, Path(args.out) / name)
             print(f"wrote {name} to {out}")
