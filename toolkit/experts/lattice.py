@@ -27,6 +27,7 @@ import heapq
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pydantic import Field
@@ -52,6 +53,12 @@ class LatticeConfig(StrictModel):
     view_weight: float = Field(3.0, ge=0, description="extra cost (in steps) of a view at or below `bad`")
     backward_cost: float = Field(0.3, ge=0, description="extra cost (in steps) of a backward step")
     max_blind_run: int = Field(1, ge=0, le=10, description="blind views in a row a plan may contain")
+    min_carried: int = Field(
+        100,
+        ge=0,
+        description="a step is blocked when fewer of the new view's features (with depth) were in the last view: "
+        "a turn past a near door jamb swaps the whole picture and loses the track with 1000 features in view",
+    )
     epsilon: float = Field(1.5, ge=1, description="heuristic inflation (1: optimal A*)")
     max_expansions: int = Field(40000, ge=100, description="search budget per plan")
     verify_steps: int = Field(12, ge=0, description="views of each plan rendered before it is trusted (0: none)")
@@ -62,6 +69,7 @@ class LatticeConfig(StrictModel):
 class Plan:
     """Actions from a start pose and the poses (and predicted feature counts) they lead to."""
 
+    start: Pose2D
     actions: list[Action]
     poses: list[Pose2D]
     counts: list[float]
@@ -85,12 +93,14 @@ class ViewCounts:
         tmap: TrackabilityMap | None,
         grid: OccupancyGrid,
         heading_bins: int,
-        render: Callable[[float, float, float], int] | None = None,
+        render: Callable[[float, float, float], Any] | None = None,
         spread_m: float = 0.25,
         spread_bins: int = 2,
     ):
         self.grid, self.bins, self.render_fn = grid, heading_bins, render
         self.rendered: dict[tuple[int, int, int], int] = {}
+        self.geometry: dict[tuple[int, int, int], Any] = {}  # bin -> RenderedView, where the render gave one
+        self.bad_edges: set[tuple[tuple[int, int, int], tuple[int, int, int]]] = set()
         self.renders = 0
         rows, cols = grid.shape
         self.base = np.zeros((rows, cols, heading_bins), np.float32)
@@ -129,10 +139,23 @@ class ViewCounts:
         if k not in self.rendered:
             if self.render_fn is None:
                 return self(x, y, yaw)
-            self.rendered[k] = int(self.render_fn(x, y, yaw))
+            got = self.render_fn(x, y, yaw)
+            if isinstance(got, int | np.integer):
+                self.rendered[k] = int(got)
+            else:  # a RenderedView: its count and what the overlap with other views needs
+                self.rendered[k] = int(got.n_depth)
+                self.geometry[k] = got
             self.renders += 1
             self._spread(k, self.rendered[k])
         return float(self.rendered[k])
+
+    def carried(self, a: Pose2D, b: Pose2D) -> int | None:
+        """How many of the view at ``b``'s features the view at ``a`` also sees (both rendered); None where
+        the renders carry no geometry (then only the counts are judged)."""
+        self.render(a.x, a.y, a.yaw)
+        self.render(b.x, b.y, b.yaw)
+        ga, gb = self.geometry.get(self.key(a.x, a.y, a.yaw)), self.geometry.get(self.key(b.x, b.y, b.yaw))
+        return None if ga is None or gb is None else ga.carried_into(gb)
 
     def _spread(self, k: tuple[int, int, int], seen: int) -> None:
         r, c, h = k
@@ -224,6 +247,7 @@ class LatticePlanner:
             pose, run, _, _, _, g = nodes[i]
             if self.at_goal(pose):
                 return self._plan(nodes, i, True, expansions)
+            key_here = self.views.key(pose.x, pose.y, pose.yaw)
             expansions += 1
             for a in ACTIONS:
                 nxt = self.successor(pose, a)
@@ -237,7 +261,10 @@ class LatticePlanner:
                 if nrun > limit:
                     continue
                 g2 = g + 1.0 + cfg.view_weight * self.risk(count) + (cfg.backward_cost if a == Action.BACKWARD else 0.0)
-                key = (*self.views.key(nxt.x, nxt.y, nxt.yaw), min(nrun, 1))
+                key_next = self.views.key(nxt.x, nxt.y, nxt.yaw)
+                if (key_here, key_next) in self.views.bad_edges:
+                    continue
+                key = (*key_next, min(nrun, 1))
                 if best_g.get(key, math.inf) <= g2:
                     continue
                 best_g[key] = g2
@@ -256,18 +283,26 @@ class LatticePlanner:
             poses.append(pose)
             counts.append(count)
             i = parent
-        return Plan(actions[::-1], poses[::-1], counts[::-1], complete, expansions)
+        return Plan(nodes[i][0], actions[::-1], poses[::-1], counts[::-1], complete, expansions)
 
     def contradicted(self, plan: Plan, steps: int, start: int = 0) -> bool:
         """Render ``steps`` views of the plan from its ``start``-th; whether any rendered count changes
-        that view's cost class (blind or not) or its risk by more than a quarter."""
+        that view's cost class (blind or not) or its risk by more than a quarter, or a step keeps fewer
+        than ``min_carried`` features of its view in the view before it (that step is then blocked)."""
         bad = False
         end = start + steps
+        before = plan.poses[start - 1] if start > 0 else plan.start
         for pose, predicted in zip(plan.poses[start:end], plan.counts[start:end], strict=False):
             seen = self.views.render(pose.x, pose.y, pose.yaw)
             flipped = (seen < self.cfg.bad) != (predicted < self.cfg.bad)
             if flipped or abs(self.risk(seen) - self.risk(predicted)) > 0.25:
                 bad = True
+            carried = self.views.carried(before, pose) if self.cfg.min_carried else None
+            if carried is not None and carried < self.cfg.min_carried and seen >= self.cfg.bad:
+                edge = (self.views.key(before.x, before.y, before.yaw), self.views.key(pose.x, pose.y, pose.yaw))
+                self.views.bad_edges.add(edge)
+                bad = True
+            before = pose
         return bad
 
     def plan(self, start: Pose2D, blind_run: int = 0) -> Plan:

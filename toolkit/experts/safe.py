@@ -115,7 +115,7 @@ class SafeExpertPlanner(LocalPlanner):
         if self.cfg.planner == "lattice":
             views = scene_views(spec.scene_id, tmap, base.gt_map, self.cfg.lattice.heading_bins)
             probe = ViewProbe(None, robot, ORBConfig(), env=self.env)
-            views.render_fn = lambda x, y, yaw: probe.counts(x, y, yaw)[1]  # features with depth
+            views.render_fn = probe.rendered_view
             self._renders0 = views.renders
             ep = base.episode
             self.lattice = LatticePlanner(base.gt_map, robot, goal, ep.goal.radius, views, self.cfg.lattice)

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, ClassVar
 
 import cv2
 import numpy as np
@@ -25,6 +27,36 @@ def map_key(spec: SceneSpec, robot: RobotConfig, orb: ORBConfig, cfg: Trackabili
     """The key a scene's map must carry for these camera and extractor settings."""
     camera = robot.camera.model_dump(mode="json")
     return trackability_key(spec.dumps(), camera, orb.model_dump(mode="json"), cfg.resolution, cfg.headings)
+
+
+@dataclass
+class RenderedView:
+    """One rendered view, kept so that the overlap of two views can be measured: its features with depth
+    as world points, its camera pose, and its depth image at every DEPTH_STRIDE-th pixel."""
+
+    DEPTH_STRIDE: ClassVar[int] = 4
+    n_depth: int
+    points_world: np.ndarray  # (n, 3) float32
+    T_world_camera: np.ndarray  # 4x4
+    depth_small: np.ndarray  # (h / stride, w / stride) float16, m
+    camera: Any  # PinholeCamera
+
+    def carried_into(self, later: RenderedView) -> int:
+        """How many of ``later``'s features this view also sees (in its image, in front of it, not hidden
+        behind something nearer): what the SLAM can match when the camera moves from here to there."""
+        T = np.linalg.inv(self.T_world_camera)
+        pc = later.points_world @ T[:3, :3].T + T[:3, 3]
+        z = pc[:, 2]
+        cam = self.camera
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = cam.fx * pc[:, 0] / z + cam.cx
+            v = cam.fy * pc[:, 1] / z + cam.cy
+        inside = (z > 0.1) & (u >= 0) & (u < cam.width) & (v >= 0) & (v < cam.height)
+        s = self.DEPTH_STRIDE
+        r = np.clip((v[inside] / s).astype(int), 0, self.depth_small.shape[0] - 1)
+        c = np.clip((u[inside] / s).astype(int), 0, self.depth_small.shape[1] - 1)
+        zz = z[inside]
+        return int((np.abs(self.depth_small[r, c].astype(np.float32) - zz) < 0.05 + 0.05 * zz).sum())
 
 
 class ViewProbe:
@@ -63,6 +95,22 @@ class ViewProbe:
         rgb, depth = self.view(x, y, yaw)
         feats = self.extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth)
         return len(feats), int((feats.depth > 0).sum())
+
+    def rendered_view(self, x: float, y: float, yaw: float) -> RenderedView:
+        """The view from base pose (x, y, yaw) with what view-to-view overlap needs (see RenderedView)."""
+        from toolkit.geometry import se2_to_matrix
+        from toolkit.slam.camera import PinholeCamera
+
+        rgb, depth = self.view(x, y, yaw)
+        feats = self.extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth)
+        robot = self.env.unwrapped.cfg.robot
+        camera = PinholeCamera.from_config(robot.camera)
+        T_wc = se2_to_matrix(x, y, yaw) @ robot.T_base_camera
+        m = feats.depth > 0
+        pc = camera.backproject(feats.uv[m], feats.depth[m])
+        points = (pc @ T_wc[:3, :3].T + T_wc[:3, 3]).astype(np.float32)
+        s = RenderedView.DEPTH_STRIDE
+        return RenderedView(int(m.sum()), points, T_wc, np.ascontiguousarray(depth[::s, ::s], np.float16), camera)
 
     def slam_tracks_first_turns(self, x: float, y: float, yaw: float, turns: int = 3) -> bool:
         """Whether Nav-SLAM initialises on the view from (x, y, yaw) and keeps tracking through ``turns``
