@@ -149,3 +149,53 @@ def test_borrowed_view_probe_puts_the_robot_back():
         assert base._render_rgbd()["rgb"].shape[0] == 1
     finally:
         env.close()
+
+
+class _FakeView:
+    """A render whose overlap with another is chosen by the test: west of x = 1.6 m a right turn keeps
+    nothing in view."""
+
+    def __init__(self, x: float, yaw: float):
+        self.n_depth, self.x, self.yaw = 800, x, yaw
+
+    def carried_into(self, later) -> int:
+        turned = math.remainder(later.yaw - self.yaw, 2 * math.pi)
+        return 0 if turned < -math.radians(6) and self.x < 1.6 else 800
+
+
+def test_a_step_that_swaps_the_whole_view_is_blocked():
+    """Every view is trackable but near the start a right turn keeps none of the last view's features (a
+    door jamb sweeping across the camera): the verified plan makes no right turn there."""
+    spec, grid = _room()
+    views = ViewCounts(_synthetic_map(grid), grid, 60, lambda x, y, yaw: _FakeView(x, yaw))
+    cfg = LatticeConfig(verify_steps=30)
+    planner = LatticePlanner(grid, ROBOT, (4.0, 1.5), 0.2, views, cfg)
+    start = Pose2D(1.0, 1.5, math.pi / 2)  # facing north, the goal east
+    assert planner.search(start).actions[0] == Action.TURN_RIGHT
+    plan = planner.plan(start)
+    assert views.bad_edges and plan.complete
+    before = [start, *plan.poses]
+    turns_west = [b.x for a, b in zip(plan.actions, before, strict=False) if a == Action.TURN_RIGHT and b.x < 1.6]
+    assert not turns_west
+    assert not planner.contradicted(plan, cfg.verify_steps)
+
+
+def test_carried_features_of_two_rendered_views():
+    """A wall of points 2 m ahead: the same view carries all of them, a view turned 90 deg none, and a
+    view whose depth shows a nearer occluder none."""
+    from toolkit.planning.trackability import RenderedView
+    from toolkit.slam.camera import PinholeCamera
+
+    camera = PinholeCamera.from_config(ROBOT.camera)
+    T = ROBOT.T_base_camera
+    ys, zs = np.meshgrid(np.linspace(-0.8, 0.8, 20), np.linspace(0.1, 0.8, 10))
+    wall = np.stack([np.full(ys.size, 2.0 + T[0, 3]), ys.ravel(), zs.ravel()], 1).astype(np.float32)
+    depth = np.full((480 // 4, 640 // 4), 2.0, np.float16)
+    here = RenderedView(len(wall), wall, T, depth, camera)
+    assert here.carried_into(here) == len(wall)
+    from toolkit.geometry import se2_to_matrix
+
+    turned = RenderedView(len(wall), wall, se2_to_matrix(0, 0, math.pi / 2) @ T, depth, camera)
+    assert turned.carried_into(here) == 0
+    blocked = RenderedView(len(wall), wall, T, np.full_like(depth, 0.5), camera)
+    assert blocked.carried_into(here) == 0

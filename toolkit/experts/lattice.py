@@ -100,7 +100,7 @@ class ViewCounts:
         self.grid, self.bins, self.render_fn = grid, heading_bins, render
         self.rendered: dict[tuple[int, int, int], int] = {}
         self.geometry: dict[tuple[int, int, int], Any] = {}  # bin -> RenderedView, where the render gave one
-        self.bad_edges: set[tuple[tuple[int, int, int], tuple[int, int, int]]] = set()
+        self.bad_edges: set[tuple[int, int, int, int]] = set()  # see edge_key
         self.renders = 0
         rows, cols = grid.shape
         self.base = np.zeros((rows, cols, heading_bins), np.float32)
@@ -148,6 +148,13 @@ class ViewCounts:
             self.renders += 1
             self._spread(k, self.rendered[k])
         return float(self.rendered[k])
+
+    @staticmethod
+    def edge_key(a: tuple[int, int, int], b: tuple[int, int, int]) -> tuple[int, int, int, int]:
+        """A step's key for blocking: its start in 2 x 2 cells (0.1 m) and its start and end headings, so a
+        step found to swap the view is also avoided from the next few centimetres (the door jamb that
+        sweeps across the camera there sweeps across it from beside there too)."""
+        return a[0] // 2, a[1] // 2, a[2], b[2]
 
     def carried(self, a: Pose2D, b: Pose2D) -> int | None:
         """How many of the view at ``b``'s features the view at ``a`` also sees (both rendered); None where
@@ -262,7 +269,7 @@ class LatticePlanner:
                     continue
                 g2 = g + 1.0 + cfg.view_weight * self.risk(count) + (cfg.backward_cost if a == Action.BACKWARD else 0.0)
                 key_next = self.views.key(nxt.x, nxt.y, nxt.yaw)
-                if (key_here, key_next) in self.views.bad_edges:
+                if self.views.bad_edges and self.views.edge_key(key_here, key_next) in self.views.bad_edges:
                     continue
                 key = (*key_next, min(nrun, 1))
                 if best_g.get(key, math.inf) <= g2:
@@ -299,8 +306,8 @@ class LatticePlanner:
                 bad = True
             carried = self.views.carried(before, pose) if self.cfg.min_carried else None
             if carried is not None and carried < self.cfg.min_carried and seen >= self.cfg.bad:
-                edge = (self.views.key(before.x, before.y, before.yaw), self.views.key(pose.x, pose.y, pose.yaw))
-                self.views.bad_edges.add(edge)
+                a, b = self.views.key(before.x, before.y, before.yaw), self.views.key(pose.x, pose.y, pose.yaw)
+                self.views.bad_edges.add(self.views.edge_key(a, b))
                 bad = True
             before = pose
         return bad
