@@ -158,9 +158,9 @@ class _FakeView:
     def __init__(self, x: float, yaw: float):
         self.n_depth, self.x, self.yaw = 800, x, yaw
 
-    def carried_into(self, later) -> int:
-        turned = math.remainder(later.yaw - self.yaw, 2 * math.pi)
-        return 0 if turned < -math.radians(6) and self.x < 1.6 else 800
+    def sees(self, earlier) -> int:
+        turned = math.remainder(self.yaw - earlier.yaw, 2 * math.pi)
+        return 0 if turned < -math.radians(6) and earlier.x < 1.6 else 800
 
 
 def test_a_step_that_swaps_the_whole_view_is_blocked():
@@ -181,7 +181,7 @@ def test_a_step_that_swaps_the_whole_view_is_blocked():
 
 
 def test_carried_features_of_two_rendered_views():
-    """A wall of points 2 m ahead: the same view carries all of them, a view turned 90 deg none, and a
+    """A wall of points 2 m ahead: the same view sees all of them, a view turned 90 deg none, and a
     view whose depth shows a nearer occluder none."""
     from toolkit.planning.trackability import RenderedView
     from toolkit.slam.camera import PinholeCamera
@@ -192,10 +192,10 @@ def test_carried_features_of_two_rendered_views():
     wall = np.stack([np.full(ys.size, 2.0 + T[0, 3]), ys.ravel(), zs.ravel()], 1).astype(np.float32)
     depth = np.full((480 // 4, 640 // 4), 2.0, np.float16)
     here = RenderedView(len(wall), wall, T, depth, camera)
-    assert here.carried_into(here) == len(wall)
+    assert here.sees(here) == len(wall)
     from toolkit.geometry import se2_to_matrix
 
     turned = RenderedView(len(wall), wall, se2_to_matrix(0, 0, math.pi / 2) @ T, depth, camera)
-    assert turned.carried_into(here) == 0
+    assert turned.sees(here) == 0
     blocked = RenderedView(len(wall), wall, T, np.full_like(depth, 0.5), camera)
-    assert blocked.carried_into(here) == 0
+    assert blocked.sees(here) == 0

@@ -157,12 +157,13 @@ class ViewCounts:
         return a[0] // 2, a[1] // 2, a[2], b[2]
 
     def carried(self, a: Pose2D, b: Pose2D) -> int | None:
-        """How many of the view at ``b``'s features the view at ``a`` also sees (both rendered); None where
-        the renders carry no geometry (then only the counts are judged)."""
+        """How many of the view at ``a``'s features the view at ``b`` still sees (both rendered): what a
+        step from ``a`` to ``b`` leaves the SLAM to track on. None where the renders carry no geometry
+        (then only the counts are judged)."""
         self.render(a.x, a.y, a.yaw)
         self.render(b.x, b.y, b.yaw)
         ga, gb = self.geometry.get(self.key(a.x, a.y, a.yaw)), self.geometry.get(self.key(b.x, b.y, b.yaw))
-        return None if ga is None or gb is None else ga.carried_into(gb)
+        return None if ga is None or gb is None else gb.sees(ga)
 
     def _spread(self, k: tuple[int, int, int], seen: int) -> None:
         r, c, h = k
@@ -295,21 +296,25 @@ class LatticePlanner:
     def contradicted(self, plan: Plan, steps: int, start: int = 0) -> bool:
         """Render ``steps`` views of the plan from its ``start``-th; whether any rendered count changes
         that view's cost class (blind or not) or its risk by more than a quarter, or a step keeps fewer
-        than ``min_carried`` features of its view in the view before it (that step is then blocked)."""
+        than ``min_carried`` of its view's features in the last view that was not blind (that step is
+        then blocked: after a blind view the SLAM has to find the new view in what it saw before it)."""
         bad = False
         end = start + steps
         before = plan.poses[start - 1] if start > 0 else plan.start
+        anchor = before
         for pose, predicted in zip(plan.poses[start:end], plan.counts[start:end], strict=False):
             seen = self.views.render(pose.x, pose.y, pose.yaw)
-            flipped = (seen < self.cfg.bad) != (predicted < self.cfg.bad)
-            if flipped or abs(self.risk(seen) - self.risk(predicted)) > 0.25:
+            blind = seen < self.cfg.bad
+            if blind != (predicted < self.cfg.bad) or abs(self.risk(seen) - self.risk(predicted)) > 0.25:
                 bad = True
-            carried = self.views.carried(before, pose) if self.cfg.min_carried else None
-            if carried is not None and carried < self.cfg.min_carried and seen >= self.cfg.bad:
+            carried = self.views.carried(anchor, pose) if self.cfg.min_carried and not blind else None
+            if carried is not None and carried < self.cfg.min_carried:
                 a, b = self.views.key(before.x, before.y, before.yaw), self.views.key(pose.x, pose.y, pose.yaw)
                 self.views.bad_edges.add(self.views.edge_key(a, b))
                 bad = True
             before = pose
+            if not blind:
+                anchor = pose
         return bad
 
     def plan(self, start: Pose2D, blind_run: int = 0) -> Plan:

@@ -41,11 +41,12 @@ class RenderedView:
     depth_small: np.ndarray  # (h / stride, w / stride) float16, m
     camera: Any  # PinholeCamera
 
-    def carried_into(self, later: RenderedView) -> int:
-        """How many of ``later``'s features this view also sees (in its image, in front of it, not hidden
-        behind something nearer): what the SLAM can match when the camera moves from here to there."""
+    def sees(self, other: RenderedView) -> int:
+        """How many of ``other``'s features lie in this view (in its image, in front of it, not hidden
+        behind something nearer). After a step from ``other`` to here, that is how many of the points the
+        SLAM has from there it can find again: the overlap tracking lives on."""
         T = np.linalg.inv(self.T_world_camera)
-        pc = later.points_world @ T[:3, :3].T + T[:3, 3]
+        pc = other.points_world @ T[:3, :3].T + T[:3, 3]
         z = pc[:, 2]
         cam = self.camera
         with np.errstate(divide="ignore", invalid="ignore"):
