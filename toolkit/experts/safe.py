@@ -1,8 +1,11 @@
-"""The Safe expert (``planner: expert``): feature-aware A* on the ground-truth map + the three mode
-experts, switched by the paper's rules (Table 1) on what the robot's camera sees.
+"""The Safe expert (``planner: expert``): the paper's switching (Table 1) on what the robot's camera sees,
+with the view-aware plan of :mod:`toolkit.experts.lattice` acting in every mode (``planner: lattice``,
+the default; the greedy mode experts act where no plan has an action) or, with ``planner: field``, the
+session-5 expert: feature-aware A* on the ground-truth map + the three mode experts.
 
-Privileged: it reads the simulator's pose, obstacles and the scene's trackability map; the mode switch
-reads the frame's d_min and N_track exactly as Safe-Nav's does. It is the upper bound that Safe-Nav is
+Privileged: it reads the simulator's pose, obstacles and the scene's trackability map, and renders views
+at poses the robot has not reached; the mode switch reads the frame's d_min and N_track exactly as
+Safe-Nav's does. It is the upper bound that Safe-Nav is
 compared with; the shortest-path oracle (``planner: oracle``) stays as it is for comparison.
 """
 
