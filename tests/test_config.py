@@ -103,3 +103,30 @@ def test_names_that_become_folders_cannot_escape_their_root(bad):
             validate_model(data, model, "test")
     ok = validate_model({"name": "Safe expert (IL)", "planner": "dwa"}, MethodConfig, "test")
     assert ok.name == "Safe expert (IL)"
+
+
+@pytest.mark.parametrize(
+    "content, says",
+    [
+        (b"name: x\n# caf\xe9\n", "not UTF-8"),
+        ("name: x\n".encode("utf-16"), "not UTF-8"),
+        (b"name: &r [*r]\n", "refers to itself"),
+        (b"a: &a [1]\nb: [*a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a, *a]\n", "YAML aliases"),
+        (b"name: x\nseed: 1\nname: y\n", "appears twice"),
+    ],
+)
+def test_hostile_config_files_get_one_clear_error(tmp_path, content, says):
+    from toolkit.episodes.dataset import DatasetConfig
+
+    p = tmp_path / "c.yaml"
+    p.write_bytes(content)
+    with pytest.raises(ConfigError, match=says) as info:
+        load_yaml_model(p, DatasetConfig)
+    assert str(p) in str(info.value)
+
+
+def test_a_set_value_that_is_not_yaml_gets_a_clear_error():
+    with pytest.raises(ConfigError, match="--set seed=!!python/object:os.system"):
+        parse_override("seed=!!python/object:os.system")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        parse_override("seed=[1, 2")

@@ -49,6 +49,67 @@ class StrictModel(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
 
 
+MAX_YAML_ALIASES = 16  # no shipped config uses one; a "billion laughs" file needs ~90
+
+
+class _ConfigLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses what no config needs and what can hang or crash a loader: more than
+    MAX_YAML_ALIASES aliases, an alias inside its own anchor (a recursive document) and duplicate keys
+    (where plain YAML silently keeps the last)."""
+
+    def __init__(self, stream):
+        super().__init__(stream)
+        self._aliases = 0
+        self._open_anchors: set[str] = set()
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            self._aliases += 1
+            if event.anchor in self._open_anchors:
+                raise ConfigError(f"line {event.start_mark.line + 1}: the alias *{event.anchor} refers to itself")
+            if self._aliases > MAX_YAML_ALIASES:
+                raise ConfigError(
+                    f"line {event.start_mark.line + 1}: more than {MAX_YAML_ALIASES} YAML aliases; "
+                    "write the values out (configs need no aliases)"
+                )
+        return super().compose_node(parent, index)
+
+    def _compose_anchored(self, compose, anchor):
+        if anchor is not None:
+            self._open_anchors.add(anchor)
+        try:
+            return compose(anchor)
+        finally:
+            self._open_anchors.discard(anchor)
+
+    def compose_sequence_node(self, anchor):
+        return self._compose_anchored(super().compose_sequence_node, anchor)
+
+    def compose_mapping_node(self, anchor):
+        node = self._compose_anchored(super().compose_mapping_node, anchor)
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = key_node.value if isinstance(key_node, yaml.ScalarNode) else id(key_node)
+            if key in seen:
+                raise ConfigError(
+                    f"line {key_node.start_mark.line + 1}: key '{key}' appears twice in the same mapping "
+                    f"(first on line {seen[key]}); keep one"
+                )
+            seen[key] = key_node.start_mark.line + 1
+        return node
+
+
+def parse_yaml(text: str) -> tuple[Any, yaml.Node | None]:
+    """(data, composed node) of a config's text with :class:`_ConfigLoader`; raises ConfigError."""
+    loader = _ConfigLoader(text)
+    try:
+        node = loader.get_single_node()
+        return (loader.construct_document(node) if node is not None else None), node
+    finally:
+        loader.dispose()
+
+
 def _key_lines(node: yaml.Node, prefix: tuple = ()) -> dict[tuple, int]:
     """Map each key path (tuple of keys / indices) of a composed YAML document to its 1-based line."""
     lines: dict[tuple, int] = {}
@@ -127,12 +188,20 @@ def load_yaml_model(path: str | Path, model: type[M], overrides: dict[str, Any] 
             f"config file not found: {path} (check the path; shipped configs live in datasets/, "
             "policies/ and evaluation/)"
         )
-    text = path.read_text()
     try:
-        node = yaml.compose(text)
-        data = yaml.safe_load(text)
+        text = path.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason}); save the config as UTF-8"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    try:
+        data, node = parse_yaml(text)
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -180,4 +249,7 @@ def parse_override(text: str) -> tuple[str, Any]:
     if "=" not in text:
         raise ConfigError(f"override '{text}' must look like key.sub=value")
     key, value = text.split("=", 1)
-    return key.strip(), yaml.safe_load(value)
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"--set {text}: the value is not valid YAML ({exc}); quote it or fix it") from None
