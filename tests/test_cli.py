@@ -103,3 +103,13 @@ def test_help_texts_are_plain_and_every_set_is_explained():
         for action in sub._actions:
             if "--set" in action.option_strings:
                 assert action.help and "--set" in action.help, name
+
+
+def test_an_output_path_under_a_file_is_one_error_line(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["generate", str(tiny(tmp_path)), "--out", str(blocker / "ds")]) == 2
+    err = capsys.readouterr().err
+    assert str(blocker) in err and "a file stands where a folder is needed" in err and "Traceback" not in err
+    with pytest.raises(OSError):
+        main(["--debug", "generate", str(tiny(tmp_path)), "--out", str(blocker / "ds")])

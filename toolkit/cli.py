@@ -10,6 +10,19 @@ from pathlib import Path
 from toolkit.errors import SafeNavError
 
 
+def os_error_message(exc: OSError) -> str:
+    """One line for an OS error on a path: which path, what is wrong, what to do."""
+    where = f"{exc.filename}" + (f" -> {exc.filename2}" if exc.filename2 else "") if exc.filename else "a path"
+    fix = {
+        FileExistsError: "a file stands where a folder is needed; choose another output path or move the file",
+        NotADirectoryError: "a file stands where a folder is needed; choose another output path or move the file",
+        IsADirectoryError: "a folder stands where a file is needed; give a file path",
+        PermissionError: "not allowed; choose a path you can write (and read)",
+        FileNotFoundError: "it does not exist; check the path",
+    }.get(type(exc), "check the path and the disk")
+    return f"{where}: {exc.strerror or exc}; {fix} (--debug shows the traceback)"
+
+
 def _cmd_generate(args: argparse.Namespace) -> None:
     from toolkit.config import load_yaml_model, parse_override
     from toolkit.episodes.dataset import DatasetConfig
@@ -134,6 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
         "navigation with visual SLAM in the loop. Each sub-command prints where it wrote its outputs; "
         "`safenav COMMAND --help` for one.",
     )
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("generate", help="generate scenes and PointGoal episode splits from a dataset config")
@@ -208,7 +222,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         func(args)
     except SafeNavError as exc:
+        if args.debug:
+            raise
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a path the command reads or writes: one line naming it, not a traceback
+        if args.debug:
+            raise
+        print(f"error: {os_error_message(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("interrupted; rerun the same command to resume", file=sys.stderr)
