@@ -19,6 +19,9 @@ planner searches over what the robot can actually do, so the view of every state
   is wrong near walls, overridden by the *rendered* count wherever one is known. Rendering is lazy: after
   each search the first ``verify_steps`` views of the plan are rendered (privileged: the simulator's
   camera at that pose) and the search is repeated while they contradict the prediction (Lazy A*).
+* **Overlap**: a step is blocked when the new view still sees fewer than ``min_carried`` of the features
+  of the last view that was not blind (both rendered): a count says nothing of a turn past a door jamb
+  that swaps the whole picture, and the SLAM tracks on what it saw a frame ago.
 """
 
 from __future__ import annotations
