@@ -5,7 +5,7 @@
 name: record-expert
 dataset: data/pointnav-safenav
 split: train
-max_episodes: 200
+episodes_per_scene: 10  # 20 training apartments x 10 = 200 episodes
 output_dir: data/record-expert
 planner: expert
 labels: expert

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+from pathlib import Path
 
 import pytest
 
@@ -104,3 +107,43 @@ def expert_recording(tmp_path_factory, tracked_dataset):
     )
     record(cfg)
     return out
+
+
+def child_pids(pid: int) -> set[int]:
+    """The live child processes of ``pid`` (every thread's children: pool workers are started by a thread)."""
+    kids: set[int] = set()
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(OSError):
+            kids |= {int(c) for c in (task / "children").read_text().split()}
+    return kids
+
+
+def process_running(pid: int) -> bool:
+    """Whether ``pid`` is a live process (a zombie has exited: some containers have no init to reap it)."""
+    try:
+        state = Path(f"/proc/{pid}/status").read_text().split("State:")[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state not in ("Z", "X")
+
+
+def kill_and_check_workers(proc, seconds: float = 3.0) -> None:
+    """SIGKILL ``proc`` (its main process only) and assert that its worker processes die with it."""
+    import signal
+    import time
+
+    workers = child_pids(proc.pid)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + seconds
+    while any(process_running(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.05)
+    alive = [w for w in workers if process_running(w)]
+    for w in alive:
+        os.kill(w, signal.SIGKILL)
+    assert not alive, f"worker processes {alive} outlived the killed main process"
+
+
+def temporaries(folder) -> list:
+    """Temporary files of interrupted atomic writes under ``folder`` (there must be none after a run)."""
+    return sorted(p for p in Path(folder).rglob(".*.tmp-*"))

@@ -3,10 +3,14 @@
 import csv
 import json
 import shutil
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
-from conftest import make_tiny_dataset
+import yaml
+from conftest import kill_and_check_workers, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
 from toolkit.errors import DataError
@@ -230,3 +234,25 @@ def test_failure_breakdown_by_reason_step_mode_and_sparse_views():
     assert tf["last_mode"] == "tracking_failure_avoidance" and tf["sparse_view_share"] == pytest.approx(0.67, abs=0.01)
     assert tf["scenes"] == {"s0": 2, "s1": 1} and b["collision"]["sparse_view_share"] == 0.0
     assert "| M | tracking_failure | 3 | 0.60 | 11 |" in failures_markdown({"M": b}, 280)
+
+
+@pytest.mark.slow
+def test_an_eval_killed_mid_run_and_rerun_at_once_equals_an_uninterrupted_one(dataset, tmp_path):
+    """SIGKILL to the main process while its two workers run parts; the rerun starts immediately."""
+    reference = evaluate(_cfg(dataset, tmp_path / "reference"))
+    cfg = _cfg(dataset, tmp_path / "killed", workers=2)
+    path = tmp_path / "eval.yaml"
+    path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
+    proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "eval", str(path)], stdout=subprocess.DEVNULL)
+    parts = tmp_path / "killed" / "tiny" / "parts"
+    deadline = time.time() + 300
+    while time.time() < deadline and not list(parts.glob("*/*.json")):  # kill once the first of 4 parts is in
+        time.sleep(0.1)
+    kill_and_check_workers(proc)
+    assert not (tmp_path / "killed" / "tiny" / "results.json").exists()
+    rerun = evaluate(cfg)
+    assert json.loads((tmp_path / "killed" / "tiny" / "timing.json").read_text())["episodes_run_now"] < 8
+    assert not temporaries(tmp_path / "killed")
+    for r in (reference, rerun):
+        r["config"].pop("results_dir")
+    assert rerun == reference

@@ -2,23 +2,15 @@
 
 from __future__ import annotations
 
-import os
-import signal
 import subprocess
 import sys
 import textwrap
 import time
 from pathlib import Path
 
+from conftest import child_pids, kill_and_check_workers, process_running
+
 REPO = Path(__file__).parents[1]
-
-
-def _running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/status").read_text().split("State:")[1].split()[0]
-    except (FileNotFoundError, IndexError):
-        return False
-    return state not in ("Z", "X")  # a zombie has exited (no init reaps it in some containers)
 
 
 def test_workers_exit_when_the_main_process_is_killed(tmp_path):
@@ -50,15 +42,8 @@ def test_workers_exit_when_the_main_process_is_killed(tmp_path):
         deadline = time.time() + 90
         while len(list(tmp_path.glob("*.pid"))) < 2 and time.time() < deadline:
             time.sleep(0.2)
-        pids = [int(p.stem) for p in tmp_path.glob("*.pid")]
-        assert len(pids) == 2 and all(_running(p) for p in pids)
+        pids = {int(p.stem) for p in tmp_path.glob("*.pid")}
+        assert len(pids) == 2 and all(process_running(p) for p in pids)
+        assert pids <= child_pids(main.pid)
     finally:
-        main.send_signal(signal.SIGKILL)
-        main.wait()
-    deadline = time.time() + 5
-    while any(_running(p) for p in pids) and time.time() < deadline:
-        time.sleep(0.1)
-    alive = [p for p in pids if _running(p)]
-    for p in alive:
-        os.kill(p, signal.SIGKILL)
-    assert not alive, f"workers {alive} outlived the killed main process"
+        kill_and_check_workers(main, seconds=5)

@@ -1,7 +1,6 @@
 """Recorded datasets: TUM layout + frames.parquet, manifest and verify, resume after a kill, Ray, reading."""
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -11,7 +10,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
-from conftest import make_tiny_dataset
+from conftest import kill_and_check_workers, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
 from toolkit.record.frames import SCHEMA
@@ -110,7 +109,7 @@ def test_verify_detects_a_flipped_byte_and_a_missing_file(recorded, tmp_path):
 def test_resume_after_a_kill_mid_episode_loses_and_duplicates_nothing(dataset, recorded, tmp_path):
     out = tmp_path / "killed"
     cfg_path = tmp_path / "rec.yaml"
-    cfg_path.write_text(yaml.safe_dump(_cfg(dataset, out)))
+    cfg_path.write_text(yaml.safe_dump(_cfg(dataset, out, workers=2)))  # one episode per worker
     proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "record", str(cfg_path)], stdout=subprocess.DEVNULL)
     deadline = time.time() + 240
     while time.time() < deadline:  # kill once an episode is half written
@@ -118,11 +117,10 @@ def test_resume_after_a_kill_mid_episode_loses_and_duplicates_nothing(dataset, r
         if len(partial) >= 4:
             break
         time.sleep(0.2)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_and_check_workers(proc)
     assert not (out / "manifest.json").exists()
-    result = record(validate_model(_cfg(dataset, out), RecordConfig))
-    assert not list((out / "episodes").glob(".partial-*"))
+    result = record(validate_model(_cfg(dataset, out, workers=2), RecordConfig))  # at once, as a user would
+    assert not list((out / "episodes").glob(".partial-*")) and not temporaries(out)
     assert result["episodes"] == 2 and result["recorded_now"] + result["skipped_done"] == 2
     a = json.loads((recorded / "manifest.json").read_text())
     b = json.loads((out / "manifest.json").read_text())
@@ -194,3 +192,13 @@ def test_verify_refuses_manifest_entries_outside_the_dataset_and_malformed_manif
         (copy / "manifest.json").write_bytes(bad)
         [problem] = verify(copy)
         assert "manifest" in problem or "JSON" in problem
+
+
+def test_episodes_per_scene_takes_the_first_episodes_of_every_apartment(dataset, tmp_path):
+    from toolkit.episodes.dataset import load_split
+    from toolkit.record.recorder import _jobs, prepared
+
+    episodes, _ = load_split(dataset, "test")
+    cfg = prepared(validate_model(_cfg(dataset, tmp_path / "x", episodes_per_scene=1), RecordConfig))
+    jobs, done = _jobs(cfg, tmp_path / "x")
+    assert done == 0 and [e["episode_id"] for _, eps in jobs for e in eps] == [episodes[0].episode_id]

@@ -1,11 +1,15 @@
 """Training from config files: a smoke run on a trivial scene writes its run folder and resumes."""
 
 import json
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
 import torch
-from conftest import make_tiny_dataset
+import yaml
+from conftest import kill_and_check_workers, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
 from toolkit.errors import ConfigError
@@ -115,6 +119,36 @@ def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp
     assert (
         rows2[2]["episode"].endswith(f"-{fresh.task_episode(2)[1]}") or fresh.task_episode(2)[0] in rows2[2]["episode"]
     )
+
+
+@pytest.mark.slow
+def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequence(trivial, tmp_path):
+    """SIGKILL mid-run: the rerun (started at once) keeps the finished tasks, redoes the interrupted one and
+    runs the same task sequence as an uninterrupted run, leaving no temporary files. PPO's partial rollout
+    buffer is not checkpointed, so the weights after the kill point differ from an uninterrupted run's."""
+    reference = tmp_path / "reference"
+    train(_cfg(trivial, reference, 4))
+    cfg = _cfg(trivial, tmp_path / "killed", 4)
+    path = tmp_path / "train.yaml"
+    path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
+    proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "train", str(path)], stdout=subprocess.DEVNULL)
+    saved = tmp_path / "killed" / "smoke" / "checkpoints" / "task_00002.pt"  # last.pt of task 2 is written first
+    deadline = time.time() + 300
+    while time.time() < deadline and not saved.is_file():
+        time.sleep(0.1)
+    time.sleep(1.0)  # into task 3
+    kill_and_check_workers(proc)
+    summary = train(cfg)
+    assert summary["resumed"] and summary["tasks"] == 4
+    assert not temporaries(tmp_path / "killed")
+
+    def rows(run):
+        return [json.loads(ln) for ln in (run / "smoke" / "tasks.jsonl").read_text().splitlines()]
+
+    a, b = rows(reference), rows(tmp_path / "killed")
+    assert [r["episode"] for r in a] == [r["episode"] for r in b] and [r["task"] for r in b] == [1, 2, 3, 4]
+    assert a[:2] == b[:2]  # the tasks finished before the kill are kept as they were
+    load_policy_planner(tmp_path / "killed" / "smoke" / "policy.pt")
 
 
 def test_a_mode_that_learns_must_act(trivial, tmp_path):

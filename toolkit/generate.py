@@ -36,6 +36,7 @@ from toolkit.errors import DataError
 from toolkit.io import atomic_write_bytes, atomic_write_text, json_text
 from toolkit.parallel import run_jobs
 from toolkit.progress import progress
+from toolkit.runlock import run_lock
 from toolkit.scenes.generator import generate_scene
 from toolkit.scenes.occupancy import compute_occupancy
 from toolkit.scenes.trackability import FILE_NAME, TrackabilityMap
@@ -121,10 +122,14 @@ def scene_job(cfg_json: dict, split: str, index: int, out: str) -> dict:
 
 def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
     """Generate (or complete) the dataset of ``cfg`` under ``out`` (default ``cfg.output_dir``)."""
+    out = Path(out or cfg.output_dir)
+    with run_lock(out, "generate") as workers_lock:
+        return _generate(cfg, out, workers_lock)
+
+
+def _generate(cfg: DatasetConfig, out: Path, workers_lock: Path) -> Path:
     from toolkit.episodes.episode import PointNavEpisode
 
-    out = Path(out or cfg.output_dir)
-    out.mkdir(parents=True, exist_ok=True)
     jobs = [(s, i) for s in SPLITS if s in cfg.splits for i in range(cfg.splits[s].scenes)]
     results: dict[tuple[str, int], dict] = {}
     cfg_json = cfg.model_dump(mode="json")
@@ -136,7 +141,8 @@ def generate_dataset(cfg: DatasetConfig, out: Path | None = None) -> Path:
             bar.advance(task)
 
         workers = min(cfg.trackability.workers, len(jobs)) if cfg.trackability.enabled else 1
-        run_jobs(scene_job, [(cfg_json, s, i, str(out)) for s, i in jobs], done, workers=workers)
+        args = [(cfg_json, s, i, str(out)) for s, i in jobs]
+        run_jobs(scene_job, args, done, workers=workers, workers_lock=workers_lock)
     summary: dict[str, dict] = {}
     for split in cfg.splits:
         rows = [results[k] for k in sorted(results) if k[0] == split]

@@ -20,6 +20,7 @@ recording resumes episode by episode.
 from __future__ import annotations
 
 import json
+import os
 import time
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from toolkit.rl.imitation import cross_entropy_step, evaluate
 from toolkit.rl.modes import MODE_ACTIONS
 from toolkit.rl.planner import PolicyPlanner, networks_from_checkpoint, read_checkpoint
 from toolkit.rl.train import PhaseConfig, TrainConfig, Trainer, check_phases, initial_networks
+from toolkit.runlock import run_lock
 
 
 class Imitator:
@@ -185,11 +187,18 @@ def train(cfg: TrainConfig) -> dict:
     first_ppo = next((i for i, k in enumerate(kinds) if k == "ppo"), len(kinds))
     if any(k != "ppo" for k in kinds[first_ppo:]):
         raise ConfigError("imitation and dagger phases must come before the PPO phases in 'phases'")
-    summary: dict = {}
     out = Path(cfg.runs_dir) / cfg.name
+    if int(os.environ.get("RANK", 0)) != 0:  # DD-PPO: rank 0 owns the run folder
+        return _train(cfg, out, first_ppo, len(kinds))
+    with run_lock(out, "train"):
+        return _train(cfg, out, first_ppo, len(kinds))
+
+
+def _train(cfg: TrainConfig, out: Path, first_ppo: int, n_phases: int) -> dict:
+    summary: dict = {}
     if first_ppo > 0:
         summary.update(Imitator(cfg, cfg.phases[:first_ppo]).run())
-    if first_ppo < len(kinds):
+    if first_ppo < n_phases:
         init = str(out / "imitation.pt") if first_ppo > 0 else cfg.init_from
         summary.update(Trainer(cfg.model_copy(update={"phases": cfg.phases[first_ppo:], "init_from": init})).run())
     return summary

@@ -20,9 +20,18 @@ from toolkit.errors import ConfigError
 PARENT_POLL_S = 0.5
 
 
-def _exit_with_parent(parent_pid: int) -> None:
+def _exit_with_parent(parent_pid: int, workers_lock: str | None = None) -> None:
     """Pool-worker initialiser: exit as soon as the parent is gone (killed by SIGKILL or the OOM killer, a
-    dead terminal), instead of finishing the job and publishing results nobody collects."""
+    dead terminal), instead of finishing the job and publishing results nobody collects; hold the run's
+    workers lock (:mod:`toolkit.runlock`) so that a rerun waits until this process is gone.
+
+    Not ``PR_SET_PDEATHSIG``: it fires when the parent *thread* ends, and the pool starts replacement
+    workers from its handler thread, whose end at shutdown then killed idle workers while they held the
+    task queue's lock, deadlocking the pool's finaliser (seen in 2 of 4 recordings)."""
+    if workers_lock is not None:
+        from toolkit.runlock import hold_shared
+
+        hold_shared(workers_lock)
 
     def watch() -> None:
         while os.getppid() == parent_pid:
@@ -39,7 +48,12 @@ def run_jobs(
     workers: int = 1,
     executor: str = "local",
     ray_address: str | None = None,
+    workers_lock: str | os.PathLike | None = None,
 ) -> None:
+    """Run ``fn(*args)`` for every job and call ``on_done`` with each result (local workers: in the order
+    of ``jobs``; Ray: as they finish).
+
+    ``workers_lock``: the run's :func:`toolkit.runlock.run_lock` path, held shared by every local worker."""
     if not jobs:
         return
     if executor == "ray":
@@ -60,7 +74,12 @@ def run_jobs(
             on_done(fn(*args))
         return
     ctx = mp.get_context("spawn")
-    pool = ctx.Pool(workers, initializer=_exit_with_parent, initargs=(os.getpid(),), maxtasksperchild=1)
+    pool = ctx.Pool(
+        workers,
+        initializer=_exit_with_parent,
+        initargs=(os.getpid(), None if workers_lock is None else str(workers_lock)),
+        maxtasksperchild=1,
+    )
     try:
         pending = [pool.apply_async(fn, args) for args in jobs]
         for res in pending:

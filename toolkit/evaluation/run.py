@@ -30,6 +30,7 @@ from toolkit.io import atomic_write_text, json_text, sha256_file
 from toolkit.parallel import run_jobs
 from toolkit.planning.navigate import group_by_scene
 from toolkit.progress import progress
+from toolkit.runlock import run_lock
 
 
 def trial_seed(seed: int, episode_id: str, trial: int) -> int:
@@ -194,11 +195,15 @@ def eval_job(
 
 def evaluate(cfg: EvalConfig) -> dict:
     """Run (or finish) the evaluation and write results.json, results.md, episodes.csv and figures."""
-    from toolkit.evaluation.report import write_report
-
     digests = check_methods(cfg)
     out = Path(cfg.results_dir) / cfg.name
-    out.mkdir(parents=True, exist_ok=True)
+    with run_lock(out, "eval") as workers_lock:
+        return _evaluate(cfg, digests, out, workers_lock)
+
+
+def _evaluate(cfg: EvalConfig, digests: dict, out: Path, workers_lock: Path) -> dict:
+    from toolkit.evaluation.report import write_report
+
     episodes, scenes = load_split(cfg.dataset, cfg.split)
     by_scene = group_by_scene(episodes)
     if cfg.episodes_per_scene:
@@ -226,7 +231,7 @@ def evaluate(cfg: EvalConfig) -> dict:
             done_now += len(rows)
             bar.advance(task, len(rows))
 
-        run_jobs(eval_job, jobs, on_done, cfg.workers, cfg.executor, cfg.ray_address)
+        run_jobs(eval_job, jobs, on_done, cfg.workers, cfg.executor, cfg.ray_address, workers_lock)
     rows = []
     for m in cfg.methods:
         for scene in by_scene:

@@ -21,6 +21,9 @@ from toolkit.io import atomic_write_bytes, atomic_write_text, json_text, sha256_
 from toolkit.record.frames import COLUMNS, SCHEMA
 
 MANIFEST_FORMAT = "safenav-recording/1"
+# config keys that change how a recording ran, never what it holds: left out so that the same data on
+# another machine (more workers, a Ray cluster) has the same manifest
+HOW_IT_RAN = {"workers", "executor", "ray_address", "episodes_per_job"}
 
 
 def git_commit() -> str:
@@ -50,7 +53,7 @@ def write_manifest(root: Path, cfg, run: dict) -> dict:
         "toolkit_version": __version__,
         "git_commit": git_commit(),
         "seed": cfg.seed,
-        "config": cfg.model_dump(mode="json"),
+        "config": cfg.model_dump(mode="json", exclude=HOW_IT_RAN),
         "episodes": [p.name for p in episode_folders(root)],
         "files": files,
         "run": run,

@@ -28,6 +28,7 @@ from toolkit.parallel import run_jobs
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
+from toolkit.runlock import run_lock
 from toolkit.sim.env import EnvConfig
 
 
@@ -38,6 +39,9 @@ class RecordConfig(StrictModel):
     dataset: str = Field(description="a generated dataset (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1, description="the first N episodes of the split")
+    episodes_per_scene: int | None = Field(
+        None, ge=1, description="the first N episodes of each scene (before max_episodes): every apartment is seen"
+    )
     episode_ids: list[str] | None = Field(None, description="only these episodes of the split (e.g. a DAgger round)")
     output_dir: str = Field(description="the recorded dataset's folder")
     planner: str = Field("oracle", pattern="^(oracle|expert|random|dwa|policy)$", description="the driver")
@@ -117,6 +121,8 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
         if missing:
             raise ConfigError(f"episode_ids {sorted(missing)[:5]} are not in split '{cfg.split}' of {cfg.dataset}")
         episodes = [e for e in episodes if e.episode_id in wanted]
+    if cfg.episodes_per_scene:
+        episodes = [e for eps in group_by_scene(episodes).values() for e in eps[: cfg.episodes_per_scene]]
     episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes
     ep_dir = out / "episodes"
     ep_dir.mkdir(parents=True, exist_ok=True)
@@ -145,6 +151,11 @@ def record(cfg: RecordConfig, out: str | Path | None = None) -> dict:
     if cfg.planner == "policy" and not cfg.checkpoint:
         raise ConfigError("planner 'policy' needs checkpoint: <policy.pt> (train one with: safenav train CONFIG)")
     out = Path(out or cfg.output_dir)
+    with run_lock(out, "record") as workers_lock:
+        return _record(cfg, out, workers_lock)
+
+
+def _record(cfg: RecordConfig, out: Path, workers_lock: Path) -> dict:
     jobs, skipped = _jobs(cfg, out)
     total = sum(len(eps) for _, eps in jobs)
     frames, t0 = 0, time.perf_counter()
@@ -159,7 +170,7 @@ def record(cfg: RecordConfig, out: str | Path | None = None) -> dict:
 
         cfg_json = cfg.model_dump(mode="json")
         args = [(cfg_json, scene, eps, str(out)) for scene, eps in jobs]
-        run_jobs(record_job, args, on_done, cfg.workers, cfg.executor, cfg.ray_address)
+        run_jobs(record_job, args, on_done, cfg.workers, cfg.executor, cfg.ray_address, workers_lock)
     seconds = time.perf_counter() - t0
     from toolkit.record.manifest import write_card, write_manifest
 
