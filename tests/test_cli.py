@@ -43,7 +43,7 @@ def test_generate_is_deterministic_and_resumes(tmp_path):
     (b / "scenes/train_001/scene.json").unlink()
     (b / "scenes/train_000/.scene.json.tmp-x").write_text("partial")
     generate_dataset(cfg, b)
-    (b / "scenes/train_000/.scene.json.tmp-x").unlink()
+    assert not (b / "scenes/train_000/.scene.json.tmp-x").exists()  # the rerun removed it
     assert files(b) == fa
 
 

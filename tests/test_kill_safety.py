@@ -70,6 +70,7 @@ def test_a_killed_owner_frees_the_folder_and_its_temporaries_are_removed(tmp_pat
         assert workers_lock == out / WORKERS_LOCK_NAME
         assert not stray.exists() and keep.read_text() == "a whole file"
         assert f'"pid": {os.getpid()}' in (out / LOCK_NAME).read_text()
+    assert (out / LOCK_NAME).read_text() == ""  # released: emptied, so equal runs leave equal bytes
     with run_lock(out, "generate"):  # released on exit: the same process can take it again
         pass
 
@@ -102,12 +103,6 @@ def test_hold_shared_lets_several_workers_in(tmp_path):
     a, b = hold_shared(path), hold_shared(path)
     os.close(a)
     os.close(b)
-
-
-def test_an_output_folder_under_a_file_is_a_clear_error(tmp_path):
-    (tmp_path / "file").write_text("x")
-    with pytest.raises(ConfigError, match="cannot create the output folder"), run_lock(tmp_path / "file" / "out", "x"):
-        pass
 
 
 GENERATE = """name: kill

@@ -91,10 +91,7 @@ def run_lock(folder: str | os.PathLike, command: str, wait_s: float = WORKERS_WA
     A second run on the same folder gets a :class:`ConfigError` naming the owner; a run after a killed
     one waits for that run's workers, then removes its temporary files."""
     folder = Path(folder)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise ConfigError(f"cannot create the output folder {folder} ({e.strerror}): choose another path") from e
+    folder.mkdir(parents=True, exist_ok=True)  # an OSError here gets the CLI's one-line explanation
     path = folder / LOCK_NAME
     fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     try:
@@ -116,6 +113,9 @@ def run_lock(folder: str | os.PathLike, command: str, wait_s: float = WORKERS_WA
         workers = folder / WORKERS_LOCK_NAME
         _wait_for_workers(workers, wait_s)
         remove_temporaries(folder)
-        yield workers
+        try:
+            yield workers
+        finally:
+            os.ftruncate(fd, 0)  # an empty file: two runs of the same config leave the same bytes
     finally:
         os.close(fd)  # releases the flock; the file stays (removing it would race a run that opened it)
