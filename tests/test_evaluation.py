@@ -256,3 +256,9 @@ def test_an_eval_killed_mid_run_and_rerun_at_once_equals_an_uninterrupted_one(da
     for r in (reference, rerun):
         r["config"].pop("results_dir")
     assert rerun == reference
+
+
+def test_p_values_below_a_thousandth_are_not_printed_as_zero():
+    from toolkit.evaluation.compare import p_text
+
+    assert p_text(0.0001) == "p < 0.001" and p_text(0.004) == "p = 0.004" and p_text(0.5) == "p = 0.500"

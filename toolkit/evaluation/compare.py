@@ -48,9 +48,14 @@ def paired_comparison(rows: list[dict], a: str, b: str) -> dict:
     return out
 
 
+def p_text(p: float) -> str:
+    """A p-value as reports print it: three decimals, and ``p < 0.001`` rather than a misleading 0.000."""
+    return "p < 0.001" if p < 0.0005 else f"p = {p:.3f}"
+
+
 def _verdict(label: str, a: str, b: str, b_minus_a: float, p: float, n: int, higher_better: bool) -> str:
     if p >= ALPHA or b_minus_a == 0:
-        return f"{label}: {a} and {b} not distinguishable at this size (p = {p:.3f}, {n} paired runs)"
+        return f"{label}: {a} and {b} not distinguishable at this size ({p_text(p)}, {n} paired runs)"
     better = b if (b_minus_a > 0) == higher_better else a
     worse = a if better == b else b
-    return f"{label}: {better} better than {worse} (p = {p:.3f}, {n} paired runs)"
+    return f"{label}: {better} better than {worse} ({p_text(p)}, {n} paired runs)"
