@@ -385,3 +385,23 @@ def test_json_outputs_never_hold_nan(tmp_path):
     seq = SequenceWriter(tmp_path / "empty", PinholeCamera(500.0, 500.0, 319.5, 239.5, 640, 480)).close()
     m = run_slam(seq, tmp_path / "out")
     assert m["frames"] == 0 and json.loads((tmp_path / "out" / "metrics.json").read_text())["frames"] == 0
+
+
+@pytest.mark.parametrize(
+    "content, says",
+    [
+        ("", "lists no frames"),
+        ("# only a comment\n", "lists no frames"),
+        ("1.0 rgb/a.png 1.0\n", ":1: malformed line"),
+        ("t0 rgb/a.png 1.0 depth/a.png\n", ":1: malformed line"),
+        (b"\xff\xfe\x00binary", "is not a text file"),
+    ],
+)
+def test_malformed_or_empty_associations_are_one_clear_error(tmp_path, content, says):
+    from toolkit.errors import DataError
+    from toolkit.record.tum import read_sequence
+
+    path = tmp_path / "associations.txt"
+    path.write_bytes(content if isinstance(content, bytes) else content.encode())
+    with pytest.raises(DataError, match=says):
+        read_sequence(tmp_path)

@@ -42,11 +42,28 @@ def read_trajectory(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, 0], np.array([from_tum(r[1:]) for r in data])
 
 
+def _rows(path: Path, fields: int) -> list[tuple[float, list[str]]]:
+    """The data lines of a TUM list file as (timestamp, fields), with a clear error for a malformed one."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise DataError(f"{path} is not a text file ({e.reason} at byte {e.start}): is it a TUM list?") from e
+    rows = []
+    for n, ln in enumerate(text.splitlines(), 1):
+        if not ln.strip() or ln.lstrip().startswith("#"):
+            continue
+        parts = ln.split()
+        try:
+            if len(parts) < fields:
+                raise ValueError(f"{len(parts)} fields, {fields} needed")
+            rows.append((float(parts[0]), parts[1:fields]))
+        except ValueError as e:
+            raise DataError(f"{path}:{n}: malformed line {ln[:60]!r} ({e}); TUM lists read 'timestamp file ...'") from e
+    return rows
+
+
 def _read_list(path: Path) -> list[tuple[float, str]]:
-    return [
-        (float(a), b)
-        for a, b in (ln.split()[:2] for ln in path.read_text().splitlines() if ln.strip() and not ln.startswith("#"))
-    ]
+    return [(t, f[0]) for t, f in _rows(path, 2)]
 
 
 @dataclass
@@ -68,21 +85,21 @@ def read_sequence(folder: str | Path, max_dt: float = 0.02) -> list[TumFrame]:
     folder = Path(folder)
     assoc = folder / "associations.txt"
     if assoc.is_file():
-        frames = []
-        for ln in assoc.read_text().splitlines():
-            if ln.strip() and not ln.startswith("#"):
-                t_rgb, rgb, _t_d, dep = ln.split()[:4]
-                frames.append(TumFrame(float(t_rgb), folder / rgb, folder / dep))
+        frames = [TumFrame(t, folder / rgb, folder / dep) for t, (rgb, _t_d, dep) in _rows(assoc, 4)]
+        if not frames:
+            raise DataError(f"{assoc} lists no frames: an empty or comment-only associations file")
         return frames
     if not (folder / "rgb.txt").is_file() or not (folder / "depth.txt").is_file():
         raise DataError(f"{folder} is not a TUM RGB-D folder (no associations.txt, rgb.txt or depth.txt)")
     depth = _read_list(folder / "depth.txt")
     td = np.array([t for t, _ in depth])
     frames = []
-    for t, rgb in _read_list(folder / "rgb.txt"):
+    for t, rgb in _read_list(folder / "rgb.txt") if depth else []:
         j = int(np.argmin(np.abs(td - t)))
         if abs(td[j] - t) <= max_dt:
             frames.append(TumFrame(t, folder / rgb, folder / depth[j][1]))
+    if not frames:
+        raise DataError(f"{folder}: no rgb.txt frame has a depth.txt frame within {max_dt} s (empty lists?)")
     return frames
 
 
