@@ -237,10 +237,17 @@ def test_failure_breakdown_by_reason_step_mode_and_sparse_views():
     assert "| M | tracking_failure | 3 | 0.60 | 11 |" in failures_markdown({"M": b}, 280)
 
 
+@pytest.fixture(scope="module")
+def reference(dataset, tmp_path_factory):
+    """results.json of an uninterrupted local run of :func:`_cfg` (without its results_dir)."""
+    results = evaluate(_cfg(dataset, tmp_path_factory.mktemp("reference")))
+    results["config"].pop("results_dir")
+    return results
+
+
 @pytest.mark.slow
-def test_an_eval_killed_mid_run_and_rerun_at_once_equals_an_uninterrupted_one(dataset, tmp_path):
+def test_an_eval_killed_mid_run_and_rerun_at_once_equals_an_uninterrupted_one(dataset, reference, tmp_path):
     """SIGKILL to the main process while its two workers run parts; the rerun starts immediately."""
-    reference = evaluate(_cfg(dataset, tmp_path / "reference"))
     cfg = _cfg(dataset, tmp_path / "killed", workers=2)
     path = tmp_path / "eval.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
@@ -254,8 +261,7 @@ def test_an_eval_killed_mid_run_and_rerun_at_once_equals_an_uninterrupted_one(da
     rerun = evaluate(cfg)
     assert json.loads((tmp_path / "killed" / "tiny" / "timing.json").read_text())["episodes_run_now"] < 8
     assert not temporaries(tmp_path / "killed")
-    for r in (reference, rerun):
-        r["config"].pop("results_dir")
+    rerun["config"].pop("results_dir")
     assert rerun == reference
 
 
@@ -276,7 +282,7 @@ def _ray_node(*args: str, block: bool = False):
 
 
 @pytest.mark.slow
-def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(dataset, tmp_path):
+def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(dataset, reference, tmp_path):
     """A head with no CPUs and one worker node on 127.0.0.1; the worker node is killed once the first part
     is in, a second one joins, Ray retries the lost job there: results.json equals a local run's."""
     pytest.importorskip("ray")
@@ -288,7 +294,6 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     address = f"127.0.0.1:{port}"
-    local = evaluate(_cfg(dataset, tmp_path / "local"))
     cfg = _cfg(dataset, tmp_path / "ray", executor="ray", ray_address=address)
     path = tmp_path / "eval.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
@@ -310,7 +315,6 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
                 os.killpg(n.pid, signal.SIGKILL)
         subprocess.run([str(Path(sys.executable).parent / "ray"), "stop", "--force"], capture_output=True, timeout=120)
     result = json.loads((tmp_path / "ray" / "tiny" / "results.json").read_text())
-    for r in (local, result):
-        r["config"].pop("results_dir")
-        r["config"].pop("ray_address", None)
-    assert result == local
+    result["config"].pop("results_dir")
+    result["config"].pop("ray_address")
+    assert result == {**reference, "config": {k: v for k, v in reference["config"].items() if k != "ray_address"}}

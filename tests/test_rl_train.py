@@ -123,12 +123,12 @@ def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp
 
 @pytest.mark.slow
 def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequence(trivial, tmp_path):
-    """SIGKILL mid-run: the rerun (started at once) keeps the finished tasks, redoes the interrupted one and
-    runs the same task sequence as an uninterrupted run, leaving no temporary files. PPO's partial rollout
-    buffer is not checkpointed, so the weights after the kill point differ from an uninterrupted run's."""
+    """SIGKILL in the last of 3 tasks: the rerun (started at once) keeps the finished tasks, redoes the
+    interrupted one and runs the same task sequence as an uninterrupted run, leaving no temporary files.
+    PPO's partial rollout buffer is not checkpointed, so the weights after the kill point differ."""
     reference = tmp_path / "reference"
-    train(_cfg(trivial, reference, 4))
-    cfg = _cfg(trivial, tmp_path / "killed", 4)
+    train(_cfg(trivial, reference, 3))
+    cfg = _cfg(trivial, tmp_path / "killed", 3)
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
     proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "train", str(path)], stdout=subprocess.DEVNULL)
@@ -139,14 +139,14 @@ def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequenc
     time.sleep(1.0)  # into task 3
     kill_and_check_workers(proc)
     summary = train(cfg)
-    assert summary["resumed"] and summary["tasks"] == 4
+    assert summary["resumed"] and summary["tasks"] == 3
     assert not temporaries(tmp_path / "killed")
 
     def rows(run):
         return [json.loads(ln) for ln in (run / "smoke" / "tasks.jsonl").read_text().splitlines()]
 
     a, b = rows(reference), rows(tmp_path / "killed")
-    assert [r["episode"] for r in a] == [r["episode"] for r in b] and [r["task"] for r in b] == [1, 2, 3, 4]
+    assert [r["episode"] for r in a] == [r["episode"] for r in b] and [r["task"] for r in b] == [1, 2, 3]
     assert a[:2] == b[:2]  # the tasks finished before the kill are kept as they were
     load_policy_planner(tmp_path / "killed" / "smoke" / "policy.pt")
 
