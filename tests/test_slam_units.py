@@ -373,6 +373,7 @@ def test_json_outputs_never_hold_nan(tmp_path):
     """Non-finite numbers are written as null: a bare NaN is not JSON."""
     import json
 
+    from toolkit.errors import DataError
     from toolkit.io import json_text
     from toolkit.record.tum import SequenceWriter
     from toolkit.slam.run import run_slam
@@ -382,9 +383,11 @@ def test_json_outputs_never_hold_nan(tmp_path):
         "b": [1.0, None],
         "c": [2],
     }
+    # an empty sequence is refused before anything is written (it used to give exit 0 and a metrics.json of zeros)
     seq = SequenceWriter(tmp_path / "empty", PinholeCamera(500.0, 500.0, 319.5, 239.5, 640, 480)).close()
-    m = run_slam(seq, tmp_path / "out")
-    assert m["frames"] == 0 and json.loads((tmp_path / "out" / "metrics.json").read_text())["frames"] == 0
+    with pytest.raises(DataError, match="lists no frames"):
+        run_slam(seq, tmp_path / "out")
+    assert not (tmp_path / "out" / "metrics.json").exists()
 
 
 @pytest.mark.parametrize(
