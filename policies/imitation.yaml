@@ -1,16 +1,12 @@
-# Behaviour cloning of the three Safe-Nav modes on the Safe expert's labelled demonstrations
-# (safenav record datasets/record-expert.yaml), then DAgger: the learner drives training episodes with
-# the paper's switching while the experts label what it sees, and the modes are cloned again on all of it.
+# DAgger from the behaviour-cloned modes of policies/bc.yaml: in each round the learner drives 20
+# training episodes with the paper's switching while the experts label every frame it visits; the modes
+# are then cloned again on the expert demonstrations plus every round so far.
 # policies/safenav-il.yaml continues from here with the paper's PPO schedule.
 name: imitation
 dataset: data/pointnav-safenav
 split: train
+init_from: runs/bc/policy.pt
 phases:
-  - name: bc
-    kind: imitation
-    act: [normal, collision_avoidance, tracking_failure_avoidance]
-    learn: [normal, collision_avoidance, tracking_failure_avoidance]
-    imitation: {datasets: [data/record-expert], epochs: 8, batch_size: 64, lr: 0.0005}
   - name: dagger
     kind: dagger
     act: [normal, collision_avoidance, tracking_failure_avoidance]

@@ -126,3 +126,40 @@ def test_imitation_errors_name_the_fix(tmp_path, tracked_dataset):
     PolicyPlanner(PolicyConfig.model_validate({**SMALL, "network": {"width": 0.25}})).save(other)
     with pytest.raises(ConfigError, match="policy.network"):
         train(_cfg(tmp_path, tracked_dataset, [phase], init_from=str(other)))
+
+
+def test_driver_targets_are_the_recorded_actions_within_each_modes_action_set(expert_recording):
+    """targets: driver clones the Safe expert itself: a mode's labels are the driver's actions on the frames
+    where the switching picks that mode, and frames where it backs up leave the three-action modes."""
+    from toolkit.record.mode_frames import load_mode_examples
+    from toolkit.record.reader import RecordedDataset
+    from toolkit.rl.modes import MODE_ACTIONS, Mode
+    from toolkit.rl.observations import ObservationConfig
+    from toolkit.sim.robot import Action
+
+    obs = ObservationConfig(size=(48, 64))
+    ex = load_mode_examples([str(expert_recording)], (Mode.NORMAL,), obs, 10.0, 0.0, targets="driver")
+    frames = [ep.frames for ep in RecordedDataset(expert_recording).episodes]
+    expected = [
+        MODE_ACTIONS[Mode.NORMAL].index(Action(int(r["action"])))
+        for f in frames
+        for _, r in f.iterrows()
+        if r["action"] >= 0 and r["expert_mode"] == "normal" and Action(int(r["action"])) in MODE_ACTIONS[Mode.NORMAL]
+    ]
+    assert ex["train"][Mode.NORMAL].labels == expected and expected
+    with pytest.raises(ValueError, match="mode_experts"):
+        TrainConfig.model_validate(
+            {
+                "name": "d",
+                "dataset": "x",
+                "phases": [
+                    {
+                        "name": "dagger",
+                        "kind": "dagger",
+                        "act": ["normal"],
+                        "learn": ["normal"],
+                        "imitation": {"rounds": 1, "targets": "driver"},
+                    }
+                ],
+            }
+        )

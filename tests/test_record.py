@@ -202,3 +202,19 @@ def test_episodes_per_scene_takes_the_first_episodes_of_every_apartment(dataset,
     cfg = prepared(validate_model(_cfg(dataset, tmp_path / "x", episodes_per_scene=1), RecordConfig))
     jobs, done = _jobs(cfg, tmp_path / "x")
     assert done == 0 and [e["episode_id"] for _, eps in jobs for e in eps] == [episodes[0].episode_id]
+
+
+def test_scenes_keeps_only_those_apartments_and_names_an_unknown_one(dataset, tmp_path):
+    from toolkit.episodes.dataset import load_split
+    from toolkit.errors import ConfigError
+    from toolkit.record.recorder import _jobs, prepared
+
+    episodes, scenes = load_split(dataset, "test")
+    scene = sorted(scenes)[0]
+    cfg = prepared(validate_model(_cfg(dataset, tmp_path / "x", scenes=[scene]), RecordConfig))
+    jobs, _ = _jobs(cfg, tmp_path / "x")
+    picked = [e["episode_id"] for _, eps in jobs for e in eps]
+    assert picked == [e.episode_id for e in episodes if e.scene_id == scene] and picked
+    cfg = prepared(validate_model(_cfg(dataset, tmp_path / "y", scenes=["test_999"]), RecordConfig))
+    with pytest.raises(ConfigError, match="test_999.*generate them first"):
+        _jobs(cfg, tmp_path / "y")

@@ -185,3 +185,22 @@ def test_dd_ppo_with_torchrun_updates_in_lockstep_and_stops_together(trivial, tm
     summary = json.loads((tmp_path / "e2e" / "summary.json").read_text())
     assert summary["processes"] == 2 and summary["updates"]["end_to_end"] >= 1
     assert set(load_policy_planner(tmp_path / "e2e" / "policy.pt").networks) == {Mode.END_TO_END}
+
+
+@pytest.mark.slow
+def test_rounds_on_two_worker_processes_match_one_process(trivial, tmp_path):
+    """envs=2: tasks run in rounds of two with the same weights; on 2 workers or in-process the tasks,
+    their sampled actions (seeded per task) and the PPO updates between rounds are the same."""
+    runs = {}
+    for workers in (1, 2):
+        cfg = _cfg(trivial, tmp_path / f"w{workers}", 4, envs=2, workers=workers)
+        summary = train(cfg)
+        rows = [json.loads(ln) for ln in (tmp_path / f"w{workers}" / "smoke" / "tasks.jsonl").read_text().splitlines()]
+        runs[workers] = (summary, rows, load_policy_planner(tmp_path / f"w{workers}" / "smoke" / "policy.pt"))
+    (s1, r1, p1), (s2, r2, p2) = runs[1], runs[2]
+    assert [r["task"] for r in r1] == [1, 2, 3, 4]
+    strip = [{k: v for k, v in r.items() if k != "seconds"} for r in r1]
+    assert strip == [{k: v for k, v in r.items() if k != "seconds"} for r in r2]
+    assert s1["updates"] == s2["updates"] and s1["updates"]["normal"] >= 1
+    for key, t in p1.networks[Mode.NORMAL].state_dict().items():
+        assert torch.allclose(t, p2.networks[Mode.NORMAL].state_dict()[key], atol=1e-5), key

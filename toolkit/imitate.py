@@ -86,6 +86,7 @@ class Imitator:
             ic.val_fraction,
             ic.seed,
             ic.max_frames,
+            targets=ic.targets,
         )
         rows = []
         for mode in phase.learn:
@@ -190,15 +191,16 @@ def train(cfg: TrainConfig) -> dict:
     out = Path(cfg.runs_dir) / cfg.name
     if int(os.environ.get("RANK", 0)) != 0:  # DD-PPO: rank 0 owns the run folder
         return _train(cfg, out, first_ppo, len(kinds))
-    with run_lock(out, "train"):
-        return _train(cfg, out, first_ppo, len(kinds))
+    with run_lock(out, "train") as workers_lock:
+        return _train(cfg, out, first_ppo, len(kinds), str(workers_lock))
 
 
-def _train(cfg: TrainConfig, out: Path, first_ppo: int, n_phases: int) -> dict:
+def _train(cfg: TrainConfig, out: Path, first_ppo: int, n_phases: int, workers_lock: str | None = None) -> dict:
     summary: dict = {}
     if first_ppo > 0:
         summary.update(Imitator(cfg, cfg.phases[:first_ppo]).run())
     if first_ppo < n_phases:
         init = str(out / "imitation.pt") if first_ppo > 0 else cfg.init_from
-        summary.update(Trainer(cfg.model_copy(update={"phases": cfg.phases[first_ppo:], "init_from": init})).run())
+        ppo_cfg = cfg.model_copy(update={"phases": cfg.phases[first_ppo:], "init_from": init})
+        summary.update(Trainer(ppo_cfg, workers_lock).run())
     return summary

@@ -20,7 +20,7 @@ from toolkit.errors import ConfigError
 PARENT_POLL_S = 0.5
 
 
-def _exit_with_parent(parent_pid: int, workers_lock: str | None = None) -> None:
+def exit_with_parent(parent_pid: int, workers_lock: str | None = None) -> None:
     """Pool-worker initialiser: exit as soon as the parent is gone (killed by SIGKILL or the OOM killer, a
     dead terminal), instead of finishing the job and publishing results nobody collects; hold the run's
     workers lock (:mod:`toolkit.runlock`) so that a rerun waits until this process is gone.
@@ -76,7 +76,7 @@ def run_jobs(
     ctx = mp.get_context("spawn")
     pool = ctx.Pool(
         workers,
-        initializer=_exit_with_parent,
+        initializer=exit_with_parent,
         initargs=(os.getpid(), None if workers_lock is None else str(workers_lock)),
         maxtasksperchild=1,
     )

@@ -14,7 +14,7 @@ from toolkit.sim.env import EnvConfig
 
 class MethodConfig(StrictModel):
     name: SafeLabel = Field(description="the row label, e.g. Safe-Nav (also a folder name of its parts)")
-    planner: str = Field(pattern="^(dwa|oracle|expert|random|policy)$")
+    planner: str = Field(pattern="^(dwa|oracle|expert|labels|random|policy)$")
     checkpoint: str | None = Field(None, description="planner policy: policy.pt")
     train_config: str | None = Field(None, description="the training config that makes the checkpoint (for errors)")
     deterministic: bool = Field(False, description="policies: most likely action instead of sampling")

@@ -23,7 +23,7 @@ from toolkit.metrics.navigation import bootstrap_mean_interval, wilson_interval
 from toolkit.rl.modes import SwitchConfig
 
 TH_POINTS = SwitchConfig().th_points  # the paper's Th_points: what counts as a sparse view in the failure table
-PRIVILEGED_PLANNERS = ("oracle", "expert")  # planners that read ground truth: upper bounds
+PRIVILEGED_PLANNERS = ("oracle", "expert", "labels")  # planners that read ground truth: upper bounds
 
 MODE_COLORS = {  # BGR-free matplotlib colours, as in the paper's Figs. 9-13
     "normal": "tab:blue",

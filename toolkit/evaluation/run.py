@@ -52,7 +52,7 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
 
     digests = {}
     for m in cfg.methods:
-        if m.planner == "expert":
+        if m.planner in ("expert", "labels"):  # both read the scenes' trackability maps
             digests[m.name] = _trackability_digest(cfg)
         if m.planner != "policy":
             continue

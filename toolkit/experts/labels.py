@@ -18,11 +18,13 @@ from toolkit.experts.field import CostField, FieldConfig
 from toolkit.experts.modes import ModeExperts
 from toolkit.experts.safe import SafeExpertConfig, load_scene_trackability
 from toolkit.geometry import se2_to_matrix
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.loop import StepRecord
 from toolkit.rl.modes import Mode, ModeSwitch
 from toolkit.rl.rewards import depth_stats
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import Pose2D
+from toolkit.sim.robot import Action
 
 LABEL_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)
 WINDOW_M = 1.5  # half-side of the map window for the path to the held waypoint (0.6 m away)
@@ -73,10 +75,15 @@ class ExpertLabeler:
         """The label columns of one frame (see :data:`toolkit.record.frames.LABEL_COLUMNS`)."""
         T = np.asarray(rec.info["T_world_base"], float).reshape(4, 4)
         pose = Pose2D(float(T[0, 3]), float(T[1, 3]), math.atan2(T[1, 0], T[0, 0]))
-        d_min, _ = depth_stats(rec.obs["depth"], self.cfg.far)
-        wp = rec.waypoint
+        return self.label(pose, rec.obs["depth"], rec.perception.n_features, rec.waypoint)
+
+    def label(self, pose: Pose2D, depth: np.ndarray, n_features: int, wp) -> dict:
+        """The label columns at a ground-truth pose, given the frame's depth, feature count and held
+        waypoint (map frame; None on the last frame). Call once per frame, in order (the switching's
+        persistence)."""
+        d_min, _ = depth_stats(depth, self.cfg.far)
         is_goal = wp.is_goal if wp is not None else True
-        mode = self.switch.update(d_min, rec.perception.n_features, is_goal)
+        mode = self.switch.update(d_min, n_features, is_goal)
         normal_field = self._waypoint_field(wp.xy, pose) if wp is not None else self.goal_field
         return {
             "expert_mode": mode.value,
@@ -85,3 +92,43 @@ class ExpertLabeler:
             "expert_tracking_failure_avoidance": int(self.experts.tracking_failure_avoidance(pose, self.goal_field)),
             "trackability_predicted": float(self.tmap.at(pose.x, pose.y, pose.yaw)),
         }
+
+
+class LabelDriver(LocalPlanner):
+    """``planner: labels``: drives by the expert labels themselves, the action of the mode the paper's
+    switching picks at each frame, with the learned policies' waypoint holding (k steps or D_wp).
+
+    The driver the learned modes imitate exactly: its frames have the inputs a Safe-Nav policy sees (a
+    waypoint held for up to k = 15 steps, so o_dis runs from 0.6 m down to D_wp) and its actions are the
+    labels, so behaviour cloning on its recordings has no driver / label mismatch. The Safe expert
+    (``planner: expert``) plans view-aware routes of its own and replans every step; its frames are
+    labelled the same way but visit states a waypoint-following learner does not."""
+
+    def __init__(self, env, dataset_dir, cfg: SafeExpertConfig | None = None, hold: int = 15, radius: float = 0.2):
+        self.env = env
+        self.labeler = ExpertLabeler(env, dataset_dir, cfg)
+        self.waypoint_hold, self.waypoint_radius = hold, radius
+        self._started = False
+        self.last_mode: str = ""
+        self._mode_steps: dict[str, int] = {}
+
+    def reset(self) -> None:
+        self._started = False
+        self.last_mode = ""
+        self._mode_steps = {m.value: 0 for m in LABEL_MODES}
+
+    def act(self, inp: LocalPlannerInput) -> Action:
+        if not self._started:  # the loop resets the env before the planner: the episode is known now
+            self.labeler.start()
+            self._started = True
+        p = self.env.unwrapped.pose
+        labels = self.labeler.label(Pose2D(p.x, p.y, p.yaw), inp.obs["depth"], inp.perception.n_features, inp.waypoint)
+        self.last_mode = labels["expert_mode"]
+        self._mode_steps[self.last_mode] += 1
+        return Action(labels[f"expert_{self.last_mode}"])
+
+    def step_info(self) -> dict:
+        return {"mode": self.last_mode}
+
+    def stats(self) -> dict:
+        return {"mode_steps": dict(self._mode_steps)}

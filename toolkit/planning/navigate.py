@@ -41,7 +41,7 @@ class NavigateConfig(StrictModel):
     dataset: str = Field(description="a generated dataset folder (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1)
-    planner: str = Field("dwa", pattern="^(dwa|oracle|expert|random|policy)$")
+    planner: str = Field("dwa", pattern="^(dwa|oracle|expert|labels|random|policy)$")
     checkpoint: str | None = Field(None, description="planner 'policy': a checkpoint of safenav train")
     deterministic: bool = Field(True, description="planner 'policy': take the most likely action")
     seed: int = Field(0, description="planner 'policy' with deterministic: false: action sampling seed")
@@ -70,6 +70,14 @@ def make_planner(cfg, env) -> LocalPlanner:
         from toolkit.experts.safe import SafeExpertConfig, SafeExpertPlanner
 
         return SafeExpertPlanner(env, cfg.dataset, SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {}))
+    if cfg.planner == "labels":
+        from toolkit.experts.labels import LabelDriver
+        from toolkit.experts.safe import SafeExpertConfig
+        from toolkit.rl.planner import PolicyConfig
+
+        learner = PolicyConfig()  # the waypoint holding of the learned modes (k, D_wp)
+        expert = SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {})
+        return LabelDriver(env, cfg.dataset, expert, learner.k, learner.rewards.d_wp)
     from toolkit.rl.planner import load_policy_planner
 
     if cfg.checkpoint is None:

@@ -38,9 +38,10 @@ class ModeExamples:
     def add(self, x: dict[str, np.ndarray], label: int) -> None:
         for k, v in x.items():
             dtype, scale = _COMPACT.get(k, (np.float32, 1.0))
-            self.inputs.setdefault(k, []).append(
-                (v * scale).round().astype(dtype) if dtype == np.uint8 else v.astype(dtype)
-            )
+            a = (v * scale).round().astype(dtype) if dtype == np.uint8 else v.astype(dtype)
+            # C order: a transposed view (RGB is HWC -> CHW) would stack into strided batches, and this
+            # torch CPU build's convolution backward crashes on those (segfault, "double free")
+            self.inputs.setdefault(k, []).append(np.ascontiguousarray(a))
         self.labels.append(label)
 
     def __len__(self) -> int:
@@ -53,7 +54,7 @@ class ModeExamples:
             idx = order[k : k + batch_size]
             batch = {}
             for name, arrs in self.inputs.items():
-                a = np.stack([arrs[i] for i in idx]).astype(np.float32)
+                a = np.ascontiguousarray(np.stack([arrs[i] for i in idx]), dtype=np.float32)
                 batch[name] = torch.from_numpy(a / _COMPACT.get(name, (None, 1.0))[1])
             yield batch, torch.tensor([self.labels[i] for i in idx], dtype=torch.long)
 
@@ -80,8 +81,15 @@ def load_mode_examples(
     seed: int = 0,
     max_frames: int | None = None,
     orb: ORBConfig | None = None,
+    targets: str = "mode_experts",
 ) -> dict[str, dict[Mode, ModeExamples]]:
-    """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets."""
+    """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets.
+
+    ``targets``: ``mode_experts`` — each mode's expert action (``expert_<mode>``); ``driver`` — the action
+    the recording's driver took, where it is one of the mode's actions (frames where it is not are left
+    out): with the Safe expert driving, its view-aware route, split by the mode the switching picks."""
+    if targets not in ("mode_experts", "driver"):
+        raise ValueError(f"targets must be 'mode_experts' or 'driver', got {targets!r}")
     o = orb or ORBConfig()
     extractor = ORBExtractor.from_config(o)
     episodes = []
@@ -104,7 +112,7 @@ def load_mode_examples(
             mode = Mode(row["expert_mode"])
             if mode not in modes:
                 continue
-            label = int(row[f"expert_{mode.value}"])
+            label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
             if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
                 continue
             ex = out[split][mode]

@@ -43,8 +43,9 @@ class RecordConfig(StrictModel):
         None, ge=1, description="the first N episodes of each scene (before max_episodes): every apartment is seen"
     )
     episode_ids: list[str] | None = Field(None, description="only these episodes of the split (e.g. a DAgger round)")
+    scenes: list[str] | None = Field(None, description="only the episodes of these apartments of the split")
     output_dir: str = Field(description="the recorded dataset's folder")
-    planner: str = Field("oracle", pattern="^(oracle|expert|random|dwa|policy)$", description="the driver")
+    planner: str = Field("oracle", pattern="^(oracle|expert|labels|random|dwa|policy)$", description="the driver")
     labels: str = Field(
         "none",
         pattern="^(none|expert)$",
@@ -121,6 +122,14 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
         if missing:
             raise ConfigError(f"episode_ids {sorted(missing)[:5]} are not in split '{cfg.split}' of {cfg.dataset}")
         episodes = [e for e in episodes if e.episode_id in wanted]
+    if cfg.scenes is not None:
+        unknown = sorted(set(cfg.scenes) - set(scenes))
+        if unknown:
+            raise ConfigError(
+                f"scenes {unknown[:5]} are not in split '{cfg.split}' of {cfg.dataset} "
+                f"(it has {sorted(scenes)[:3]}...); generate them first (safenav generate) or fix 'scenes'"
+            )
+        episodes = [e for e in episodes if e.scene_id in set(cfg.scenes)]
     if cfg.episodes_per_scene:
         episodes = [e for eps in group_by_scene(episodes).values() for e in eps[: cfg.episodes_per_scene]]
     episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes

@@ -25,6 +25,12 @@ class ImitationConfig(StrictModel):
     weight_decay: float = Field(1e-4, ge=0)
     val_fraction: float = Field(0.15, ge=0, lt=1, description="share of episodes held out for validation")
     max_frames: int | None = Field(None, ge=1, description="at most this many frames per mode (the first)")
+    targets: str = Field(
+        "mode_experts",
+        pattern="^(mode_experts|driver)$",
+        description="what each mode learns: mode_experts, its expert's action (the normal mode follows the held "
+        "waypoint); driver, the recording driver's action where it is one of the mode's (the Safe expert's route)",
+    )
     seed: int = 0
     # DAgger
     rounds: int = Field(0, ge=0, le=50, description="dagger: rounds of learner-driven, expert-labelled recording")

@@ -48,7 +48,9 @@ def mode_inputs(
     h, w = cfg.size
     out: dict[str, np.ndarray] = {}
     if "rgb" in spatial:
-        out["rgb"] = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA).transpose(2, 0, 1).astype(np.float32) / 255
+        chw = cv2.resize(rgb, (w, h), interpolation=cv2.INTER_AREA).transpose(2, 0, 1)
+        # C order (a transposed view stacks into strided batches, on which convolution backward crashed)
+        out["rgb"] = np.ascontiguousarray(chw, dtype=np.float32) / 255
     if "depth" in spatial:
         d = cv2.resize(depth, (w, h), interpolation=cv2.INTER_NEAREST)
         out["depth"] = (np.clip(d, 0, far) / far)[None].astype(np.float32)
@@ -63,4 +65,4 @@ def mode_inputs(
 
 def batch(items: list[dict[str, np.ndarray]]) -> dict[str, torch.Tensor]:
     """Stack per-frame inputs into tensors with a leading batch dimension."""
-    return {k: torch.from_numpy(np.stack([it[k] for it in items])) for k in items[0]}
+    return {k: torch.from_numpy(np.ascontiguousarray(np.stack([it[k] for it in items]))) for k in items[0]}

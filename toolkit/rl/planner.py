@@ -1,9 +1,10 @@
 """The PPO mode policies behind the local-planner interface, for evaluation and for training.
 
 :class:`PolicyPlanner` switches mode every step (``ModeSwitch``), builds that mode's inputs, and acts
-with its network. With ``learners`` it also trains: each step's inputs, action, log-probability and
-value go into the buffer of the mode that acted, its reward (the mode's own equations) is computed
-from the next frame in :meth:`feedback`, and a mode's PPO update runs when its buffer is full.
+with its network. With ``collect`` it also gathers rollouts for training: each step's inputs, action,
+log-probability and value go into the buffer of the mode that acted, and its reward (the mode's own
+equations) is computed from the next frame in :meth:`feedback`. It never learns: the trainer
+(:mod:`toolkit.rl.train`) runs the PPO updates on the buffers between tasks.
 
 Checkpoints (``policy.pt``) are plain dicts of tensors and builtins, loaded with ``weights_only=True``:
 ``{"format", "config" (PolicyConfig as JSON types), "networks" {mode: state_dict}, "meta"}``.
@@ -12,7 +13,6 @@ Checkpoints (``policy.pt``) are plain dicts of tensors and builtins, loaded with
 from __future__ import annotations
 
 import io
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,7 +29,7 @@ from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode, ModeSwitch, SwitchConfig
 from toolkit.rl.networks import ModeNetwork, NetworkConfig
 from toolkit.rl.observations import ObservationConfig, batch, mode_inputs
-from toolkit.rl.ppo import PPOLearner, RolloutBuffer
+from toolkit.rl.ppo import RolloutBuffer
 from toolkit.rl.rewards import (
     RewardConfig,
     Signals,
@@ -77,8 +77,7 @@ class PolicyPlanner(LocalPlanner):
         networks: dict[Mode, ModeNetwork] | None = None,
         deterministic: bool = True,
         seed: int = 0,
-        learners: dict[Mode, PPOLearner] | None = None,
-        on_update: Callable[[Mode, dict], None] | None = None,
+        collect: tuple[Mode, ...] = (),
     ):
         self.cfg = cfg
         self.networks = networks or {m: ModeNetwork(m, cfg.network) for m in cfg.modes}
@@ -87,10 +86,7 @@ class PolicyPlanner(LocalPlanner):
             raise DataError(f"the policy has no network for mode(s) {missing}")
         self.deterministic = deterministic
         self.generator = torch.Generator().manual_seed(seed)
-        self.learners = learners or {}
-        self.buffers = {m: RolloutBuffer() for m in self.learners}
-        self.on_update = on_update
-        self.frozen = False  # True: keep acting (and sampling), never update again
+        self.buffers = {m: RolloutBuffer() for m in collect}
         self.end_to_end = Mode.END_TO_END in cfg.modes
         self.waypoint_hold = 10**9 if self.end_to_end else cfg.k
         self.waypoint_radius = 0.0 if self.end_to_end else cfg.rewards.d_wp
@@ -121,10 +117,9 @@ class PolicyPlanner(LocalPlanner):
             "reward_terms": dict(self.last_terms),
         }
 
-    def set_learners(self, learners: dict[Mode, PPOLearner], modes: tuple[Mode, ...]) -> None:
-        """Change which modes act and which learn (the phases of the training schedule)."""
-        self.learners = learners
-        self.buffers = {m: self.buffers.get(m, RolloutBuffer()) for m in learners}
+    def set_modes(self, modes: tuple[Mode, ...], collect: tuple[Mode, ...]) -> None:
+        """Change which modes act and whose steps are collected (the phases of the training schedule)."""
+        self.buffers = {m: self.buffers.get(m, RolloutBuffer()) for m in collect}
         self.switch = ModeSwitch(self.cfg.switch, modes)
         self.cfg = self.cfg.model_copy(update={"modes": modes})
         self.reset()
@@ -154,11 +149,6 @@ class PolicyPlanner(LocalPlanner):
         if prev is not None and prev.mode != mode and prev.mode in self.buffers:
             self.buffers[prev.mode].cut_last(self._value(prev.mode, self._inputs(prev.mode, inp.obs, p, target)))
         buf = self.buffers.get(mode)
-        full = buf is not None and len(buf) >= self.learners[mode].cfg.rollout_steps and not buf.open
-        if full and not self.frozen:
-            stats = self.learners[mode].update_from_buffer(buf, self._value(mode, x))
-            if self.on_update is not None:
-                self.on_update(mode, stats)
         net = self.networks[mode]
         net.eval()
         with torch.no_grad():
@@ -298,7 +288,7 @@ def compact_checkpoint(src: str | Path, dst: str | Path) -> Path:
     return atomic_write_bytes(Path(dst), buf.getvalue())
 
 
-RUN_FILES = ("config.yaml", "tasks.jsonl", "updates.jsonl", "summary.json", "curves.png")
+RUN_FILES = ("config.yaml", "tasks.jsonl", "updates.jsonl", "summary.json", "curves.png", "imitation.jsonl")
 
 
 def export_run(run_dir: str | Path, out_dir: str | Path) -> Path:

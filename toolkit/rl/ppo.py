@@ -156,6 +156,13 @@ class RolloutBuffer:
         if self.rewards and not self.terminal[-1] and not self.cut[-1]:
             self.cut[-1], self.boot[-1] = True, float(boot)
 
+    def extend(self, other: RolloutBuffer) -> None:
+        """Append another buffer's closed steps (its trajectories must end terminal or cut)."""
+        if other.open or (other.rewards and not (other.terminal[-1] or other.cut[-1])):
+            raise ValueError("a buffer is appended only when its last step is closed and ends its trajectory")
+        for name, values in self.__dict__.items():
+            values.extend(getattr(other, name))
+
     def clear(self) -> None:
         for v in self.__dict__.values():
             v.clear()

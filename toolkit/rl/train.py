@@ -6,13 +6,19 @@ others frozen). The paper's schedule is ``policies/normal.yaml`` (500 tasks, nor
 that checkpoint ``policies/safenav.yaml`` (1000 tasks: normal frozen, the two other modes learn) or
 ``policies/baseline.yaml`` (1000 more tasks of the normal mode alone).
 
-Each task runs the navigation loop (:func:`toolkit.planning.loop.run_episode`) with a learning
-:class:`PolicyPlanner`. Everything goes to ``runs/<name>/``: ``config.yaml``, ``tasks.jsonl`` (one row
-per task), ``updates.jsonl``, TensorBoard logs in ``tb/``, ``curves.png`` (success / collision /
-tracking-failure rate against tasks, the paper's Fig. 8), ``checkpoints/task_<n>.pt`` every
-``checkpoint_every`` tasks, ``last.pt`` (resume point) and ``policy.pt`` (the policy for evaluation).
-Restarted, a run resumes from ``last.pt``: the same task sequence continues; the partial rollout of
-the interrupted tasks is discarded (on-policy data of an older policy).
+Each task runs the navigation loop (:func:`toolkit.planning.loop.run_episode`) with a
+:class:`PolicyPlanner` that only acts and collects each learning mode's steps; after the task, every
+learning mode whose buffer holds ``ppo.rollout_steps`` steps or more gets one PPO update on all of them
+(CleanRL's collect-then-update; a rollout ends at a task boundary, so every step in it has its reward and
+its ending, and the episode loop knows nothing of learning). Tasks run in rounds of ``envs`` with the
+same weights, on ``workers`` processes (:mod:`toolkit.rl.rollouts`); the updates come between rounds.
+
+Everything goes to ``runs/<name>/``: ``config.yaml``, ``tasks.jsonl`` (one row per task),
+``updates.jsonl``, TensorBoard logs in ``tb/``, ``curves.png`` (success / collision / tracking-failure
+rate against tasks, the paper's Fig. 8), ``checkpoints/task_<n>.pt`` every ``checkpoint_every`` tasks,
+``last.pt`` (resume point, after every round) and ``policy.pt`` (the policy for evaluation). Restarted,
+a run resumes from ``last.pt``: the same task sequence continues, each task sampling from its own seed;
+the steps collected since the last update are discarded (on-policy data of an older policy).
 """
 
 from __future__ import annotations
@@ -29,20 +35,17 @@ import yaml
 from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
-from toolkit.episodes.dataset import load_split
 from toolkit.errors import ConfigError, DataError
 from toolkit.io import atomic_write_bytes, atomic_write_text, json_text
-from toolkit.planning.loop import run_episode
-from toolkit.planning.navigate import group_by_scene
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
 from toolkit.rl.imitation import ImitationConfig
 from toolkit.rl.modes import Mode
 from toolkit.rl.networks import ModeNetwork
-from toolkit.rl.planner import PolicyConfig, PolicyPlanner, networks_from_checkpoint, read_checkpoint
-from toolkit.rl.ppo import PPOConfig, PPOLearner
-from toolkit.scenes.spec import SceneSpec
-from toolkit.sim.env import EnvConfig, make_env
+from toolkit.rl.planner import PolicyConfig, networks_from_checkpoint, read_checkpoint
+from toolkit.rl.ppo import PPOConfig, PPOLearner, RolloutBuffer
+from toolkit.rl.rollouts import RolloutWorkers, TaskRunner, TaskSource, TaskSpec, merge_buffers
+from toolkit.sim.env import EnvConfig
 
 TRAIN_FORMAT = "safenav-train/1"
 
@@ -66,6 +69,11 @@ class PhaseConfig(StrictModel):
             raise ValueError(f"phase '{self.name}' (ppo) needs tasks >= 1")
         if self.kind == "dagger" and self.imitation.rounds < 1:
             raise ValueError(f"phase '{self.name}' (dagger) needs imitation.rounds >= 1")
+        if self.kind == "dagger" and self.imitation.targets == "driver":
+            raise ValueError(
+                f"phase '{self.name}' (dagger): the learner drives its rounds, so its own actions are no targets; "
+                "use imitation.targets: mode_experts"
+            )
         if self.kind == "imitation" and not self.imitation.datasets:
             raise ValueError(
                 f"phase '{self.name}' (imitation) needs imitation.datasets: recorded datasets with expert labels "
@@ -88,6 +96,10 @@ class TrainConfig(StrictModel):
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
     tasks_per_scene: int = Field(10, ge=1, description="tasks run in one scene before drawing another")
+    envs: int = Field(
+        1, ge=1, le=64, description="tasks of a round, run with the same weights (updates come between rounds)"
+    )
+    workers: int = Field(1, ge=1, le=64, description="processes that run a round's tasks (results do not depend on it)")
     checkpoint_every: int = Field(50, ge=1, description="tasks between checkpoints")
     torch_threads: int = Field(2, ge=1)
 
@@ -151,18 +163,10 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
 class Trainer:
     """One training run; :meth:`run` trains until every phase is done (resuming if a run exists)."""
 
-    def __init__(self, cfg: TrainConfig):
-        self.cfg = cfg
+    def __init__(self, cfg: TrainConfig, workers_lock: str | None = None):
+        self.cfg, self.workers_lock = cfg, workers_lock
         self.out = Path(cfg.runs_dir) / cfg.name
-        self.episodes, self.scenes = load_split(cfg.dataset, cfg.split)
-        if cfg.max_geodesic is not None:
-            self.episodes = [e for e in self.episodes if e.info.geodesic_distance <= cfg.max_geodesic]
-        if not self.episodes:
-            raise ConfigError(
-                f"no '{cfg.split}' episodes of {cfg.dataset} are within max_geodesic {cfg.max_geodesic} m"
-            )
-        self.by_scene = group_by_scene(self.episodes)
-        self.env_cfg = cfg.env.model_copy(update={"action_mode": "discrete"})
+        self.source = TaskSource(cfg.dataset, cfg.split, cfg.max_geodesic, cfg.env)
         self.rank = int(os.environ.get("RANK", 0))
         self.world = int(os.environ.get("WORLD_SIZE", 1))
         torch.set_num_threads(cfg.torch_threads)
@@ -170,14 +174,13 @@ class Trainer:
         self.policy_cfg, nets = initial_networks(cfg)
         learned = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.learn))
         self.learners = {m: PPOLearner(nets[m], cfg.ppo, seed=cfg.seed + self.rank) for m in learned}
-        self.planner = PolicyPlanner(
-            self.policy_cfg, nets, deterministic=False, seed=cfg.seed + self.rank, on_update=self._on_update
-        )
+        self.runner = TaskRunner(self.source, self.policy_cfg, nets, cfg.stack)
+        self.planner = self.runner.planner
+        self.buffers: dict[Mode, RolloutBuffer] = {}  # each learning mode's steps since its last update
         self.task = 0
         self.stopped = False  # DD-PPO: every process has finished its share of the tasks
         self._setup_distributed(learned)
         self._writer = None
-        self._envs: dict[str, object] = {}
 
     # ---- DD-PPO --------------------------------------------------------------------------------------
     @property
@@ -216,8 +219,7 @@ class Trainer:
         flag = torch.tensor([1 if self.task >= self.share else 0])
         dist.all_reduce(flag, op=dist.ReduceOp.MIN)
         if flag.item() == 1:
-            self.stopped = True
-            self.planner.frozen = True  # no more updates: they would wait for processes that stopped
+            self.stopped = True  # no more updates: they would wait for processes that stopped
 
     # ---- bookkeeping -----------------------------------------------------------------------------
     @property
@@ -232,28 +234,56 @@ class Trainer:
             start += p.tasks
         return self.cfg.phases[-1], start - self.cfg.phases[-1].tasks
 
-    def task_episode(self, task: int):
-        """The (scene, episode) of a task: blocks of ``tasks_per_scene`` tasks share a scene; all drawn
-        from the run seed and the block index, so a resumed run continues the same sequence."""
-        block = task // self.cfg.tasks_per_scene
-        rng = np.random.default_rng([self.cfg.seed, self.rank, block])
-        scene_ids = sorted(self.by_scene)
-        scene = scene_ids[int(rng.integers(len(scene_ids)))]
-        eps = self.by_scene[scene]
-        order = rng.permutation(len(eps))
-        return scene, int(order[(task % self.cfg.tasks_per_scene) % len(eps)])
+    def task_episode(self, task: int) -> tuple[str, int]:
+        """The (scene, episode index) of a task (:meth:`TaskSource.task_episode`)."""
+        return self.source.task_episode(task, self.cfg.seed, self.rank, self.cfg.tasks_per_scene)
 
-    def env_for(self, scene: str):
-        if scene not in self._envs:
-            if len(self._envs) >= 4:  # keep at most four scenes' renderers open: close the oldest
-                self._envs.pop(next(iter(self._envs))).close()
-            self._envs[scene] = make_env(SceneSpec.load(self.scenes[scene]), self.by_scene[scene], config=self.env_cfg)
-        return self._envs[scene]
+    def round_specs(self) -> list[TaskSpec]:
+        """The tasks of the round that starts at ``self.task``: up to ``envs`` tasks, none past this process's
+        share (DD-PPO: a process that has finished its share runs single tasks until all agree to stop) and
+        none past the end of the current phase."""
+        ph, start = self.phase_at(self.task)
+        end = start + ph.tasks
+        n = min(self.cfg.envs, max(1, min(self.share, end) - self.task))
+        specs = []
+        for task in range(self.task, self.task + n):
+            scene, index = self.task_episode(task)
+            seed = [self.cfg.seed, self.rank, task]
+            specs.append(TaskSpec(task, scene, index, ph.act, ph.learn, seed))
+        return specs
 
-    def _on_update(self, mode: Mode, stats: dict) -> None:
+    def _log_task(self, ph: PhaseConfig, start: int, outcome) -> None:
+        row = {
+            "task": self.task,
+            "phase": ph.name,
+            "phase_start": start,
+            "episode": outcome.episode_id,
+            "outcome": outcome.outcome,
+            "steps": outcome.steps,
+            **outcome.extra,
+        }
+        if self.rank == 0:
+            with open(self.out / "tasks.jsonl", "a") as f:
+                f.write(json_text(row) + "\n")
+        if self.writer is not None:
+            for k in ("success", "collision", "tracking_failure"):
+                self.writer.add_scalar(f"tasks/{k}", float(outcome.outcome == k), self.task)
+            self.writer.add_scalar("tasks/steps", outcome.steps, self.task)
+
+    def update(self, phase: PhaseConfig) -> None:
+        """PPO updates of the phase's learning modes whose buffers hold a rollout (between tasks, so every
+        step in them is closed: its reward and how it ended are known)."""
+        for mode in phase.learn:
+            buf = self.buffers[mode]
+            if self.stopped or len(buf) < self.cfg.ppo.rollout_steps:
+                continue
+            stats = self.learners[mode].update_from_buffer(buf, 0.0)
+            if self.distributed:
+                self._agree_to_stop()
+            self._log_update(mode, stats)
+
+    def _log_update(self, mode: Mode, stats: dict) -> None:
         row = {"task": self.task, "mode": mode.value, **{k: round(v, 5) for k, v in stats.items()}}
-        if self.distributed:
-            self._agree_to_stop()
         if self.rank == 0:
             with open(self.out / "updates.jsonl", "a") as f:
                 f.write(json_text(row) + "\n")
@@ -278,7 +308,6 @@ class Trainer:
             "optimizers": {m.value: lr.optimizer.state_dict() for m, lr in self.learners.items()},
             "updates": {m.value: lr.updates for m, lr in self.learners.items()},
             "torch_rng": torch.get_rng_state(),
-            "sample_rng": self.planner.generator.get_state(),
         }
 
     def _meta(self) -> dict:
@@ -290,13 +319,15 @@ class Trainer:
             "seed": self.cfg.seed,
         }
 
-    def save(self) -> None:
-        """``last.pt`` after every task; every ``checkpoint_every`` tasks (and at the end) also a numbered
-        checkpoint, ``policy.pt`` and the learning curves."""
+    def save(self, before: int) -> None:
+        """``last.pt`` after every round (``before``: the task count at its start); each time the task count
+        passes a multiple of ``checkpoint_every`` (and at the end) also a numbered checkpoint, ``policy.pt``
+        and the learning curves."""
         buf = io.BytesIO()
         torch.save(self._state(), buf)
         atomic_write_bytes(self.out / "last.pt", buf.getvalue())
-        if self.task % self.cfg.checkpoint_every == 0 or self.task == self.total_tasks:
+        every = self.cfg.checkpoint_every
+        if self.task // every > before // every or self.task == self.total_tasks:
             atomic_write_bytes(self.out / "checkpoints" / f"task_{self.task:05d}.pt", buf.getvalue())
             self.planner.save(self.out / "policy.pt", self._meta())
             _curves(self._rows(), self.out / "curves.png")
@@ -317,7 +348,6 @@ class Trainer:
             self.learners[Mode(name)].optimizer.load_state_dict(sd)
             self.learners[Mode(name)].updates = st["updates"][name]
         torch.set_rng_state(st["torch_rng"])
-        self.planner.generator.set_state(st["sample_rng"])
         self.task = int(st["task"])
         rows = self._rows()[: self.task]  # tasks after the checkpoint are redone
         if self.rank == 0:
@@ -337,43 +367,35 @@ class Trainer:
                 self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False)
             )
         resumed = self.resume()
-        phase = None
         t0, steps = time.perf_counter(), 0
-        with progress() as bar:
-            job = bar.add_task(f"train {self.cfg.name}", total=self.share, completed=self.task)
-            while self.task < self.share or (self.distributed and not self.stopped):
-                ph, start = self.phase_at(self.task)
-                if ph is not phase:
-                    phase = ph
-                    self.planner.set_learners({m: self.learners[m] for m in ph.learn}, ph.act)
-                scene, index = self.task_episode(self.task)
-                outcome = run_episode(self.env_for(scene), index, self.planner, self.cfg.stack)
-                steps += outcome.steps
-                self.task += 1
-                row = {
-                    "task": self.task,
-                    "phase": ph.name,
-                    "phase_start": start,
-                    "episode": outcome.episode_id,
-                    "outcome": outcome.outcome,
-                    "steps": outcome.steps,
-                    **outcome.extra,
-                }
-                if self.rank == 0:
-                    with open(self.out / "tasks.jsonl", "a") as f:
-                        f.write(json_text(row) + "\n")
-                if self.writer is not None:
-                    for k in ("success", "collision", "tracking_failure"):
-                        self.writer.add_scalar(f"tasks/{k}", float(outcome.outcome == k), self.task)
-                    self.writer.add_scalar("tasks/steps", outcome.steps, self.task)
-                rate = steps / max(time.perf_counter() - t0, 1e-9)
-                bar.update(
-                    job, completed=self.task, description=f"train {self.cfg.name} [{ph.name}] {rate:.1f} steps/s"
-                )
-                if self.rank == 0:
-                    self.save()
-        for env in self._envs.values():
-            env.close()
+        rollouts = RolloutWorkers(
+            self.runner,
+            self.cfg.workers,
+            self.cfg.model_dump(mode="json"),
+            self.policy_cfg.model_dump(mode="json"),
+            self.workers_lock,
+        )
+        try:
+            with progress() as bar:
+                job = bar.add_task(f"train {self.cfg.name}", total=self.share, completed=self.task)
+                while self.task < self.share or (self.distributed and not self.stopped):
+                    ph, start = self.phase_at(self.task)
+                    before = self.task
+                    results = rollouts.run(self.round_specs())
+                    self.buffers = {m: self.buffers.get(m, RolloutBuffer()) for m in ph.learn}
+                    merge_buffers(results, ph.learn, self.buffers)
+                    for res in results:
+                        steps += res.outcome.steps
+                        self.task += 1
+                        self._log_task(ph, start, res.outcome)
+                    self.update(ph)
+                    rate = steps / max(time.perf_counter() - t0, 1e-9)
+                    desc = f"train {self.cfg.name} [{ph.name}] {rate:.1f} steps/s"
+                    bar.update(job, completed=self.task, description=desc)
+                    if self.rank == 0:
+                        self.save(before)
+        finally:
+            rollouts.close()
         rows = self._rows()
         last = rows[-min(len(rows), 50) :]
         summary = {
