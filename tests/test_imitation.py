@@ -163,3 +163,30 @@ def test_driver_targets_are_the_recorded_actions_within_each_modes_action_set(ex
                 ],
             }
         )
+
+
+def test_the_label_driver_takes_the_switching_modes_expert_action_and_holds_waypoints(tmp_path, tracked_dataset):
+    """planner: labels drives by its own labels: every recorded action is the label of the mode the
+    switching picked, and the waypoint is held as the learned modes hold it (o_dis below 0.6 m)."""
+    from toolkit.record.reader import RecordedDataset
+    from toolkit.record.recorder import RecordConfig, record
+
+    out = tmp_path / "labels"
+    cfg = RecordConfig(
+        name="labels",
+        dataset=str(tracked_dataset),
+        split="test",
+        max_episodes=1,
+        output_dir=str(out),
+        planner="labels",
+        labels="expert",
+        slam=False,
+        workers=1,
+        env={"max_episode_steps": 40},
+    )
+    record(cfg)
+    f = RecordedDataset(out).episodes[0].frames
+    acted = f[f["action"] >= 0]
+    assert len(acted) > 5
+    assert all(int(r["action"]) == int(r[f"expert_{r['expert_mode']}"]) for _, r in acted.iterrows())
+    assert acted["waypoint_distance"].min() < 0.5  # held while the robot closes in (the Safe expert replans)

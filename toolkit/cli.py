@@ -61,7 +61,8 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
     cfg = load_yaml_model(args.config, TrainConfig, dict(parse_override(o) for o in args.set))
     print(json.dumps(train(cfg), sort_keys=True))
-    print(f"wrote the run to {Path(cfg.runs_dir) / cfg.name} (policy: policy.pt, curves: curves.png)")
+    logs = "curves: curves.png" if any(ph.kind == "ppo" for ph in cfg.phases) else "log: imitation.jsonl"
+    print(f"wrote the run to {Path(cfg.runs_dir) / cfg.name} (policy: policy.pt, {logs})")
 
 
 def _cmd_export(args: argparse.Namespace) -> None:

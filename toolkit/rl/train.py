@@ -321,13 +321,13 @@ class Trainer:
 
     def save(self, before: int) -> None:
         """``last.pt`` after every round (``before``: the task count at its start); each time the task count
-        passes a multiple of ``checkpoint_every`` (and at the end) also a numbered checkpoint, ``policy.pt``
-        and the learning curves."""
+        passes a multiple of ``checkpoint_every`` and at the end (the last task, or DD-PPO's agreed stop) also
+        a numbered checkpoint, ``policy.pt`` and the learning curves."""
         buf = io.BytesIO()
         torch.save(self._state(), buf)
         atomic_write_bytes(self.out / "last.pt", buf.getvalue())
         every = self.cfg.checkpoint_every
-        if self.task // every > before // every or self.task == self.total_tasks:
+        if self.task // every > before // every or self.task >= self.total_tasks or self.stopped:
             atomic_write_bytes(self.out / "checkpoints" / f"task_{self.task:05d}.pt", buf.getvalue())
             self.planner.save(self.out / "policy.pt", self._meta())
             _curves(self._rows(), self.out / "curves.png")
