@@ -1,5 +1,5 @@
-# DAgger from the behaviour-cloned modes of policies/bc.yaml: in each round (1 here: what one session
-# had time for; `rounds` takes more) the learner drives 20 training episodes with the paper's switching
+# DAgger from the behaviour-cloned modes of policies/bc.yaml: in each of 2 rounds (`rounds` takes more;
+# one session had time for 2) the learner drives 20 training episodes with the paper's switching
 # while the experts label every frame it visits; the modes are then cloned again on the expert
 # demonstrations plus every round so far.
 # policies/safenav-il.yaml continues from here with the paper's PPO schedule.
@@ -12,6 +12,6 @@ phases:
     kind: dagger
     act: [normal, collision_avoidance, tracking_failure_avoidance]
     learn: [normal, collision_avoidance, tracking_failure_avoidance]
-    imitation: {datasets: [data/record-expert], epochs: 3, rounds: 1, episodes_per_round: 20}
+    imitation: {datasets: [data/record-expert], epochs: 3, rounds: 2, episodes_per_round: 20}
 env: {max_episode_steps: 300}
 stack: {pose: ground_truth}
