@@ -3,7 +3,7 @@
 # apartments x 5 episodes x 1 trial, Nav-SLAM in the loop, 500 steps, the most likely action.
 # BC: policies/bc.yaml (each mode clones its mode expert; the normal mode follows the held waypoint).
 # BC-driver: policies/bc-driver.yaml (each mode clones the Safe expert's own actions).
-# BC+DAgger: policies/imitation.yaml (BC, then 1 DAgger round of 20 learner-driven, expert-labelled episodes).
+# BC+DAgger: policies/imitation.yaml (BC, then 2 DAgger rounds of 20 learner-driven, expert-labelled episodes).
 name: policies-val
 dataset: data/pointnav-safenav
 split: val

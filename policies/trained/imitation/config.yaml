@@ -28,7 +28,7 @@ phases:
     max_frames: null
     targets: mode_experts
     seed: 0
-    rounds: 1
+    rounds: 2
     episodes_per_round: 20
     workers: 2
 policy:
