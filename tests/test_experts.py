@@ -96,6 +96,57 @@ def test_feature_aware_path_prefers_trackable_views():
     assert np.isclose(path[-1], goal).all() and not any(abs(dy) < 1e-6 and dx > 0 for dx, dy in steps)
 
 
+class _CountView:
+    """A fake render: a feature count, and full overlap with any earlier view that is not blind."""
+
+    def __init__(self, n_depth: int):
+        self.n_depth = n_depth
+
+    def sees(self, earlier) -> int:
+        return min(self.n_depth, earlier.n_depth)
+
+
+def _rendered_experts(spec, blind_if, tmap=None):
+    from toolkit.experts.lattice import ViewCounts
+    from toolkit.experts.modes import ExpertConfig
+
+    grid = compute_occupancy(spec, ROBOT.height)
+    views = ViewCounts(None, grid, 60, lambda x, y, yaw: _CountView(0 if blind_if(math.degrees(yaw) % 360) else 800))
+    cfg = ExpertConfig(views="rendered")
+    return grid, ModeExperts(grid, CollisionWorld(spec, ROBOT.height), ROBOT, tmap, cfg, views), views
+
+
+def test_rendered_views_keep_the_normal_expert_out_of_a_blind_turn():
+    """Every view facing north-east to north-west is blind. The path north asks for a left turn into one;
+    with rendered views the normal expert takes the other turn, without it (or told not to check) it
+    turns left."""
+    spec = box_room(4.0, 3.0)
+    grid, experts, views = _rendered_experts(spec, lambda deg: 45 < deg < 135)
+    field = CostField(grid, ROBOT.radius, (2.0, 2.6), None, FieldConfig(weight=0))
+    pose = Pose2D(2.0, 1.0, math.radians(40))
+    assert _experts(spec).normal(pose, field) == Action.TURN_LEFT
+    assert experts.normal(pose, field, check_views=False) == Action.TURN_LEFT
+    assert experts.normal(pose, field) == Action.TURN_RIGHT
+    assert views.renders >= 2  # the blind view it refused and the one it took
+    with pytest.raises(ValueError, match="rendered view counts"):
+        ModeExperts(grid, CollisionWorld(spec, ROBOT.height), ROBOT, None, experts.cfg)
+
+
+def test_rendered_views_drive_the_tracking_failure_expert():
+    """The trackability map predicts the same count everywhere (so the map-based expert goes by progress
+    towards an eastern goal: forward); the renders see features only facing south: it turns right."""
+    spec = box_room(4.0, 3.0)
+    grid = compute_occupancy(spec, ROBOT.height)
+    shape = (6, 8, 8)
+    counts = np.full(shape, 500, np.uint16)
+    tmap = TrackabilityMap(counts, counts, np.ones(shape[:2], bool), 0.5, grid.origin, "uniform")
+    _, experts, _ = _rendered_experts(spec, lambda deg: not 200 < deg < 340, tmap)
+    field = CostField(grid, ROBOT.radius, (3.5, 1.5), None, FieldConfig(weight=0))
+    pose = Pose2D(1.5, 1.5, 0.0)
+    assert experts.tracking_failure_avoidance(pose, field, check_views=False) == Action.FORWARD
+    assert experts.tracking_failure_avoidance(pose, field) == Action.TURN_RIGHT
+
+
 def test_trackability_file_roundtrip_and_stale_key(tmp_path, half_plain_room):
     from toolkit.planning.trackability import load_or_build, map_key
 

@@ -8,9 +8,9 @@ from scipy.sparse.csgraph import dijkstra
 from toolkit.geometry import wrap_angle
 from toolkit.planning.astar import astar, costs_from_map, plan_on_map
 from toolkit.planning.dwa import DWA, rollout
-from toolkit.planning.local import LocalPlannerInput, NavMapView
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput, NavMapView
 from toolkit.planning.path import local_waypoint, point_along
-from toolkit.sim.robot import RobotConfig
+from toolkit.sim.robot import Action, RobotConfig
 
 
 def dijkstra_cost(cost: np.ndarray, start, goal) -> float:
@@ -125,3 +125,47 @@ def test_dwa_never_picks_a_colliding_velocity(seed):
     assert d > robot.radius  # the chosen trajectory never touches an occupied cell
     bad = ~e["admissible"]
     assert np.all(e["score"][bad] == -np.inf)
+
+
+class _Always(LocalPlanner):
+    """A driver that always turns left (and counts its calls)."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def act(self, inp):
+        self.calls += 1
+        return Action.TURN_LEFT
+
+    def step_info(self):
+        return {"mode": "normal"}
+
+
+def test_driver_noise_replaces_a_share_of_the_actions_seeded_by_episode():
+    from types import SimpleNamespace
+
+    from toolkit.planning.noise import NOISE_MODE, NoisyDriver
+
+    def env(episode_id):
+        return SimpleNamespace(unwrapped=SimpleNamespace(episode=SimpleNamespace(episode_id=episode_id)))
+
+    def drive(prob, episode_id, steps=400):
+        inner = _Always()
+        d = NoisyDriver(inner, prob, seed=3, env=env(episode_id))
+        d.reset()
+        acts, modes = [], []
+        for _ in range(steps):
+            acts.append(d.act(None))
+            modes.append(d.step_info()["mode"])
+        assert inner.calls == steps  # the driver still decides every frame
+        return acts, modes, d.stats()["noise_steps"]
+
+    acts, modes, _ = drive(0.0, "a")
+    assert set(acts) == {Action.TURN_LEFT} and set(modes) == {"normal"}
+    acts, modes, noisy = drive(0.25, "a")
+    assert 70 <= noisy <= 130 and modes.count(NOISE_MODE) == noisy
+    assert {Action.FORWARD, Action.TURN_RIGHT} <= set(acts) and Action.BACKWARD not in acts
+    assert all(a == Action.TURN_LEFT for a, m in zip(acts, modes, strict=True) if m != NOISE_MODE)
+    assert drive(0.25, "a")[0] == acts and drive(0.25, "b")[0] != acts  # seeded by (seed, episode id)
+    with pytest.raises(ValueError, match="discrete"):
+        NoisyDriver(DWA(RobotConfig()), 0.1, 0, env("a"))

@@ -146,6 +146,7 @@ class Imitator:
             deterministic=False,
             seed=self.cfg.seed + r,
             labels="expert",
+            expert=phase.imitation.expert,
             slam=self.cfg.stack.pose == "slam",
             workers=phase.imitation.workers,
             env=self.cfg.env,

@@ -16,15 +16,17 @@ import numpy as np
 
 from toolkit.experts.field import CostField, FieldConfig
 from toolkit.experts.modes import ModeExperts
-from toolkit.experts.safe import SafeExpertConfig, load_scene_trackability
+from toolkit.experts.safe import SafeExpertConfig, load_scene_trackability, scene_views
 from toolkit.geometry import se2_to_matrix
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.loop import StepRecord
+from toolkit.planning.trackability import ViewProbe
 from toolkit.rl.modes import Mode, ModeSwitch
 from toolkit.rl.rewards import depth_stats
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import Pose2D
 from toolkit.sim.robot import Action
+from toolkit.slam.config import ORBConfig
 
 LABEL_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)
 WINDOW_M = 1.5  # half-side of the map window for the path to the held waypoint (0.6 m away)
@@ -55,7 +57,11 @@ class ExpertLabeler:
         if spec.scene_id not in self._tmaps:
             self._tmaps[spec.scene_id] = load_scene_trackability(self.dataset_dir, spec, robot)
         self.tmap = self._tmaps[spec.scene_id]
-        self.experts = ModeExperts(base.gt_map, base.collision_world, robot, self.tmap, self.cfg.experts)
+        views = None
+        if self.cfg.experts.views == "rendered":
+            views = scene_views(spec.scene_id, self.tmap, base.gt_map, self.cfg.lattice.heading_bins)
+            views.render_fn = ViewProbe(None, robot, ORBConfig(), env=self.env).rendered_view
+        self.experts = ModeExperts(base.gt_map, base.collision_world, robot, self.tmap, self.cfg.experts, views)
         ep = base.episode
         self.goal_field = CostField(base.gt_map, robot.radius, ep.goal.position[:2], self.tmap, self.cfg.path)
         self.T_world_map = se2_to_matrix(*ep.start_position[:2], ep.start_yaw)
@@ -85,11 +91,15 @@ class ExpertLabeler:
         is_goal = wp.is_goal if wp is not None else True
         mode = self.switch.update(d_min, n_features, is_goal)
         normal_field = self._waypoint_field(wp.xy, pose) if wp is not None else self.goal_field
+        # with experts.views: rendered, only the picked mode's label renders views: a mode learns from (and
+        # the label driver executes) the frames where the switching picks it, and renders cost ~45 ms each
         return {
             "expert_mode": mode.value,
-            "expert_normal": int(self.experts.normal(pose, normal_field)),
+            "expert_normal": int(self.experts.normal(pose, normal_field, mode == Mode.NORMAL)),
             "expert_collision_avoidance": int(self.experts.collision_avoidance(pose, self.goal_field)),
-            "expert_tracking_failure_avoidance": int(self.experts.tracking_failure_avoidance(pose, self.goal_field)),
+            "expert_tracking_failure_avoidance": int(
+                self.experts.tracking_failure_avoidance(pose, self.goal_field, mode == Mode.TRACKING_FAILURE_AVOIDANCE)
+            ),
             "trackability_predicted": float(self.tmap.at(pose.x, pose.y, pose.yaw)),
         }
 

@@ -21,6 +21,7 @@ from pydantic import Field
 
 from toolkit.config import StrictModel
 from toolkit.experts.field import CostField
+from toolkit.experts.lattice import ViewCounts
 from toolkit.planning.oracle import steer_order
 from toolkit.planning.path import point_along
 from toolkit.scenes.occupancy import OccupancyGrid
@@ -40,6 +41,17 @@ class ExpertConfig(StrictModel):
     horizon: int = Field(3, ge=1, le=10, description="tracking avoidance: steps each action is looked ahead")
     discount: float = Field(0.9, gt=0, le=1, description="tracking avoidance: weight of a view k steps ahead")
     backward_penalty: float = Field(30.0, ge=0, description="tracking avoidance: features a backward step costs")
+    views: str = Field(
+        "map",
+        pattern="^(map|rendered)$",
+        description="map: judge views by the trackability map; rendered: render the views an action leads to "
+        "(normal: skip a step into a blind view or one that swaps the picture; tracking avoidance: count "
+        "rendered features), as the Safe expert's planner does",
+    )
+    blind: int = Field(150, ge=0, description="rendered views: fewer ORB features with depth than this is blind")
+    min_carried: int = Field(
+        100, ge=0, description="rendered views: a step must keep this many of the current view's features"
+    )
 
 
 class ModeExperts:
@@ -52,9 +64,14 @@ class ModeExperts:
         robot: RobotConfig,
         tmap: TrackabilityMap | None,
         cfg: ExpertConfig | None = None,
+        views: ViewCounts | None = None,
     ):
+        """``views`` (rendered view counts of the scene) is what ``cfg.views: rendered`` judges views by."""
         self.grid, self.collision, self.robot, self.tmap = grid, collision, robot, tmap
         self.cfg = cfg or ExpertConfig()
+        if self.cfg.views == "rendered" and views is None:
+            raise ValueError("views: rendered needs the scene's rendered view counts (ViewCounts with a renderer)")
+        self.views = views if self.cfg.views == "rendered" else None
 
     # ---- kinematics --------------------------------------------------------------------------------
     def step(self, pose: Pose2D, action: Action) -> tuple[Pose2D, bool]:
@@ -77,10 +94,33 @@ class ModeExperts:
         return order[0]
 
     # ---- the experts -------------------------------------------------------------------------------
-    def normal(self, pose: Pose2D, field: CostField) -> Action:
-        """Follow ``field``'s path towards its target."""
+    def swaps_view(self, pose: Pose2D, nxt: Pose2D) -> bool:
+        """Rendered views: whether a step from a view that is not blind keeps fewer than ``min_carried`` of
+        its features in view (a turn past a near door jamb swaps the whole picture with 1000 in view)."""
+        v, blind = self.views, self.cfg.blind
+        if v.render(pose.x, pose.y, pose.yaw) < blind or v.render(nxt.x, nxt.y, nxt.yaw) < blind:
+            return False
+        carried = v.carried(pose, nxt)
+        return carried is not None and carried < self.cfg.min_carried
+
+    def keeps_track(self, pose: Pose2D, nxt: Pose2D) -> bool:
+        """Rendered views: whether a step from ``pose`` to ``nxt`` arrives at a view that is not blind and
+        does not swap the picture."""
+        return self.views.render(nxt.x, nxt.y, nxt.yaw) >= self.cfg.blind and not self.swaps_view(pose, nxt)
+
+    def normal(self, pose: Pose2D, field: CostField, check_views: bool = True) -> Action:
+        """Follow ``field``'s path towards its target; with rendered views (and ``check_views``), the first
+        free action in the steering order that keeps the track, where one does."""
         target = point_along(field.path(pose.x, pose.y), self.cfg.lookahead)
-        return self._first_free(pose, steer_order(pose.x, pose.y, pose.yaw, target, self.robot.omega_deg))
+        order = steer_order(pose.x, pose.y, pose.yaw, target, self.robot.omega_deg)
+        if self.views is not None and check_views:
+            for a in order:
+                if a == Action.BACKWARD:
+                    break  # not a normal-mode action: fall back to the plain order
+                nxt, hit = self.step(pose, a)
+                if not hit and self.keeps_track(pose, nxt):
+                    return a
+        return self._first_free(pose, order)
 
     def rollout(self, pose: Pose2D, action: Action, steps: int | None = None) -> list[Pose2D]:
         """The poses of ``action`` repeated ``steps`` (default ``horizon``) times, until the first that would
@@ -116,16 +156,23 @@ class ModeExperts:
                 best, best_score = a, score
         return best if best is not None else self._first_free(pose, (*TURNS, Action.BACKWARD))
 
-    def tracking_failure_avoidance(self, pose: Pose2D, field: CostField | None = None) -> Action:
-        """Keep or restore a trackable view (predicted by the trackability map)."""
+    def tracking_failure_avoidance(
+        self, pose: Pose2D, field: CostField | None = None, check_views: bool = True
+    ) -> Action:
+        """Keep or restore a trackable view (predicted by the trackability map or, with rendered views and
+        ``check_views``, counted in renders; a first step that swaps the picture then counts as blind)."""
         if self.tmap is None:
             raise ValueError("the tracking-failure-avoidance expert needs the scene's trackability map")
+        rendered = self.views is not None and check_views
+        count = self.views.render if rendered else lambda x, y, yaw: float(self.tmap.at(x, y, yaw))
         best, best_score = None, -math.inf
         for a in (*TURNS, Action.BACKWARD):
             poses = self.rollout(pose, a)
             if not poses:
                 continue  # the first step collides
-            value = max(self.cfg.discount**h * float(self.tmap.at(p.x, p.y, p.yaw)) for h, p in enumerate(poses))
+            value = max(self.cfg.discount**h * count(p.x, p.y, p.yaw) for h, p in enumerate(poses))
+            if rendered and self.swaps_view(pose, poses[0]):
+                value = min(value, 0.0)
             if a == Action.BACKWARD:
                 value -= self.cfg.backward_penalty
             value += 50.0 * self._progress(pose, poses[0], field)  # a tie-break: 0.1 m of progress = 5 features

@@ -102,7 +102,12 @@ class SafeExpertPlanner(LocalPlanner):
         if spec.scene_id not in self._tmaps:
             self._tmaps[spec.scene_id] = load_scene_trackability(self.dataset_dir, spec, robot)
         tmap = self._tmaps[spec.scene_id]
-        self.experts = ModeExperts(base.gt_map, base.collision_world, robot, tmap, self.cfg.experts)
+        views = None
+        if self.cfg.planner == "lattice" or self.cfg.experts.views == "rendered":
+            views = scene_views(spec.scene_id, tmap, base.gt_map, self.cfg.lattice.heading_bins)
+            views.render_fn = ViewProbe(None, robot, ORBConfig(), env=self.env).rendered_view
+            self._renders0 = views.renders
+        self.experts = ModeExperts(base.gt_map, base.collision_world, robot, tmap, self.cfg.experts, views)
         goal = base.episode.goal.position[:2]
         self.field = CostField(base.gt_map, robot.radius, goal, tmap, self.cfg.path)
         self.switch.reset()
@@ -116,10 +121,6 @@ class SafeExpertPlanner(LocalPlanner):
         self._plan_i, self._expected = 0, None
         self._lattice_stats = {"plans": 0, "expansions": 0, "incomplete_plans": 0, "fallback_steps": 0}
         if self.cfg.planner == "lattice":
-            views = scene_views(spec.scene_id, tmap, base.gt_map, self.cfg.lattice.heading_bins)
-            probe = ViewProbe(None, robot, ORBConfig(), env=self.env)
-            views.render_fn = probe.rendered_view
-            self._renders0 = views.renders
             ep = base.episode
             self.lattice = LatticePlanner(base.gt_map, robot, goal, ep.goal.radius, views, self.cfg.lattice)
 

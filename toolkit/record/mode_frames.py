@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from toolkit.errors import DataError
+from toolkit.planning.noise import NOISE_MODE
 from toolkit.record.frames import LABEL_COLUMNS
 from toolkit.record.reader import RecordedDataset
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode
@@ -112,6 +113,8 @@ def load_mode_examples(
             mode = Mode(row["expert_mode"])
             if mode not in modes:
                 continue
+            if targets == "driver" and row["mode"] == NOISE_MODE:
+                continue  # the injected noise's action, not the driver's
             label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
             if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
                 continue

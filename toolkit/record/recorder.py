@@ -19,7 +19,7 @@ import shutil
 import time
 from pathlib import Path
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.dataset import load_split
@@ -54,6 +54,13 @@ class RecordConfig(StrictModel):
     checkpoint: str | None = Field(None, description="driver 'policy': a policy.pt of safenav train")
     deterministic: bool = True
     seed: int = Field(0, description="random driver / policy sampling seed")
+    driver_noise: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="probability that a frame's action is replaced by a random forward / left / right (DART): "
+        "the recording visits the states just off the driver's route (mode column 'noise' there)",
+    )
     slam: bool = Field(True, description="run Nav-SLAM (pose, tracking state); false: ground-truth pose + proxy")
     rerun: bool = Field(False, description="also write episode.rrd for `safenav view`")
     workers: int = Field(2, ge=1, description="local worker processes")
@@ -64,6 +71,12 @@ class RecordConfig(StrictModel):
     stack: StackConfig = StackConfig()
     dwa: DWAConfig = DWAConfig()
     expert: dict = Field(default_factory=dict, description="driver / labels 'expert': SafeExpertConfig settings")
+
+    @model_validator(mode="after")
+    def _noise_needs_discrete_actions(self) -> RecordConfig:
+        if self.driver_noise > 0 and self.planner == "dwa":
+            raise ConfigError("driver_noise draws discrete actions; the dwa driver commands velocities: set it to 0")
+        return self
 
 
 def prepared(cfg: RecordConfig) -> RecordConfig:
@@ -91,6 +104,10 @@ def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: 
     episodes = [PointNavEpisode.model_validate(e) for e in episodes_json]
     env = make_env(SceneSpec.load(scene_path), episodes, config=cfg.env)
     planner = make_planner(cfg, env)
+    if cfg.driver_noise > 0:
+        from toolkit.planning.noise import NoisyDriver
+
+        planner = NoisyDriver(planner, cfg.driver_noise, cfg.seed, env)
     labeler = None
     if cfg.labels == "expert":
         from toolkit.experts.labels import ExpertLabeler

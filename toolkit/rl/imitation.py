@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from pydantic import Field
+from pydantic import Field, field_validator
 from torch import nn
 
 from toolkit.config import StrictModel
@@ -36,6 +36,18 @@ class ImitationConfig(StrictModel):
     rounds: int = Field(0, ge=0, le=50, description="dagger: rounds of learner-driven, expert-labelled recording")
     episodes_per_round: int = Field(20, ge=1, le=10000, description="dagger: training episodes per round")
     workers: int = Field(2, ge=1, le=64, description="dagger: recording processes")
+    expert: dict = Field(
+        default_factory=dict,
+        description="dagger: SafeExpertConfig settings of the labels (e.g. {experts: {views: rendered}})",
+    )
+
+    @field_validator("expert")
+    @classmethod
+    def _expert_settings(cls, v: dict) -> dict:
+        from toolkit.experts.safe import SafeExpertConfig  # the experts import the rl modes: import late
+
+        SafeExpertConfig.model_validate(v)  # a misspelt setting fails with the config, not after a round
+        return v
 
 
 def cross_entropy_step(
