@@ -126,6 +126,14 @@ def test_imitation_errors_name_the_fix(tmp_path, tracked_dataset):
     PolicyPlanner(PolicyConfig.model_validate({**SMALL, "network": {"width": 0.25}})).save(other)
     with pytest.raises(ConfigError, match="policy.network"):
         train(_cfg(tmp_path, tracked_dataset, [phase], init_from=str(other)))
+    # a misspelt label setting of a DAgger phase fails before any round is driven
+    dagger = {
+        **phase,
+        "kind": "dagger",
+        "imitation": {**phase["imitation"], "rounds": 1, "expert": {"experts": {"viws": "rendered"}}},
+    }
+    with pytest.raises(ConfigError, match="imitation.expert.experts.viws"):
+        train(_cfg(tmp_path, tracked_dataset, [dagger]))
 
 
 def test_driver_targets_are_the_recorded_actions_within_each_modes_action_set(expert_recording):

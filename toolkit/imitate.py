@@ -27,8 +27,10 @@ from pathlib import Path
 import numpy as np
 import torch
 import yaml
+from pydantic import ValidationError
 
 from toolkit.errors import ConfigError
+from toolkit.experts.safe import SafeExpertConfig
 from toolkit.io import atomic_write_text, json_text
 from toolkit.record.mode_frames import load_mode_examples
 from toolkit.rl.imitation import cross_entropy_step, evaluate
@@ -43,6 +45,12 @@ class Imitator:
 
     def __init__(self, cfg: TrainConfig, phases: list[PhaseConfig]):
         self.cfg, self.phases = cfg, phases
+        for phase in phases:  # a misspelt label setting fails now, not after a round of driving
+            try:
+                SafeExpertConfig.model_validate(phase.imitation.expert)
+            except ValidationError as e:
+                what = "; ".join(f"{'.'.join(map(str, er['loc']))}: {er['msg']}" for er in e.errors())
+                raise ConfigError(f"phase '{phase.name}': imitation.expert.{what} (see docs/planning.md)") from e
         self.out = Path(cfg.runs_dir) / cfg.name
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)

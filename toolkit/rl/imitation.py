@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from pydantic import Field, field_validator
+from pydantic import Field
 from torch import nn
 
 from toolkit.config import StrictModel
@@ -40,14 +40,6 @@ class ImitationConfig(StrictModel):
         default_factory=dict,
         description="dagger: SafeExpertConfig settings of the labels (e.g. {experts: {views: rendered}})",
     )
-
-    @field_validator("expert")
-    @classmethod
-    def _expert_settings(cls, v: dict) -> dict:
-        from toolkit.experts.safe import SafeExpertConfig  # the experts import the rl modes: import late
-
-        SafeExpertConfig.model_validate(v)  # a misspelt setting fails with the config, not after a round
-        return v
 
 
 def cross_entropy_step(

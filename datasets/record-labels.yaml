@@ -1,0 +1,22 @@
+# Demonstrations without a driver / label mismatch, for behaviour cloning of the three Safe-Nav modes:
+# the label driver (planner: labels) drives training episodes of datasets/pointnav-safenav.yaml by the
+# mode experts' own labels, with the paper's switching and the learned modes' waypoint holding (k = 15
+# steps or D_wp), so every frame's inputs are those a Safe-Nav policy sees and its label is the action
+# taken. The experts judge views on renders (experts.views: rendered: the normal expert skips steps into
+# blind or picture-swapping views). driver_noise: a tenth of the actions are random (DART), so the
+# recording also visits the states just off the route, where a clone's errors lead, with labels there.
+# Ground-truth pose + feature-count proxy for speed (the learner's inputs are the same with Nav-SLAM).
+name: record-labels
+dataset: data/pointnav-safenav
+split: train
+scenes: [train_000, train_001, train_002, train_003, train_004]
+episodes_per_scene: 10
+output_dir: data/record-labels
+planner: labels
+labels: expert
+expert: {experts: {views: rendered}}
+driver_noise: 0.1
+slam: false
+workers: 2
+episodes_per_job: 5
+env: {max_episode_steps: 300}
