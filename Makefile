@@ -19,7 +19,7 @@ test-fast: setup
 	$(BIN)/python -m pytest -q -m "not slow"
 
 lint: setup
-	$(BIN)/ruff check toolkit tests && $(BIN)/ruff format --check toolkit tests
+	$(BIN)/ruff check toolkit tests && $(BIN)/ruff format --check toolkit tests && $(BIN)/lint-imports
 
 bench: setup
 	$(BIN)/safenav generate datasets/demo.yaml

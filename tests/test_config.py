@@ -53,7 +53,7 @@ def test_every_shipped_config_validates():
 
     from toolkit.episodes.dataset import DatasetConfig
     from toolkit.evaluation.config import EvalConfig
-    from toolkit.planning.navigate import NavigateConfig
+    from toolkit.navigate import NavigateConfig
     from toolkit.record.recorder import RecordConfig
     from toolkit.rl.train import TrainConfig
 

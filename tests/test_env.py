@@ -8,10 +8,10 @@ import pytest
 from conftest import episode_at
 
 from toolkit.errors import RenderingUnavailableError
+from toolkit.robot import Action
 from toolkit.scenes.rooms import box_room
 from toolkit.sim import vulkan
 from toolkit.sim.env import ENV_ID, EnvConfig, make_env
-from toolkit.sim.robot import Action
 
 pytestmark = pytest.mark.slow
 

@@ -10,11 +10,11 @@ import pytest
 from toolkit.errors import DataError
 from toolkit.experts.field import CostField, FieldConfig
 from toolkit.experts.modes import ModeExperts
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import compute_occupancy
 from toolkit.scenes.rooms import box_room
 from toolkit.scenes.trackability import TrackabilityConfig, TrackabilityMap
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
-from toolkit.sim.robot import Action, RobotConfig
 from toolkit.slam.config import ORBConfig
 
 ROBOT = RobotConfig()
@@ -228,7 +228,7 @@ def test_expert_drives_and_labels_every_recorded_frame(expert_recording):
     """The Safe expert as a record driver with expert labels (ground-truth pose: fast)."""
     import pandas as pd
 
-    from toolkit.sim.robot import Action
+    from toolkit.robot import Action
 
     episodes = sorted((expert_recording / "episodes").iterdir())
     assert len(episodes) == 3

@@ -143,7 +143,7 @@ def test_driver_targets_are_the_recorded_actions_within_each_modes_action_set(ex
     from toolkit.record.reader import RecordedDataset
     from toolkit.rl.modes import MODE_ACTIONS, Mode
     from toolkit.rl.observations import ObservationConfig
-    from toolkit.sim.robot import Action
+    from toolkit.robot import Action
 
     obs = ObservationConfig(size=(48, 64))
     ex = load_mode_examples([str(expert_recording)], (Mode.NORMAL,), obs, 10.0, 0.0, targets="driver")

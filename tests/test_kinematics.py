@@ -3,9 +3,9 @@ import math
 import numpy as np
 import pytest
 
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.rooms import box_room
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
-from toolkit.sim.robot import Action, RobotConfig
 
 ROBOT = RobotConfig()
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from toolkit.experts.lattice import LatticeConfig, LatticePlanner, ViewCounts
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import compute_occupancy
 from toolkit.scenes.rooms import box_room
 from toolkit.scenes.trackability import TrackabilityMap
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
-from toolkit.sim.robot import Action, RobotConfig
 
 ROBOT = RobotConfig()
 

@@ -7,7 +7,7 @@ from conftest import make_tiny_dataset
 
 from toolkit.config import validate_model
 from toolkit.errors import ConfigError
-from toolkit.planning.navigate import NavigateConfig, navigate
+from toolkit.navigate import NavigateConfig, navigate
 
 pytestmark = pytest.mark.slow
 

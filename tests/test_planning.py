@@ -10,7 +10,7 @@ from toolkit.planning.astar import astar, costs_from_map, plan_on_map
 from toolkit.planning.dwa import DWA, rollout
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, NavMapView
 from toolkit.planning.path import local_waypoint, point_along
-from toolkit.sim.robot import Action, RobotConfig
+from toolkit.robot import Action, RobotConfig
 
 
 def dijkstra_cost(cost: np.ndarray, start, goal) -> float:

@@ -50,7 +50,7 @@ def recorded(dataset, tmp_path_factory):
 def test_episode_folders_are_tum_and_frames_follow_the_schema(recorded):
     from evo.tools import file_interface
 
-    from toolkit.record.tum import read_sequence
+    from toolkit.slam.tum import read_sequence
 
     eps = sorted((recorded / "episodes").iterdir())
     assert len(eps) == 2

@@ -20,7 +20,7 @@ from toolkit.rl.rewards import (
     normal_reward,
     tracking_failure_reward,
 )
-from toolkit.sim.robot import Action
+from toolkit.robot import Action
 
 C = RewardConfig()
 

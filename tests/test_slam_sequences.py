@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from toolkit.record.sequences import render_sequence
-from toolkit.record.tum import read_sequence, read_trajectory
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.run import run_slam
+from toolkit.slam.tum import read_sequence, read_trajectory
 
 pytestmark = pytest.mark.slow
 
@@ -155,7 +155,7 @@ def test_late_initialisation_anchors_the_map_at_the_frame_that_initialises(seque
     """The featureless turn played backwards: it starts at a plain white wall (nothing to initialise on)
     and turns to texture; the map is anchored at the ground truth of the frame that initialises it (not
     frame 0's, 60+ deg away), and the frames before it are reported but not scored."""
-    from toolkit.record.tum import SequenceWriter
+    from toolkit.slam.tum import SequenceWriter
 
     seq = sequences["featureless_turn"]
     frames, (_, T) = read_sequence(seq), read_trajectory(seq / "groundtruth.txt")

@@ -8,14 +8,14 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from toolkit.metrics.trajectory import align, ate, rpe, umeyama_alignment
-from toolkit.record.tum import read_trajectory, write_trajectory
 from toolkit.scenes.textures import load_texture
+from toolkit.se3 import exp_se3, inv, orthonormalize, rotation_angle, transform
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.features import ORBExtractor
 from toolkit.slam.matching import hamming, hamming_matrix, rotation_consistent, search_by_projection
 from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
-from toolkit.slam.se3 import exp_se3, inv, orthonormalize, rotation_angle, transform
 from toolkit.slam.system import NavSLAM, SlamInputError, TrackingState
+from toolkit.slam.tum import read_trajectory, write_trajectory
 from toolkit.slam.vocabulary import Vocabulary
 
 CAM = PinholeCamera(525.0, 525.0, 319.5, 239.5, 640, 480)
@@ -375,8 +375,8 @@ def test_json_outputs_never_hold_nan(tmp_path):
 
     from toolkit.errors import DataError
     from toolkit.io import json_text
-    from toolkit.record.tum import SequenceWriter
     from toolkit.slam.run import run_slam
+    from toolkit.slam.tum import SequenceWriter
 
     assert json.loads(json_text({"a": float("nan"), "b": [1.0, float("inf")], "c": (2,)})) == {
         "a": None,
@@ -402,7 +402,7 @@ def test_json_outputs_never_hold_nan(tmp_path):
 )
 def test_malformed_or_empty_associations_are_one_clear_error(tmp_path, content, says):
     from toolkit.errors import DataError
-    from toolkit.record.tum import read_sequence
+    from toolkit.slam.tum import read_sequence
 
     path = tmp_path / "associations.txt"
     path.write_bytes(content if isinstance(content, bytes) else content.encode())

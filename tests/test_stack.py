@@ -6,7 +6,7 @@ import numpy as np
 
 from toolkit.geometry import se2_to_matrix
 from toolkit.planning.stack import NavStack, StackConfig
-from toolkit.sim.robot import RobotConfig
+from toolkit.robot import RobotConfig
 from toolkit.slam.system import TrackingState
 
 

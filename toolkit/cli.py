@@ -45,7 +45,7 @@ def _cmd_navigate(args: argparse.Namespace) -> None:
     import json
 
     from toolkit.config import load_yaml_model, parse_override
-    from toolkit.planning.navigate import NavigateConfig, navigate
+    from toolkit.navigate import NavigateConfig, navigate
 
     cfg = load_yaml_model(args.config, NavigateConfig, dict(parse_override(o) for o in args.set))
     print(json.dumps(navigate(cfg), sort_keys=True))
@@ -205,7 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(p, "trials=1")
     p.set_defaults(func=_cmd_eval)
 
-    from toolkit.slam.cli import add_parser as add_slam_parser
+    from toolkit.slam_cli import add_parser as add_slam_parser
 
     add_slam_parser(sub)
 

@@ -15,9 +15,9 @@ from toolkit.planning.astar import astar, costs_from_map
 from toolkit.planning.dwa import DWA
 from toolkit.planning.local import LocalPlannerInput, NavMapView
 from toolkit.planning.path import local_waypoint
+from toolkit.robot import RobotConfig
 from toolkit.scenes.generator import generate_scene
 from toolkit.scenes.occupancy import compute_occupancy
-from toolkit.sim.robot import RobotConfig
 
 
 def add_parser(sub) -> None:
@@ -81,7 +81,7 @@ def _nav_loop_rate(steps: int) -> float:
     import tempfile
 
     from toolkit.generate import generate_dataset
-    from toolkit.planning.navigate import NavigateConfig, navigate
+    from toolkit.navigate import NavigateConfig, navigate
 
     demo = load_yaml_model("datasets/demo.yaml", DatasetConfig)
     with tempfile.TemporaryDirectory() as tmp:

@@ -9,9 +9,9 @@ import numpy as np
 
 from toolkit.config import load_yaml_model
 from toolkit.episodes.dataset import DatasetConfig, featureless_levels, scene_seed
+from toolkit.robot import Action
 from toolkit.scenes.generator import generate_scene
 from toolkit.sim.env import CAMERA_UID, EnvConfig, make_env
-from toolkit.sim.robot import Action
 
 
 def add_parser(sub) -> None:

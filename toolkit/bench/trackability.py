@@ -49,10 +49,10 @@ def run(args: argparse.Namespace) -> dict:
     from toolkit.episodes.dataset import load_split
     from toolkit.planning.trackability import build_trackability
     from toolkit.record.recorder import RecordConfig, record
+    from toolkit.robot import RobotConfig
     from toolkit.scenes.occupancy import OccupancyGrid
     from toolkit.scenes.spec import SceneSpec
     from toolkit.scenes.trackability import TrackabilityConfig
-    from toolkit.sim.robot import RobotConfig
     from toolkit.slam.config import ORBConfig
 
     dataset = Path(args.dataset)

@@ -28,12 +28,12 @@ from toolkit.episodes.episode import PointNavEpisode, read_episodes
 from toolkit.episodes.geodesic import GridGraph, shortest_path
 from toolkit.episodes.sampler import EpisodeSamplerConfig
 from toolkit.errors import DataError
+from toolkit.robot import RobotConfig
 from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.spec import SceneSpec
 from toolkit.scenes.topdown import TopDown
 from toolkit.scenes.trackability import TrackabilityConfig
-from toolkit.sim.robot import RobotConfig
 
 SPLITS = ("train", "val", "test")
 

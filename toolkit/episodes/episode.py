@@ -106,3 +106,11 @@ def read_episodes(path: str | Path) -> list[PointNavEpisode]:
     if dup is not None:
         raise DataError(f"{path}: episode_id {dup!r} appears more than once; ids must be unique in a split")
     return episodes
+
+
+def group_by_scene(episodes: list[PointNavEpisode]) -> dict[str, list[PointNavEpisode]]:
+    """The episodes of each scene, in their order (scenes in order of first appearance)."""
+    by_scene: dict[str, list[PointNavEpisode]] = {}
+    for e in episodes:
+        by_scene.setdefault(e.scene_id, []).append(e)
+    return by_scene

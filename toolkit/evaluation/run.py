@@ -22,13 +22,12 @@ from types import SimpleNamespace
 import numpy as np
 
 from toolkit.episodes.dataset import load_split
-from toolkit.episodes.episode import PointNavEpisode
+from toolkit.episodes.episode import PointNavEpisode, group_by_scene
 from toolkit.errors import DataError
 from toolkit.evaluation.config import EvalConfig, MethodConfig
 from toolkit.geometry import yaw_to_quat_xyzw
 from toolkit.io import atomic_write_text, json_text, sha256_file
 from toolkit.parallel import run_jobs
-from toolkit.planning.navigate import group_by_scene
 from toolkit.progress import progress
 from toolkit.runlock import run_lock
 
@@ -129,8 +128,8 @@ def eval_job(
     import torch
 
     from toolkit.metrics.trajectory import ate
+    from toolkit.planners import action_mode_of, make_planner
     from toolkit.planning.loop import run_episode
-    from toolkit.planning.navigate import action_mode_of, make_planner
     from toolkit.scenes.spec import SceneSpec
     from toolkit.sim.env import make_env
 
@@ -251,7 +250,7 @@ def record_views(cfg: EvalConfig, by_scene: dict, scenes: dict, out: Path) -> li
     """Rerun recordings (trial 0) of the first ``rerun_episodes`` episodes for the last compared method
     (Safe-Nav in the default config), viewable with ``safenav view``."""
     from toolkit.record.recorder import RecordConfig, prepared, record_job
-    from toolkit.viz.rerun_log import log_episode
+    from toolkit.record.rerun_log import log_episode
 
     if cfg.rerun_episodes == 0:
         return []

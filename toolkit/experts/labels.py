@@ -23,9 +23,9 @@ from toolkit.planning.loop import StepRecord
 from toolkit.planning.trackability import ViewProbe
 from toolkit.rl.modes import Mode, ModeSwitch
 from toolkit.rl.rewards import depth_stats
+from toolkit.robot import Action
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import Pose2D
-from toolkit.sim.robot import Action
 from toolkit.slam.config import ORBConfig
 
 LABEL_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)

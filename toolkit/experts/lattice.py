@@ -37,10 +37,10 @@ from pydantic import Field
 
 from toolkit.config import StrictModel
 from toolkit.episodes.geodesic import GridGraph
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.trackability import TrackabilityMap
 from toolkit.sim.kinematics import Pose2D, integrate_arc
-from toolkit.sim.robot import Action, RobotConfig
 
 ACTIONS = (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.BACKWARD)
 

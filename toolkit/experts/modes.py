@@ -24,10 +24,10 @@ from toolkit.experts.field import CostField
 from toolkit.experts.lattice import ViewCounts
 from toolkit.planning.oracle import steer_order
 from toolkit.planning.path import point_along
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.trackability import TrackabilityMap
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
-from toolkit.sim.robot import Action, RobotConfig
 
 TURNS = (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)
 

@@ -29,9 +29,9 @@ from toolkit.planning.path import WAYPOINT_DISTANCE
 from toolkit.planning.trackability import ViewProbe, map_key
 from toolkit.rl.modes import Mode, ModeSwitch, SwitchConfig
 from toolkit.rl.rewards import depth_stats
+from toolkit.robot import Action
 from toolkit.scenes.trackability import FILE_NAME, TrackabilityConfig, TrackabilityMap
 from toolkit.sim.kinematics import Pose2D
-from toolkit.sim.robot import Action
 from toolkit.slam.config import ORBConfig
 
 STUCK_STEPS = 12  # moved less than 0.1 m in this many steps: back up (as the oracle does)

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from toolkit.slam.se3 import inv, rotation_angle
+from toolkit.se3 import inv, rotation_angle
 
 
 def umeyama_alignment(x: np.ndarray, y: np.ndarray, with_scale: bool = False) -> tuple[np.ndarray, np.ndarray, float]:

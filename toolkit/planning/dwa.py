@@ -22,7 +22,7 @@ from pydantic import Field
 from toolkit.config import StrictModel
 from toolkit.geometry import wrap_angle
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput
-from toolkit.sim.robot import RobotConfig
+from toolkit.robot import RobotConfig
 
 
 class DWAConfig(StrictModel):

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
-from toolkit.sim.robot import Action
+from toolkit.robot import Action
 
 NOISE_MODE = "noise"
 NOISE_ACTIONS = (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)

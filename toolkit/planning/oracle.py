@@ -15,9 +15,9 @@ from toolkit.episodes.geodesic import GridGraph, string_pull
 from toolkit.geometry import wrap_angle
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput
 from toolkit.planning.path import point_along
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
-from toolkit.sim.robot import Action, RobotConfig
 
 
 def descend(dist: np.ndarray, start: tuple[int, int], max_len: int = 100_000) -> list[tuple[int, int]]:

@@ -29,7 +29,7 @@ from toolkit.geometry import se2_to_matrix
 from toolkit.planning.astar import plan_on_map
 from toolkit.planning.local import NavMapView
 from toolkit.planning.path import WAYPOINT_DISTANCE, Waypoint, local_waypoint
-from toolkit.sim.robot import RobotConfig
+from toolkit.robot import RobotConfig
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.features import Features, ORBExtractor

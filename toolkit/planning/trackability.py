@@ -14,11 +14,11 @@ import numpy as np
 
 from toolkit.errors import DataError
 from toolkit.io import atomic_write_bytes
+from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.spec import SceneSpec
 from toolkit.scenes.trackability import FILE_NAME, TrackabilityConfig, TrackabilityMap, trackability_key
 from toolkit.sim.kinematics import Pose2D
-from toolkit.sim.robot import Action, RobotConfig
 from toolkit.slam.config import ORBConfig, SlamConfig
 from toolkit.slam.features import ORBExtractor
 

@@ -33,8 +33,8 @@ from toolkit.io import atomic_write, atomic_write_text, json_text
 from toolkit.metrics.trajectory import ate
 from toolkit.planning.loop import EpisodeOutcome, StepRecord
 from toolkit.record.frames import frame_row, to_table
-from toolkit.record.tum import SequenceWriter, write_trajectory
 from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.tum import SequenceWriter, write_trajectory
 
 
 def temporary_folder(episodes_dir: Path, episode_id: str) -> Path:
@@ -124,7 +124,7 @@ class EpisodeWriter:
         }
         atomic_write_text(self.tmp / "episode.json", json_text(record, indent=1, sort_keys=True) + "\n")
         if self.rerun:
-            from toolkit.viz.rerun_log import log_episode
+            from toolkit.record.rerun_log import log_episode
 
             log_episode(self.tmp, save=self.tmp / "episode.rrd")
         if self.final.exists():

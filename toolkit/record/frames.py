@@ -18,7 +18,7 @@ import pyarrow as pa
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.loop import StepRecord
 from toolkit.rl.rewards import depth_stats
-from toolkit.slam.se3 import to_tum
+from toolkit.se3 import to_tum
 
 # name, arrow type, unit / meaning (docs/datasets.md is generated from the same list)
 COLUMNS: list[tuple[str, pa.DataType, str]] = [

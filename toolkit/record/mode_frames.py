@@ -22,7 +22,7 @@ from toolkit.record.frames import LABEL_COLUMNS
 from toolkit.record.reader import RecordedDataset
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode
 from toolkit.rl.observations import ObservationConfig, mode_inputs
-from toolkit.sim.robot import Action
+from toolkit.robot import Action
 from toolkit.slam.config import ORBConfig
 from toolkit.slam.features import ORBExtractor
 

@@ -20,7 +20,7 @@ import torch
 
 from toolkit.errors import DataError
 from toolkit.record.manifest import episode_folders
-from toolkit.record.tum import DEPTH_SCALE
+from toolkit.slam.tum import DEPTH_SCALE
 
 IMAGE_FIELDS = ("rgb", "depth")
 

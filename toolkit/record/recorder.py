@@ -80,7 +80,7 @@ class RecordConfig(StrictModel):
 
 
 def prepared(cfg: RecordConfig) -> RecordConfig:
-    from toolkit.planning.navigate import with_action_mode
+    from toolkit.planners import with_action_mode
 
     cfg = with_action_mode(cfg)
     pose = "slam" if cfg.slam else "ground_truth"
@@ -92,8 +92,8 @@ def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: 
     import torch
 
     from toolkit.episodes.episode import PointNavEpisode
+    from toolkit.planners import make_planner
     from toolkit.planning.loop import run_episode
-    from toolkit.planning.navigate import make_planner
     from toolkit.record.episode_writer import EpisodeWriter
     from toolkit.scenes.spec import SceneSpec
     from toolkit.sim.env import make_env
@@ -129,7 +129,7 @@ def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: 
 
 
 def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
-    from toolkit.planning.navigate import group_by_scene
+    from toolkit.episodes.episode import group_by_scene
     from toolkit.record.episode_writer import temporary_folder
 
     episodes, scenes = load_split(cfg.dataset, cfg.split)

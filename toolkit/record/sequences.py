@@ -12,7 +12,7 @@
   two turns every frame.
 
 Each is rendered by the environment (so with its camera model and ground truth) and written with
-:class:`~toolkit.record.tum.SequenceWriter`; ``groundtruth.txt`` holds ``T_world_camera``.
+:class:`~toolkit.slam.tum.SequenceWriter`; ``groundtruth.txt`` holds ``T_world_camera``.
 """
 
 from __future__ import annotations
@@ -25,13 +25,13 @@ import numpy as np
 
 from toolkit.episodes.episode import EpisodeInfo, Goal, PointNavEpisode
 from toolkit.geometry import wrap_angle, yaw_to_quat_xyzw
-from toolkit.record.tum import SequenceWriter
 from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig, generate_scene
 from toolkit.scenes.rooms import box_room
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.env import EnvConfig, make_env
 from toolkit.sim.kinematics import CollisionWorld
 from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.tum import SequenceWriter
 
 SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag", "far_wall")
 TOUR_LENGTH_M = 21.0  # issue #4: a textured tour of at least 20 m

@@ -21,7 +21,7 @@ from enum import Enum
 from pydantic import Field
 
 from toolkit.config import StrictModel
-from toolkit.sim.robot import Action
+from toolkit.robot import Action
 
 
 class Mode(str, Enum):

@@ -38,7 +38,7 @@ from toolkit.rl.rewards import (
     normal_reward,
     tracking_failure_reward,
 )
-from toolkit.sim.robot import Action
+from toolkit.robot import Action
 
 CHECKPOINT_FORMAT = "safenav-policy/1"
 SAFE_NAV_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)

@@ -23,9 +23,9 @@ import numpy as np
 import torch
 
 from toolkit.episodes.dataset import load_split
+from toolkit.episodes.episode import group_by_scene
 from toolkit.errors import ConfigError
 from toolkit.planning.loop import EpisodeOutcome, run_episode
-from toolkit.planning.navigate import group_by_scene
 from toolkit.planning.stack import StackConfig
 from toolkit.rl.modes import Mode
 from toolkit.rl.planner import PolicyConfig, PolicyPlanner

@@ -42,11 +42,11 @@ from toolkit.episodes.geodesic import GridGraph
 from toolkit.episodes.sampler import EpisodeSamplerConfig, sample_episodes
 from toolkit.errors import ConfigError
 from toolkit.geometry import relative_distance_angle, se2_to_matrix, yaw_to_quat_wxyz
+from toolkit.robot import RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid, compute_occupancy
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.builder import add_lights, build_scene
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
-from toolkit.sim.robot import RobotConfig
 from toolkit.sim.vulkan import ensure_rendering_device
 
 ENV_ID = "SafeNav-PointNav-v1"

@@ -23,10 +23,10 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import L, X
 
+from toolkit.se3 import rotation_angle
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.map import Map
 from toolkit.slam.pose import CHI2_MONO, CHI2_STEREO
-from toolkit.slam.se3 import rotation_angle
 
 HUBER_STEREO = math.sqrt(CHI2_STEREO)
 HUBER_MONO = math.sqrt(CHI2_MONO)

@@ -26,10 +26,10 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
+from toolkit.se3 import inv, rotation_angle, transform
 from toolkit.slam.bundle_adjustment import FIXED_POSE_NOISE, local_bundle_adjustment
 from toolkit.slam.map import KeyFrame
 from toolkit.slam.matching import match_ratio
-from toolkit.slam.se3 import inv, rotation_angle, transform
 from toolkit.slam.vocabulary import DEFAULT_VOCABULARY, Vocabulary
 
 BETWEEN_SIGMAS = np.array([0.01, 0.01, 0.01, 0.02, 0.02, 0.02])  # rad, rad, rad, m, m, m

@@ -29,8 +29,8 @@ import pyoctomap
 import yaml
 
 from toolkit.io import atomic_write_bytes, atomic_write_text
+from toolkit.se3 import inv, rotation_angle, transform
 from toolkit.slam.config import NavMapConfig
-from toolkit.slam.se3 import inv, rotation_angle, transform
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 100
 

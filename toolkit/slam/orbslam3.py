@@ -20,9 +20,9 @@ import numpy as np
 from toolkit.errors import ConfigError, DataError
 from toolkit.io import atomic_write_text, json_text
 from toolkit.metrics.trajectory import associate, ate
-from toolkit.record.tum import read_sequence, read_trajectory, write_trajectory
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import ORBConfig
+from toolkit.slam.tum import read_sequence, read_trajectory, write_trajectory
 
 STATE_NAMES = {"OK": "OK", "OK_KLT": "OK", "RECENTLY_LOST": "RECENTLY_LOST", "LOST": "LOST"}
 

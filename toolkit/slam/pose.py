@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from toolkit.se3 import exp_se3, orthonormalize
 from toolkit.slam.camera import PinholeCamera
-from toolkit.slam.se3 import exp_se3, orthonormalize
 
 CHI2_MONO = 5.991  # 95 % chi-square quantiles, 2 and 3 degrees of freedom (ORB-SLAM's thresholds)
 CHI2_STEREO = 7.815

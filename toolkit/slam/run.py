@@ -16,10 +16,10 @@ import numpy as np
 
 from toolkit.io import atomic_write_text, json_text
 from toolkit.metrics.trajectory import associate, ate, rpe
-from toolkit.record.tum import read_sequence, read_trajectory, write_trajectory
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.system import NavSLAM, TrackingState
+from toolkit.slam.tum import read_sequence, read_trajectory, write_trajectory
 
 
 def load_camera(sequence: Path, camera: str | None) -> PinholeCamera:

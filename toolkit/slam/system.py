@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from toolkit.errors import SafeNavError
+from toolkit.se3 import inv, orthonormalize, rotation_angle, transform
 from toolkit.slam.bundle_adjustment import local_bundle_adjustment
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
@@ -33,7 +34,6 @@ from toolkit.slam.features import Features, ORBExtractor
 from toolkit.slam.map import KeyFrame, Map
 from toolkit.slam.matching import match_ratio, rotation_consistent, search_by_projection
 from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
-from toolkit.slam.se3 import inv, orthonormalize, rotation_angle, transform
 
 
 class TrackingState(str, Enum):

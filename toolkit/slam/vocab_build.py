@@ -7,8 +7,8 @@ from pathlib import Path
 import cv2
 
 from toolkit.errors import DataError
-from toolkit.record.tum import read_sequence
 from toolkit.slam.features import ORBExtractor
+from toolkit.slam.tum import read_sequence
 from toolkit.slam.vocabulary import Vocabulary
 
 

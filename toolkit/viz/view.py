@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from toolkit.errors import DataError
-from toolkit.viz.rerun_log import has_display, log_episode
+from toolkit.record.rerun_log import has_display, log_episode
 
 
 def _episode_folder(path: Path, episode: str | None) -> Path:

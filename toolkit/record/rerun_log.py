@@ -20,10 +20,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from toolkit.geometry import se2_to_matrix
+from toolkit.se3 import from_tum
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import ORBConfig
 from toolkit.slam.features import ORBExtractor
-from toolkit.slam.se3 import from_tum
 
 STATES = {"NOT_INITIALIZED": 0, "OK": 1, "RECENTLY_LOST": 2, "LOST": 3}
 MODES = {"": -1, "normal": 0, "collision_avoidance": 1, "tracking_failure_avoidance": 2, "end_to_end": 3}

@@ -15,8 +15,8 @@ import numpy as np
 from toolkit.errors import DataError
 from toolkit.images import write_png
 from toolkit.io import atomic_write_text
+from toolkit.se3 import from_tum, to_tum
 from toolkit.slam.camera import PinholeCamera
-from toolkit.slam.se3 import from_tum, to_tum
 
 DEPTH_SCALE = 5000.0
 

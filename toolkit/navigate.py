@@ -6,33 +6,19 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from pydantic import Field
 
 from toolkit.config import StrictModel
 from toolkit.episodes.dataset import load_split
-from toolkit.episodes.episode import PointNavEpisode
-from toolkit.errors import ConfigError
+from toolkit.episodes.episode import group_by_scene
 from toolkit.io import atomic_write_text, json_text
-from toolkit.planning.dwa import DWA, DWAConfig
-from toolkit.planning.local import LocalPlanner, LocalPlannerInput
+from toolkit.planners import make_planner, with_action_mode
+from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.loop import EpisodeOutcome, run_episode
-from toolkit.planning.oracle import OraclePlanner
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
 from toolkit.scenes.spec import SceneSpec
 from toolkit.sim.env import EnvConfig, make_env
-from toolkit.sim.robot import Action
-
-
-class RandomPlanner(LocalPlanner):
-    """Uniformly random forward / left / right actions (seeded): a data-collection driver."""
-
-    def __init__(self, seed: int = 0):
-        self.rng = np.random.default_rng(seed)
-
-    def act(self, inp: LocalPlannerInput) -> Action:
-        return (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)[int(self.rng.integers(3))]
 
 
 class NavigateConfig(StrictModel):
@@ -56,49 +42,6 @@ class NavigateConfig(StrictModel):
     )
 
 
-def make_planner(cfg, env) -> LocalPlanner:
-    """The local planner a config names (``planner``, ``checkpoint``, ``deterministic``, ``seed``,
-    ``dwa``, ``expert``, ``dataset``, ``env``) for an env; the oracle and the Safe expert read the env's
-    ground truth."""
-    if cfg.planner == "dwa":
-        return DWA(cfg.env.robot, cfg.dwa)
-    if cfg.planner == "oracle":
-        return OraclePlanner(env)
-    if cfg.planner == "random":
-        return RandomPlanner(cfg.seed)
-    if cfg.planner == "expert":
-        from toolkit.experts.safe import SafeExpertConfig, SafeExpertPlanner
-
-        return SafeExpertPlanner(env, cfg.dataset, SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {}))
-    if cfg.planner == "labels":
-        from toolkit.experts.labels import LabelDriver
-        from toolkit.experts.safe import SafeExpertConfig
-        from toolkit.rl.planner import PolicyConfig
-
-        learner = PolicyConfig()  # the waypoint holding of the learned modes (k, D_wp)
-        expert = SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {})
-        return LabelDriver(env, cfg.dataset, expert, learner.k, learner.rewards.d_wp)
-    from toolkit.rl.planner import load_policy_planner
-
-    if cfg.checkpoint is None:
-        raise ConfigError("planner 'policy' needs checkpoint: <file.pt> (train one with: safenav train CONFIG)")
-    return load_policy_planner(cfg.checkpoint, deterministic=cfg.deterministic, seed=cfg.seed)
-
-
-def action_mode_of(cfg) -> str:
-    return "velocity" if cfg.planner == "dwa" else "discrete"
-
-
-def with_action_mode(cfg):
-    """The config with ``env.action_mode`` set to what its planner drives (an explicit mismatch is an error)."""
-    mode = action_mode_of(cfg)
-    if cfg.env.action_mode == mode:
-        return cfg
-    if cfg.planner != "dwa" and "action_mode" in cfg.env.model_fields_set:
-        raise ConfigError(f"planner '{cfg.planner}' drives the discrete actions: set env.action_mode: discrete")
-    return cfg.model_copy(update={"env": cfg.env.model_copy(update={"action_mode": mode})})
-
-
 def summarize(outcomes: list[EpisodeOutcome]) -> dict:
     """SR, SPL, CR, TFR and throughput of a list of episodes (the paper's "Evaluation metrics")."""
     n = max(len(outcomes), 1)
@@ -110,13 +53,6 @@ def summarize(outcomes: list[EpisodeOutcome]) -> dict:
         "tracking_failure_rate": round(sum(o.outcome == "tracking_failure" for o in outcomes) / n, 4),
         "steps_per_s": round(sum(o.steps for o in outcomes) / max(sum(o.seconds for o in outcomes), 1e-9), 2),
     }
-
-
-def group_by_scene(episodes: list[PointNavEpisode]) -> dict[str, list[PointNavEpisode]]:
-    by_scene: dict[str, list[PointNavEpisode]] = {}
-    for e in episodes:
-        by_scene.setdefault(e.scene_id, []).append(e)
-    return by_scene
 
 
 def _writer(cfg: NavigateConfig, out: Path, episode):

@@ -1,0 +1,1 @@
+"""`safenav eval`: evaluation jobs, metrics tables, paired comparisons and the failure analysis."""
