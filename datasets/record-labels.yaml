@@ -9,8 +9,8 @@
 name: record-labels
 dataset: data/pointnav-safenav
 split: train
-scenes: [train_000, train_001, train_002, train_003, train_004]
-episodes_per_scene: 10
+scenes: [train_000, train_001, train_002, train_003]
+episodes_per_scene: 12
 output_dir: data/record-labels
 planner: labels
 labels: expert
@@ -18,5 +18,5 @@ expert: {experts: {views: rendered}}
 driver_noise: 0.1
 slam: false
 workers: 2
-episodes_per_job: 5
+episodes_per_job: 6
 env: {max_episode_steps: 300}

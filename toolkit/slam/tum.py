@@ -6,6 +6,7 @@ camera preset instead. ORB-SLAM2/3, evo and the TUM tools read these folders as 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,7 +57,12 @@ def _rows(path: Path, fields: int) -> list[tuple[float, list[str]]]:
         try:
             if len(parts) < fields:
                 raise ValueError(f"{len(parts)} fields, {fields} needed")
-            rows.append((float(parts[0]), parts[1:fields]))
+            t = float(parts[0])
+            if not math.isfinite(t):
+                raise ValueError(f"timestamp {parts[0]} is not a finite number")
+            if rows and t <= rows[-1][0]:
+                raise ValueError(f"timestamp {parts[0]} is not after the previous line's {rows[-1][0]}")
+            rows.append((t, parts[1:fields]))
         except ValueError as e:
             raise DataError(f"{path}:{n}: malformed line {ln[:60]!r} ({e}); TUM lists read 'timestamp file ...'") from e
     return rows

@@ -1,0 +1,174 @@
+"""Property tests: what strangers' files and callers' arrays do to the loaders and the tracking API.
+
+Every input either loads or fails with the toolkit's own typed error (ConfigError / DataError /
+SlamInputError), which the CLI turns into one line and exit 2 -- never another exception. The examples
+are derandomised (the same ones every run) so the suite stays deterministic.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from toolkit.config import load_yaml_model
+from toolkit.errors import ConfigError, DataError
+
+ROOT = Path(__file__).parents[1]
+FUZZ = settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+
+
+def _model_for(path: Path):
+    from toolkit.episodes.dataset import DatasetConfig
+    from toolkit.evaluation.config import EvalConfig
+    from toolkit.navigate import NavigateConfig
+    from toolkit.record.recorder import RecordConfig
+    from toolkit.rl.train import TrainConfig
+
+    folder = path.parent.name
+    if folder == "policies":
+        return TrainConfig
+    if folder == "evaluation":
+        return NavigateConfig if path.stem.startswith("navigate") else EvalConfig
+    return RecordConfig if path.stem.startswith("record") else DatasetConfig
+
+
+SHIPPED = sorted(p for d in ("datasets", "policies", "evaluation") for p in (ROOT / d).glob("*.yaml"))
+
+# values a careless or hostile edit puts in a config
+ODD_VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**15), max_value=10**15),
+    st.sampled_from([0, -1, 1, 10**9, 0.0, -0.5, 1e-9, 1e12, math.inf, -math.inf, math.nan]),
+    st.text(max_size=40),
+    st.sampled_from(["", "../../etc", "a/b", ".hidden", "x" * 300, "🙂", "1e9", "null", "[1, 2"]),
+    st.lists(st.integers(-3, 3), max_size=3),
+    st.dictionaries(st.sampled_from(["a", "name", "seed"]), st.integers(-2, 2), max_size=2),
+)
+
+
+def _paths(tree, prefix=()):
+    """Every key path of a nested dict / list."""
+    if isinstance(tree, dict):
+        for k, v in tree.items():
+            yield (*prefix, k)
+            yield from _paths(v, (*prefix, k))
+    elif isinstance(tree, list):
+        for i, v in enumerate(tree):
+            yield (*prefix, i)
+            yield from _paths(v, (*prefix, i))
+
+
+def _mutate(tree, path, op, value):
+    parent = tree
+    for k in path[:-1]:
+        parent = parent[k]
+    last = path[-1]
+    if op == "delete":
+        del parent[last]
+    elif op == "unknown_key" and isinstance(parent, dict):
+        parent[f"{last}_typo"] = value
+    else:
+        parent[last] = value
+
+
+@settings(FUZZ, max_examples=200)
+@given(
+    which=st.integers(0, len(SHIPPED) - 1),
+    pick=st.integers(0, 10**6),
+    op=st.sampled_from(["replace", "delete", "unknown_key"]),
+    value=ODD_VALUES,
+)
+def test_mutated_shipped_configs_load_or_fail_with_a_config_error(tmp_path, which, pick, op, value):
+    src = SHIPPED[which]
+    tree = yaml.safe_load(src.read_text())
+    paths = list(_paths(tree))
+    _mutate(tree, paths[pick % len(paths)], op, value)
+    path = tmp_path / src.name
+    path.write_text(yaml.safe_dump(tree, allow_unicode=True))
+    try:
+        load_yaml_model(path, _model_for(src))
+    except ConfigError as e:
+        assert str(path) in str(e) or "--set" in str(e)  # the error names where to look
+
+
+@FUZZ
+@given(content=st.binary(max_size=300))
+def test_arbitrary_bytes_as_a_config_fail_with_a_config_error(tmp_path, content):
+    from toolkit.episodes.dataset import DatasetConfig
+
+    path = tmp_path / "c.yaml"
+    path.write_bytes(content)
+    with pytest.raises(ConfigError):
+        load_yaml_model(path, DatasetConfig)
+
+
+TUM_LINE = st.one_of(
+    st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\r\n"), max_size=40),
+    st.builds(
+        lambda t, a, b: f"{t} rgb/{a}.png {t} depth/{b}.png",
+        st.sampled_from(["0.0", "1.5", "nan", "inf", "-1", "x", "1e400", ""]),
+        st.sampled_from(["0", "1", "../../x"]),
+        st.sampled_from(["0", "1"]),
+    ),
+)
+
+
+@FUZZ
+@given(lines=st.lists(TUM_LINE, max_size=6), raw=st.one_of(st.none(), st.binary(max_size=80)))
+def test_a_malformed_tum_folder_is_a_data_error(tmp_path, lines, raw):
+    from toolkit.slam.tum import read_sequence
+
+    folder = tmp_path / "seq"
+    folder.mkdir(exist_ok=True)
+    (folder / "associations.txt").write_bytes(raw if raw is not None else "\n".join(lines).encode())
+    try:
+        frames = read_sequence(folder)
+    except DataError:
+        return
+    times = [f.timestamp for f in frames]  # what was read is usable: finite, increasing timestamps
+    assert all(math.isfinite(t) for t in times) and times == sorted(set(times))
+    for f in frames:
+        with contextlib.suppress(DataError):  # the named PNG is missing: one clear error when it is read
+            f.load()
+
+
+def _array(shape, dtype, fill):
+    with np.errstate(invalid="ignore", over="ignore"):  # casting NaN / inf fills to integers is the point
+        return np.full(shape, fill).astype(dtype) if fill is not None else np.zeros(shape, dtype)
+
+
+ARRAYS = st.builds(
+    _array,
+    st.sampled_from([(48, 64), (48, 64, 3), (48, 64, 4), (48, 64, 1), (64, 48, 3), (0, 0), (48,), (48, 64, 3, 1)]),
+    st.sampled_from([np.uint8, np.uint16, np.float32, np.float64, np.int32, np.bool_]),
+    st.sampled_from([None, 0, 1, 255, 70000, -5, math.nan, math.inf]),
+)
+
+
+@FUZZ
+@given(rgb=ARRAYS, depth=ARRAYS, t=st.sampled_from([0.0, 1.0, -1.0, math.nan, math.inf, 1e300]))
+def test_adversarial_frames_into_the_tracking_api_are_taken_or_refused_with_a_slam_input_error(rgb, depth, t):
+    import warnings
+
+    from toolkit.slam.camera import PinholeCamera
+    from toolkit.slam.system import NavSLAM, SlamInputError, TrackingState
+
+    slam = NavSLAM(PinholeCamera(50.0, 50.0, 31.5, 23.5, 64, 48))
+    for dt in (0.0, 0.1):  # a second frame exercises the ordering check and tracking after a first
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # casting NaN / inf fills is the point here
+                res = slam.track(rgb, depth, t + dt)
+        except SlamInputError:
+            continue
+        assert isinstance(res.state, TrackingState)
