@@ -24,18 +24,19 @@ class Action(IntEnum):
 class CameraConfig(StrictModel):
     """Pinhole RGB-D camera on the robot, looking along the robot's heading."""
 
-    width: int = Field(640, ge=16, description="pixels")
-    height: int = Field(480, ge=16, description="pixels")
+    width: int = Field(640, ge=16, le=4096, description="pixels")
+    height: int = Field(480, ge=16, le=4096, description="pixels")
     hfov_deg: float = Field(57.0, gt=1, lt=179, description="horizontal field of view (Kinect v1: 57)")
-    mount_height: float = Field(0.45, gt=0, description="camera height above the floor, m")
+    mount_height: float = Field(0.45, gt=0, le=3.0, description="camera height above the floor, m")
     mount_forward: float = Field(
         0.15,
         ge=0,
+        le=2.0,
         description="camera ahead of the base centre, m: at the front of the body as on the paper's robot, so "
         "the depth image's minimum (d_min, Th_depth) measures the gap in front of the body",
     )
-    near: float = Field(0.1, gt=0, description="nearest valid depth, m")
-    far: float = Field(10.0, gt=0, description="farthest valid depth, m; beyond it depth is 0 (invalid)")
+    near: float = Field(0.1, gt=0, le=10.0, description="nearest valid depth, m")
+    far: float = Field(10.0, gt=0, le=100.0, description="farthest valid depth, m; beyond it depth is 0 (invalid)")
 
     @property
     def fx(self) -> float:
@@ -61,17 +62,18 @@ class CameraConfig(StrictModel):
 class RobotConfig(StrictModel):
     """A disc-shaped mobile base with the paper's velocity limits."""
 
-    radius: float = Field(0.18, gt=0, description="footprint radius, m")
-    height: float = Field(0.55, gt=0, description="body height: obstacles below it can be hit, m")
-    v_max: float = Field(0.2, gt=0, description="forward / backward speed, m/s (Table 1)")
-    v_min: float = Field(0.1, ge=0, description="speed while turning, m/s (Table 1)")
+    radius: float = Field(0.18, gt=0, le=2.0, description="footprint radius, m")
+    height: float = Field(0.55, gt=0, le=3.0, description="body height: obstacles below it can be hit, m")
+    v_max: float = Field(0.2, gt=0, le=5.0, description="forward / backward speed, m/s (Table 1)")
+    v_min: float = Field(0.1, ge=0, le=5.0, description="speed while turning, m/s (Table 1)")
     omega_deg: float = Field(
         12.0,
         gt=0,
+        le=180.0,
         description="heading change per turn action, degrees (Table 1's "
         "'12', read as 12 deg per 0.5 s action = 24 deg/s)",
     )
-    action_duration: float = Field(0.5, gt=0, description="seconds each action is executed")
+    action_duration: float = Field(0.5, gt=0, le=10.0, description="seconds each action is executed")
     camera: CameraConfig = CameraConfig()
 
     @model_validator(mode="after")

@@ -30,7 +30,7 @@ class EpisodeSamplerConfig(StrictModel):
     min_ratio: float = Field(1.1, ge=1.0, description="geodesic / Euclidean below which an episode is 'easy'")
     goal_radius: float = Field(0.2, gt=0, description="success radius, m (paper: 0.2)")
     clearance_margin: float = Field(0.05, ge=0, description="extra free space around the robot at start/goal, m")
-    retries: int = Field(200, ge=1, description="sampling attempts per episode")
+    retries: int = Field(200, ge=1, le=100000, description="sampling attempts per episode")
 
 
 START_YAW_TRIES = 8

@@ -27,8 +27,8 @@ class EvalConfig(StrictModel):
     name: SafeName = Field(description="outputs go to <results_dir>/<name>/")
     dataset: str
     split: str = "test"
-    episodes_per_scene: int | None = Field(None, ge=1, description="the first N episodes of each scene")
-    trials: int = Field(5, ge=1, description="runs of every episode, each with its own recorded seed")
+    episodes_per_scene: int | None = Field(None, ge=1, le=100000, description="the first N episodes of each scene")
+    trials: int = Field(5, ge=1, le=1000, description="runs of every episode, each with its own recorded seed")
     seed: int = 0
     start_yaw_jitter_deg: float = Field(
         5.0, ge=0, description="each trial turns the start heading by a seeded offset within +-this (all methods alike)"
@@ -39,7 +39,7 @@ class EvalConfig(StrictModel):
     )
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
-    workers: int = Field(2, ge=1)
+    workers: int = Field(2, ge=1, le=256)
     executor: str = Field("local", pattern="^(local|ray)$")
     ray_address: str | None = None
     results_dir: str = "evaluation/results"

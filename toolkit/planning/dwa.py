@@ -28,10 +28,10 @@ from toolkit.robot import RobotConfig
 class DWAConfig(StrictModel):
     acc_v: float = Field(0.4, gt=0, description="linear acceleration limit, m/s^2")
     acc_omega: float = Field(1.5, gt=0, description="angular acceleration limit, rad/s^2")
-    v_samples: int = Field(7, ge=2)
-    omega_samples: int = Field(15, ge=3)
-    horizon: float = Field(2.0, gt=0, description="simulated time, s")
-    sim_dt: float = Field(0.1, gt=0, description="simulation step, s")
+    v_samples: int = Field(7, ge=2, le=200)
+    omega_samples: int = Field(15, ge=3, le=400)
+    horizon: float = Field(2.0, gt=0, le=30.0, description="simulated time, s")
+    sim_dt: float = Field(0.1, ge=0.01, le=1.0, description="simulation step, s")
     margin: float = Field(0.05, ge=0, description="clearance beyond the robot radius, m")
     heading_weight: float = 0.8
     clearance_weight: float = 0.2

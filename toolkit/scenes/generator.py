@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 from pydantic import Field
@@ -27,32 +28,35 @@ from toolkit.scenes.occupancy import OccupancyGrid, box_footprint_aabb, box_foot
 from toolkit.scenes.spec import Box, Door, Light, Material, Role, Room, SceneSpec
 from toolkit.scenes.textures import FLOOR_PHOTOS, FURNITURE_PHOTOS, WALL_PHOTOS
 
+Metres100 = Annotated[float, Field(ge=1.0, le=100.0)]  # an apartment side: a 400 m one renders for hours
+RoomCount = Annotated[int, Field(ge=1, le=40)]
+
 FURNITURE_KINDS = ("cabinet", "shelf", "sofa", "table", "chair", "bed", "crates")
 
 
 class ApartmentConfig(StrictModel):
     """Outline, rooms, corridors and doors."""
 
-    size_x: tuple[float, float] = Field((8.0, 12.0), description="apartment extent along x, m (min, max)")
-    size_y: tuple[float, float] = Field((6.0, 9.0), description="apartment extent along y, m (min, max)")
-    rooms: tuple[int, int] = Field((3, 6), description="number of rooms incl. corridors (min, max)")
-    min_room_size: float = Field(2.4, gt=1.0, description="smallest room side, m")
+    size_x: tuple[Metres100, Metres100] = Field((8.0, 12.0), description="apartment extent along x, m (min, max)")
+    size_y: tuple[Metres100, Metres100] = Field((6.0, 9.0), description="apartment extent along y, m (min, max)")
+    rooms: tuple[RoomCount, RoomCount] = Field((3, 6), description="number of rooms incl. corridors (min, max)")
+    min_room_size: float = Field(2.4, gt=1.0, le=50.0, description="smallest room side, m")
     corridor_prob: float = Field(0.5, ge=0, le=1, description="chance that a split becomes a corridor")
     corridor_width: tuple[float, float] = Field((0.8, 1.2), description="corridor width range, m")
     door_width: tuple[float, float] = Field((0.8, 1.0), description="door width range, m")
     extra_door_prob: float = Field(0.3, ge=0, le=1, description="chance of a second door on a split (loops)")
-    wall_height: float = Field(2.5, gt=1.0, description="m")
-    wall_thickness: float = Field(0.1, gt=0, description="m")
+    wall_height: float = Field(2.5, gt=1.0, le=20.0, description="m")
+    wall_thickness: float = Field(0.1, gt=0, le=1.0, description="m")
     door_height: float = Field(2.05, gt=0.5, description="m")
 
 
 class FurnitureConfig(StrictModel):
     """How much furniture, and of which kinds."""
 
-    density: float = Field(0.18, ge=0, description="pieces per square metre of room floor")
-    max_per_room: int = Field(6, ge=0)
+    density: float = Field(0.18, ge=0, le=5.0, description="pieces per square metre of room floor")
+    max_per_room: int = Field(6, ge=0, le=100)
     kinds: list[str] = Field(list(FURNITURE_KINDS), description=f"subset of {FURNITURE_KINDS}")
-    tries: int = Field(40, ge=1, description="placement attempts per piece")
+    tries: int = Field(40, ge=1, le=10000, description="placement attempts per piece")
 
 
 class SceneGenConfig(StrictModel):
@@ -60,10 +64,10 @@ class SceneGenConfig(StrictModel):
 
     apartment: ApartmentConfig = ApartmentConfig()
     furniture: FurnitureConfig = FurnitureConfig()
-    posters_per_wall: float = Field(0.35, ge=0, description="expected posters per textured wall piece")
+    posters_per_wall: float = Field(0.35, ge=0, le=20.0, description="expected posters per textured wall piece")
     robot_clearance: float = Field(0.23, gt=0, description="radius + margin that must fit everywhere, m")
-    grid_resolution: float = Field(0.05, gt=0, description="connectivity-check grid, m")
-    max_attempts: int = Field(20, ge=1, description="layouts tried before giving up")
+    grid_resolution: float = Field(0.05, ge=0.01, le=0.5, description="connectivity-check grid, m")
+    max_attempts: int = Field(20, ge=1, le=1000, description="layouts tried before giving up")
 
 
 @dataclass(frozen=True)

@@ -58,7 +58,7 @@ class EnvConfig(StrictModel):
 
     robot: RobotConfig = RobotConfig()
     action_mode: str = Field("discrete", pattern="^(discrete|velocity)$")
-    max_episode_steps: int = Field(500, ge=1, description="step limit of a PointGoal episode")
+    max_episode_steps: int = Field(500, ge=1, le=100000, description="step limit of a PointGoal episode")
     sim_backend: str = Field("physx_cpu", description="ManiSkill sim backend: physx_cpu | physx_cuda")
     render_backend: str = Field("cpu", description="ManiSkill render backend: cpu (sapien_cpu) | gpu")
     shader: str = Field("minimal", description="ManiSkill shader pack: minimal (fast) | default")
