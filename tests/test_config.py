@@ -130,3 +130,16 @@ def test_a_set_value_that_is_not_yaml_gets_a_clear_error():
         parse_override("seed=!!python/object:os.system")
     with pytest.raises(ConfigError, match="not valid YAML"):
         parse_override("seed=[1, 2")
+
+
+def test_eval_cross_references_are_checked():
+    from toolkit.config import validate_model
+    from toolkit.evaluation.config import EvalConfig
+
+    base = {"name": "e", "dataset": "d", "methods": [{"name": "DWA", "planner": "dwa"}]}
+    assert validate_model(base, EvalConfig, "e.yaml").comparisons() == []  # default pairs: only where both run
+    with pytest.raises(ConfigError, match="names \\['Safe-Nav'\\], not a method here"):
+        validate_model({**base, "compare": [["DWA", "Safe-Nav"]]}, EvalConfig, "e.yaml")
+    bad = {"name": "P", "planner": "policy", "checkpoint": "x.pt", "train_config": "policies/nope.yaml"}
+    with pytest.raises(ConfigError, match="train_config policies/nope.yaml does not exist"):
+        validate_model({**base, "methods": [bad]}, EvalConfig, "e.yaml")

@@ -150,6 +150,7 @@ def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, t
                 "train_config": "policies/safenav.yaml",
             }
         ],
+        compare=[],
     )
     with pytest.raises(
         DataError, match=r"nope\.pt does not exist; train it with `safenav train policies/safenav\.yaml`"
