@@ -207,7 +207,9 @@ def test_paired_comparison_counts_discordant_runs_and_says_which_is_better():
     assert c["success"]["p"] == pytest.approx(2 * 0.5**20, abs=1e-4)
     assert c["verdicts"][0].startswith("SR: B better than A")
     assert c["verdicts"][1].startswith("TFR: B better than A")  # 25 tracking failures against none
-    assert c["verdicts"][2].startswith("CR: A better than B") or "not distinguishable" in c["verdicts"][2]
+    # CR: B's 5 collisions against none are 5 discordant pairs, p = 2 * 0.5**5 = 0.0625: not yet a difference
+    assert c["collision"]["only_b"] == 5 and c["collision"]["p"] == pytest.approx(0.0625, abs=1e-4)
+    assert c["verdicts"][2].startswith("CR:") and "not distinguishable" in c["verdicts"][2]
     assert c["spl"]["mean_diff"] == pytest.approx(0.6) and c["verdicts"][3].startswith("SPL: B better than A")
     tie = paired_comparison([run("A", 0, True), run("B", 0, True)], "A", "B")
     assert all("not distinguishable" in v for v in tie["verdicts"])

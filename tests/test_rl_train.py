@@ -184,6 +184,8 @@ def test_dd_ppo_with_torchrun_updates_in_lockstep_and_stops_together(trivial, tm
     assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads((tmp_path / "e2e" / "summary.json").read_text())
     assert summary["processes"] == 2 and summary["updates"]["end_to_end"] >= 1
+    digests = summary["weights_sha256"]  # gathered from both processes after their last update
+    assert len(digests) == 2 and digests[0] == digests[1], digests
     assert set(load_policy_planner(tmp_path / "e2e" / "policy.pt").networks) == {Mode.END_TO_END}
 
 

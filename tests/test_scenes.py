@@ -113,4 +113,7 @@ def test_tabletop_above_robot_is_not_an_obstacle():
     spec = generate_scene(CFG, 2, "s", FeaturelessLevels())
     tops = [b for b in spec.boxes if "table" in b.name and b.name.endswith("_0")]
     obstacles = {b.name for b in spec.obstacles(0.55)}
+    assert tops, "this seed's apartment has no table: the test needs one"
     assert all(t.name not in obstacles for t in tops)
+    legs = [b for b in spec.boxes if b.name.startswith(tops[0].name[:-2]) and b is not tops[0]]
+    assert legs and any(b.name in obstacles for b in legs)  # its legs are obstacles: the filter is by height

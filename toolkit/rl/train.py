@@ -208,6 +208,17 @@ class Trainer:
             for p in net.parameters():
                 dist.broadcast(p.data, 0)
 
+    def _weights_digests(self) -> list[str]:
+        """Every process's weights digest (one entry without DD-PPO), gathered on all of them."""
+        mine = weights_digest(self.planner.networks)
+        if not self.distributed:
+            return [mine]
+        import torch.distributed as dist
+
+        out: list = [None] * self.world
+        dist.all_gather_object(out, mine)
+        return out
+
     @property
     def share(self) -> int:
         """Tasks this process runs (all of them without DD-PPO)."""
@@ -407,12 +418,26 @@ class Trainer:
             "updates": {m.value: lr.updates for m, lr in self.learners.items()},
             "pose_source": self._meta()["pose_source"],
             "processes": self.world,
+            "weights_sha256": self._weights_digests(),
         }
         if self.rank == 0:
             atomic_write_text(self.out / "summary.json", json_text(summary, indent=1) + "\n")
         if self._writer is not None:
             self._writer.close()
         return summary
+
+
+def weights_digest(nets) -> str:
+    """SHA-256 (16 hex) of the networks' parameters, in name order: equal on every DD-PPO process that
+    updated in lockstep."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for mode in sorted(nets, key=lambda m: m.value):
+        for name, t in sorted(nets[mode].state_dict().items()):
+            h.update(name.encode())
+            h.update(t.detach().cpu().contiguous().numpy().tobytes())
+    return h.hexdigest()[:16]
 
 
 def check_phases(cfg: TrainConfig) -> None:
