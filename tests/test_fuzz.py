@@ -17,6 +17,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from toolkit.bench.reliability import config_model, key_paths, mutate, shipped_configs
 from toolkit.config import load_yaml_model
 from toolkit.errors import ConfigError, DataError
 
@@ -26,22 +27,7 @@ FUZZ = settings(
 )
 
 
-def _model_for(path: Path):
-    from toolkit.episodes.dataset import DatasetConfig
-    from toolkit.evaluation.config import EvalConfig
-    from toolkit.navigate import NavigateConfig
-    from toolkit.record.recorder import RecordConfig
-    from toolkit.rl.train import TrainConfig
-
-    folder = path.parent.name
-    if folder == "policies":
-        return TrainConfig
-    if folder == "evaluation":
-        return NavigateConfig if path.stem.startswith("navigate") else EvalConfig
-    return RecordConfig if path.stem.startswith("record") else DatasetConfig
-
-
-SHIPPED = sorted(p for d in ("datasets", "policies", "evaluation") for p in (ROOT / d).glob("*.yaml"))
+SHIPPED = shipped_configs()
 
 # values a careless or hostile edit puts in a config
 ODD_VALUES = st.one_of(
@@ -56,31 +42,6 @@ ODD_VALUES = st.one_of(
 )
 
 
-def _paths(tree, prefix=()):
-    """Every key path of a nested dict / list."""
-    if isinstance(tree, dict):
-        for k, v in tree.items():
-            yield (*prefix, k)
-            yield from _paths(v, (*prefix, k))
-    elif isinstance(tree, list):
-        for i, v in enumerate(tree):
-            yield (*prefix, i)
-            yield from _paths(v, (*prefix, i))
-
-
-def _mutate(tree, path, op, value):
-    parent = tree
-    for k in path[:-1]:
-        parent = parent[k]
-    last = path[-1]
-    if op == "delete":
-        del parent[last]
-    elif op == "unknown_key" and isinstance(parent, dict):
-        parent[f"{last}_typo"] = value
-    else:
-        parent[last] = value
-
-
 @settings(FUZZ, max_examples=200)
 @given(
     which=st.integers(0, len(SHIPPED) - 1),
@@ -91,12 +52,12 @@ def _mutate(tree, path, op, value):
 def test_mutated_shipped_configs_load_or_fail_with_a_config_error(tmp_path, which, pick, op, value):
     src = SHIPPED[which]
     tree = yaml.safe_load(src.read_text())
-    paths = list(_paths(tree))
-    _mutate(tree, paths[pick % len(paths)], op, value)
+    paths = list(key_paths(tree))
+    mutate(tree, paths[pick % len(paths)], op, value)
     path = tmp_path / src.name
     path.write_text(yaml.safe_dump(tree, allow_unicode=True))
     try:
-        load_yaml_model(path, _model_for(src))
+        load_yaml_model(path, config_model(src))
     except ConfigError as e:
         assert str(path) in str(e) or "--set" in str(e)  # the error names where to look
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import plan, ppo, record, render, slam, trackability, train
+from toolkit.bench import plan, ppo, record, reliability, render, slam, trackability, train
 
 BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "render": render.run,
@@ -15,6 +15,7 @@ BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "train": train.run,
     "record": record.run,
     "trackability": trackability.run,
+    "reliability": reliability.run,
 }
 
 
@@ -26,3 +27,4 @@ def add_bench_parsers(sub) -> None:
     train.add_parser(sub)
     record.add_parser(sub)
     trackability.add_parser(sub)
+    reliability.add_parser(sub)

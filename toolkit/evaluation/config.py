@@ -7,7 +7,6 @@ from pathlib import Path
 from pydantic import Field, model_validator
 
 from toolkit.config import SafeLabel, SafeName, StrictModel
-from toolkit.errors import ConfigError
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.stack import StackConfig
@@ -52,15 +51,15 @@ class EvalConfig(StrictModel):
     def _names(self) -> EvalConfig:
         names = [m.name for m in self.methods]
         if len(set(names)) != len(names):
-            raise ConfigError(f"method names must be unique, got {names}")
+            raise ValueError(f"method names must be unique, got {names}")
         if "compare" in self.model_fields_set:  # the default pairs apply where both methods are evaluated
             for pair in self.compare:
                 missing = [n for n in pair if n not in names]
                 if missing:
-                    raise ConfigError(f"compare: {list(pair)} names {missing}, not a method here; methods: {names}")
+                    raise ValueError(f"compare: {list(pair)} names {missing}, not a method here; methods: {names}")
         for m in self.methods:
             if m.train_config and not Path(m.train_config).is_file():
-                raise ConfigError(f"method '{m.name}': train_config {m.train_config} does not exist")
+                raise ValueError(f"method '{m.name}': train_config {m.train_config} does not exist")
         return self
 
     def comparisons(self) -> list[tuple[str, str]]:

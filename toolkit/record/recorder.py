@@ -75,7 +75,7 @@ class RecordConfig(StrictModel):
     @model_validator(mode="after")
     def _noise_needs_discrete_actions(self) -> RecordConfig:
         if self.driver_noise > 0 and self.planner == "dwa":
-            raise ConfigError("driver_noise draws discrete actions; the dwa driver commands velocities: set it to 0")
+            raise ValueError("driver_noise draws discrete actions; the dwa driver commands velocities: set it to 0")
         return self
 
 
