@@ -218,3 +218,37 @@ def test_scenes_keeps_only_those_apartments_and_names_an_unknown_one(dataset, tm
     cfg = prepared(validate_model(_cfg(dataset, tmp_path / "y", scenes=["test_999"]), RecordConfig))
     with pytest.raises(ConfigError, match="test_999.*generate them first"):
         _jobs(cfg, tmp_path / "y")
+
+
+@pytest.mark.parametrize(
+    "frames, info, says",
+    [
+        (b"garbage", b'{"outcome": {}}', "not a readable parquet file"),
+        (None, b'{"outcome": {}}', "not a frames table"),
+        ("ok", b"{trunc", "not valid JSON"),
+        ("ok", b"[1, 2]", "no outcome object"),
+        ("ok", b"\xff\xfe", "not valid JSON"),
+    ],
+)
+def test_a_damaged_or_foreign_episode_folder_is_one_clear_error(tmp_path, frames, info, says):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from toolkit.errors import DataError
+    from toolkit.record.reader import RecordedEpisode
+    from toolkit.viz.view import view
+
+    folder = tmp_path / "ep"
+    folder.mkdir()
+    if frames is None:  # a parquet file of another schema
+        pq.write_table(pa.table({"a": [1, 2]}), folder / "frames.parquet")
+    elif frames == "ok":
+        pq.write_table(pa.table({"frame": [0], "timestamp": [0.0]}), folder / "frames.parquet")
+    else:
+        (folder / "frames.parquet").write_bytes(frames)
+    (folder / "episode.json").write_bytes(info)
+    ep = RecordedEpisode(folder)
+    with pytest.raises(DataError, match=says):
+        ep.frames if frames != "ok" else ep.info  # noqa: B018 (reading is the test)
+    with pytest.raises(DataError, match=says):
+        view(folder, save=tmp_path / "x.rrd")

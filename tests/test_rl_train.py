@@ -116,9 +116,8 @@ def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp
     rows2 = [json.loads(ln) for ln in (run / "tasks.jsonl").read_text().splitlines()]
     assert rows2[:2] == rows and rows2[2]["task"] == 3
     fresh = Trainer(_cfg(trivial, tmp_path / "other", 3))
-    assert (
-        rows2[2]["episode"].endswith(f"-{fresh.task_episode(2)[1]}") or fresh.task_episode(2)[0] in rows2[2]["episode"]
-    )
+    scene, index = fresh.task_episode(2)  # a fresh run's third task is the episode the resumed run ran
+    assert rows2[2]["episode"] == fresh.source.by_scene[scene][index].episode_id
 
 
 @pytest.mark.slow

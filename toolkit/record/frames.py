@@ -14,7 +14,9 @@ import math
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.parquet as pq
 
+from toolkit.errors import DataError
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.loop import StepRecord
 from toolkit.rl.rewards import depth_stats
@@ -139,3 +141,35 @@ def frame_row(rec: StepRecord, far: float, with_slam: bool, labels: dict | None 
 
 def to_table(rows: list[dict]) -> pa.Table:
     return pa.Table.from_pylist(rows, schema=SCHEMA)
+
+
+def read_frames_table(folder, columns: list[str] | None = None) -> pa.Table:
+    """An episode folder's ``frames.parquet``, with one clear error for a missing, damaged or foreign file."""
+    from pathlib import Path
+
+    path = Path(folder) / "frames.parquet"
+    try:
+        table = pq.read_table(path, columns=columns)
+    except (OSError, ValueError, pa.ArrowException) as e:
+        raise DataError(
+            f"{path} is missing or not a readable parquet file ({str(e).splitlines()[0][:100]}); "
+            "check the dataset with `safenav dataset verify DATASET` or record the episode again"
+        ) from e
+    missing = {"frame", "timestamp"} - set(table.column_names) if columns is None else set()
+    if missing:
+        raise DataError(f"{path} is not a frames table of `safenav record` (no {sorted(missing)} columns)")
+    return table
+
+
+def read_episode_info(folder) -> dict:
+    """An episode folder's ``episode.json`` (spec, outcome, frame count), with one clear error if damaged."""
+    from pathlib import Path
+
+    path = Path(folder) / "episode.json"
+    try:
+        info = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise DataError(f"{path} is missing or not valid JSON ({e}); record the episode again") from e
+    if not isinstance(info, dict) or not isinstance(info.get("outcome"), dict):
+        raise DataError(f"{path} is not the episode.json of `safenav record` (no outcome object)")
+    return info

@@ -18,7 +18,7 @@ import pyarrow.parquet as pq
 
 from toolkit import __version__
 from toolkit.io import atomic_write_bytes, atomic_write_text, json_text, sha256_file
-from toolkit.record.frames import COLUMNS, SCHEMA
+from toolkit.record.frames import COLUMNS, SCHEMA, read_episode_info, read_frames_table
 
 MANIFEST_FORMAT = "safenav-recording/1"
 # config keys that change how a recording ran, never what it holds: left out so that the same data on
@@ -77,11 +77,11 @@ def write_card(root: Path, manifest: dict) -> None:
     outcomes, frames, feats, states, errors = Counter(), 0, [], Counter(), []
     thumbs = []
     for folder in episode_folders(root):
-        ep = json.loads((folder / "episode.json").read_text())
+        ep = read_episode_info(folder)
         outcomes[ep["outcome"]["outcome"]] += 1
         if (ep.get("ate") or {}).get("rmse_m") is not None:
             errors.append(100 * ep["ate"]["rmse_m"])
-        t = pq.read_table(folder / "frames.parquet", columns=["n_features", "tracking_state", "timestamp"])
+        t = read_frames_table(folder, columns=["n_features", "tracking_state", "timestamp"])
         frames += t.num_rows
         feats += t.column("n_features").to_pylist()
         states.update(t.column("tracking_state").to_pylist())

@@ -19,6 +19,7 @@ import pandas as pd
 import torch
 
 from toolkit.errors import DataError
+from toolkit.record.frames import read_episode_info, read_frames_table
 from toolkit.record.manifest import episode_folders
 from toolkit.slam.tum import DEPTH_SCALE
 
@@ -33,11 +34,11 @@ class RecordedEpisode:
     @cached_property
     def info(self) -> dict:
         """episode.json: the episode spec, its outcome and frame count."""
-        return json.loads((self.folder / "episode.json").read_text())
+        return read_episode_info(self.folder)
 
     @cached_property
     def frames(self) -> pd.DataFrame:
-        return pd.read_parquet(self.folder / "frames.parquet")
+        return read_frames_table(self.folder).to_pandas()
 
     def __len__(self) -> int:
         return len(self.frames)

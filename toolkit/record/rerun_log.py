@@ -9,17 +9,16 @@ count, tracking state, mode and reward. A default layout (blueprint) arranges th
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 import cv2
 import numpy as np
-import pyarrow.parquet as pq
 import rerun as rr
 import rerun.blueprint as rrb
 
 from toolkit.geometry import se2_to_matrix
+from toolkit.record.frames import read_episode_info, read_frames_table
 from toolkit.se3 import from_tum
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import ORBConfig
@@ -60,8 +59,8 @@ def _blueprint() -> rrb.Blueprint:
 def log_episode(folder: str | Path, save: str | Path | None = None, spawn: bool = False) -> Path | None:
     """Log one recorded episode; ``save`` writes an .rrd file, ``spawn`` opens the viewer."""
     folder = Path(folder)
-    frames = pq.read_table(folder / "frames.parquet").to_pandas()
-    ep = json.loads((folder / "episode.json").read_text())
+    frames = read_frames_table(folder).to_pandas()
+    ep = read_episode_info(folder)
     camera = PinholeCamera.from_yaml(folder / "camera.yaml")
     rec = rr.RecordingStream("safenav", recording_id=f"{folder.name}")
     if save is not None:
