@@ -57,6 +57,12 @@ def test_pure_rotation_tracks_without_loss(sequences, tmp_path):
     rec = pycolmap.Reconstruction(str(tmp_path / "out" / "colmap"))  # the map opens as a COLMAP model
     assert rec.num_images() == m["keyframes"] and rec.num_points3D() > 1000
     assert rec.compute_mean_reprojection_error() < 2.0
+    # image names resolve against the sequence folder; points carry the colours of their keyframe pixels
+    assert all((sequences["rotation"] / img.name).is_file() for img in rec.images.values())
+    assert next(iter(rec.images.values())).name.startswith("rgb/")
+    colours = np.array([p.color for p in rec.points3D.values()])
+    tracks = [p.track.length() for p in rec.points3D.values()]
+    assert min(tracks) >= 2 and colours.max() > 0 and len(np.unique(colours, axis=0)) > 50
     grid = np.load(tmp_path / "out" / "navmap.npy")
     assert (grid == 0).sum() > 500 and (grid == 100).sum() > 100  # free floor and walls were mapped
 

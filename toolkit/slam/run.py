@@ -68,7 +68,7 @@ def run_slam(
         slam.navmap.save(out / "navmap")
     from toolkit.slam.colmap_export import export_colmap
 
-    export_colmap(slam.map, slam.camera, out / "colmap")
+    export_colmap(slam.map, slam.camera, out / "colmap", {round(f.timestamp, 6): f.rgb_path for f in frames}, sequence)
     n = max(len(frames), 1)
     metrics = {
         "sequence": str(sequence),
