@@ -252,3 +252,45 @@ def test_a_damaged_or_foreign_episode_folder_is_one_clear_error(tmp_path, frames
         ep.frames if frames != "ok" else ep.info  # noqa: B018 (reading is the test)
     with pytest.raises(DataError, match=says):
         view(folder, save=tmp_path / "x.rrd")
+
+
+def test_view_serves_a_recording_in_the_web_viewer_and_never_writes_into_a_dataset(tmp_path, monkeypatch):
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    import rerun as rr
+
+    from toolkit.errors import DataError
+    from toolkit.viz.view import stop_group, view
+
+    rrd = tmp_path / "run.rrd"
+    rec = rr.RecordingStream("safenav-test")
+    rec.save(str(rrd))
+    rec.log("world/points", rr.Points3D([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    rec.flush()
+    del rec
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(DataError, match="--web"):
+        view(rrd)  # no display: says what to do, opens nothing
+    folder = tmp_path / "ds" / "episodes" / "e"
+    folder.mkdir(parents=True)
+    (folder / "frames.parquet").write_bytes(b"")
+    with pytest.raises(DataError, match="--save FILE.rrd.*--web"):
+        view(tmp_path / "ds")
+    assert sorted(p.name for p in folder.iterdir()) == ["frames.parquet"]  # nothing written into the dataset
+    cmd = [sys.executable, "-m", "toolkit.cli", "view", str(rrd), "--web", "--port", "9137"]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        page, t0 = b"", time.time()
+        while not page and time.time() - t0 < 60:
+            try:
+                page = urllib.request.urlopen("http://127.0.0.1:9137", timeout=2).read()
+            except OSError:
+                time.sleep(0.5)
+        assert b"Rerun" in page and b"<html" in page.lower()
+    finally:
+        stop_group(proc)
+    assert b"serving" in proc.stdout.read()

@@ -107,7 +107,7 @@ def _cmd_dataset_verify(args: argparse.Namespace) -> None:
 def _cmd_view(args: argparse.Namespace) -> None:
     from toolkit.viz.view import view
 
-    print(view(Path(args.path), args.episode, Path(args.save) if args.save else None))
+    print(view(Path(args.path), args.episode, Path(args.save) if args.save else None, args.port if args.web else None))
 
 
 def _cmd_eval(args: argparse.Namespace) -> None:
@@ -198,6 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("path", help="a recorded dataset, one of its episode folders, or an .rrd file")
     p.add_argument("--episode", help="episode id within a dataset (default: the first)")
     p.add_argument("--save", help="write the recording to this .rrd file instead of opening the viewer")
+    p.add_argument("--web", action="store_true", help="serve it in Rerun's web viewer on 127.0.0.1 (no display needed)")
+    p.add_argument("--port", type=int, default=9090, help="--web: the HTTP port (default 9090)")
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("eval", help="evaluate methods against ground truth: SR, SPL, CR, TFR tables and figures")

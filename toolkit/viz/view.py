@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 from toolkit.errors import DataError
@@ -28,20 +31,77 @@ def _episode_folder(path: Path, episode: str | None) -> Path:
     return first[0]
 
 
-def view(path: Path, episode: str | None = None, save: Path | None = None) -> str:
-    """Log the episode to ``save``, or open the viewer; without a display, save next to the episode."""
+def web_command(rrd: Path, port: int) -> list[str]:
+    """The Rerun command that serves ``rrd`` in its web viewer on 127.0.0.1:``port``."""
+    return [
+        sys.executable,
+        "-m",
+        "rerun",
+        "--serve-web",
+        "--bind",
+        "127.0.0.1",
+        "--web-viewer-port",
+        str(port),
+        str(rrd),
+    ]
+
+
+def serve_web(rrd: Path, port: int = 9090) -> str:
+    """Serve a recording in Rerun's web viewer until interrupted (Ctrl-C)."""
+    url = f"http://127.0.0.1:{port}"
+    tunnel = f"ssh -L {port}:127.0.0.1:{port}"
+    print(f"serving {rrd} in Rerun's web viewer at {url} (Ctrl-C stops; from another machine: {tunnel})")
+    proc = subprocess.Popen(web_command(rrd, port))  # in our process group: Ctrl-C reaches it too
+    try:
+        proc.wait()
+    except KeyboardInterrupt:
+        try:
+            proc.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return f"stopped serving {url}"
+
+
+def stop_group(proc: subprocess.Popen) -> None:
+    """Stop a process started in a session of its own, with its children (Rerun's wrapper starts the
+    viewer binary, which outlives a plain terminate of the wrapper)."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=5)
+            return
+        except subprocess.TimeoutExpired:
+            continue
+
+
+def view(path: Path, episode: str | None = None, save: Path | None = None, web: int | None = None) -> str:
+    """Open the episode (or a saved .rrd) in the viewer, ``save`` it to an .rrd, or serve it in the browser on
+    port ``web``. Nothing is ever written into a dataset: without a display it needs ``save`` or ``web``."""
     if path.suffix == ".rrd":
+        if not path.is_file():
+            raise DataError(f"{path} does not exist")
+        if web is not None:
+            return serve_web(path, web)
         if not has_display():
-            return f"no display here: copy {path} to a machine with one and run `rerun {path.name}`"
+            raise DataError(f"no display here: serve {path} in a browser with `safenav view {path} --web`")
         subprocess.Popen([sys.executable, "-m", "rerun", str(path)])
         return f"opened {path} in the Rerun viewer"
     folder = _episode_folder(path, episode)
-    if save is None and not has_display():
-        save = folder / "episode.rrd"
-        log_episode(folder, save=save)
-        return f"no display here: wrote {save}; open it where there is one with `rerun {save.name}`"
+    if web is not None:
+        with tempfile.TemporaryDirectory() as tmp:
+            rrd = Path(tmp) / f"{folder.name}.rrd"
+            log_episode(folder, save=rrd)
+            return serve_web(rrd, web)
     if save is not None:
         log_episode(folder, save=save)
         return f"wrote {save} (open it with `rerun {save}` or `safenav view {save}`)"
+    if not has_display():
+        raise DataError(
+            f"no display here: write the recording with `safenav view {path} --save FILE.rrd`, or serve it in a "
+            f"browser with `safenav view {path} --web`"
+        )
     log_episode(folder, spawn=True)
     return f"opened episode {folder.name} in the Rerun viewer"
