@@ -294,3 +294,19 @@ def test_view_serves_a_recording_in_the_web_viewer_and_never_writes_into_a_datas
     finally:
         stop_group(proc)
     assert b"serving" in proc.stdout.read()
+
+
+def test_the_readmes_python_snippets_run_as_written(dataset, recorded):
+    """Every ```python block of README.md, executed with the demo paths pointing at this module's tiny
+    dataset and recording (same layout, generated here) and the shipped checkpoint."""
+    import re
+
+    readme = (Path(__file__).parents[1] / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", readme, flags=re.S)
+    assert len(blocks) >= 2
+    for code in blocks:
+        code = code.replace('"data/record-demo"', repr(str(recorded))).replace('"data/demo"', repr(str(dataset)))
+        code = code.replace('"train")', '"test")')  # the tiny dataset has one split
+        namespace: dict = {}
+        exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 (the documentation is the test)
+    assert len(namespace["frames"]) > 0 and next(iter(namespace["loader"]))["rgb"].shape[0] >= 1
