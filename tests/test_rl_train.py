@@ -123,8 +123,8 @@ def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp
 @pytest.mark.slow
 def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequence(trivial, tmp_path):
     """SIGKILL in the last of 3 tasks: the rerun (started at once) keeps the finished tasks, redoes the
-    interrupted one and runs the same task sequence as an uninterrupted run, leaving no temporary files.
-    PPO's partial rollout buffer is not checkpointed, so the weights after the kill point differ."""
+    interrupted one and ends bitwise where an uninterrupted run ends (the steps not yet learnt from and
+    the learner's shuffling state are in last.pt), leaving no temporary files."""
     reference = tmp_path / "reference"
     train(_cfg(trivial, reference, 3))
     cfg = _cfg(trivial, tmp_path / "killed", 3)
@@ -147,7 +147,13 @@ def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequenc
     a, b = rows(reference), rows(tmp_path / "killed")
     assert [r["episode"] for r in a] == [r["episode"] for r in b] and [r["task"] for r in b] == [1, 2, 3]
     assert a[:2] == b[:2]  # the tasks finished before the kill are kept as they were
-    load_policy_planner(tmp_path / "killed" / "smoke" / "policy.pt")
+    assert [r["mode_rewards"] for r in a] == [r["mode_rewards"] for r in b]  # the redone task ran alike
+    from toolkit.rl.train import weights_digest
+
+    def weights(run):
+        return weights_digest(load_policy_planner(run / "smoke" / "policy.pt").networks)
+
+    assert weights(tmp_path / "killed") == weights(reference)  # bitwise: same updates on the same steps
 
 
 def test_a_mode_that_learns_must_act(trivial, tmp_path):

@@ -8,7 +8,8 @@ the PPO trainer and the recorder all drive the robot through it, so they see the
 Two pose sources (``StackConfig.pose``):
 
 * ``slam`` (default): Nav-SLAM tracks every frame; its pose, its tracking state (LOST = tracking
-  failure) and its OctoMap nav map are used.
+  failure) and its OctoMap nav map are used. With ``slam.backend: orbslam3`` ORB-SLAM3 tracks instead
+  (:class:`toolkit.slam.orbslam3.OrbSlam3Tracker`): its pose and state, and a nav map of its poses.
 * ``ground_truth``: for fast ablations. The pose is the simulator's; the nav map integrates every
   ``map_every``-th depth frame at that pose with the same OctoMap projection; tracking failure is a
   **feature-count proxy**: fewer than ``proxy_min_features`` ORB features (the SLAM's extractor) for
@@ -33,7 +34,7 @@ from toolkit.robot import RobotConfig
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.features import Features, ORBExtractor
-from toolkit.slam.navmap import NavMap
+from toolkit.slam.navmap import DepthFrame, NavMap
 from toolkit.slam.system import NavSLAM, TrackingState, TrackResult
 
 
@@ -79,12 +80,6 @@ class Perception:
         return len(self.features)
 
 
-@dataclass
-class _DepthFrame:  # what NavMap.insert reads of a keyframe
-    T_wc: np.ndarray
-    depth_cloud: np.ndarray
-
-
 def camera_motion(T_base_camera: np.ndarray, v: float, omega: float, dt: float) -> np.ndarray:
     """The camera's motion ``T_prev_cur`` when the base drives (v, omega) for ``dt`` s on its arc."""
     dth = omega * dt
@@ -109,7 +104,12 @@ class NavStack:
         self.T_base_camera = robot.T_base_camera
         self.camera = PinholeCamera.from_config(robot.camera)
         if cfg.pose == "slam":
-            self.slam: NavSLAM | None = NavSLAM(self.camera, cfg.slam, T_world_camera0=self.T_base_camera)
+            if cfg.slam.backend == "orbslam3":
+                from toolkit.slam.orbslam3 import OrbSlam3Tracker
+
+                self.slam = OrbSlam3Tracker(self.camera, cfg.slam, T_world_camera0=self.T_base_camera)
+            else:
+                self.slam = NavSLAM(self.camera, cfg.slam, T_world_camera0=self.T_base_camera)
             self.extractor = self.slam.extractor
             self.navmap = self.slam.navmap
         else:
@@ -131,7 +131,9 @@ class NavStack:
     @property
     def label(self) -> str:
         """How pose and tracking failure were obtained, for every output."""
-        return "Nav-SLAM" if self.slam is not None else "ground-truth pose, feature-count tracking proxy"
+        if self.slam is None:
+            return "ground-truth pose, feature-count tracking proxy"
+        return "ORB-SLAM3" if self.cfg.slam.backend == "orbslam3" else "Nav-SLAM"
 
     def perceive(self, obs: dict, info: dict, t: float, command: tuple[float, float] | None = None) -> Perception:
         """Track (or read) the pose of this frame and update the nav map. ``command``: the (v, omega) the
@@ -150,7 +152,7 @@ class NavStack:
             T_map_camera = T_map_base @ self.T_base_camera
             if self._frames % self.cfg.map_every == 0:
                 cloud = self.camera.depth_cloud(obs["depth"], self.cfg.slam.navmap.pixel_stride)
-                self.navmap.insert(_DepthFrame(T_map_camera, cloud))
+                self.navmap.insert(DepthFrame(T_map_camera, cloud))
             self._failed_run = self._failed_run + 1 if len(feats) < self.cfg.proxy_min_features else 0
             state = TrackingState.LOST if self._failed_run >= self.cfg.proxy_frames else TrackingState.OK
             pose = (T_map_base[0, 3], T_map_base[1, 3], _yaw(T_map_base))

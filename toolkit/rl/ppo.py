@@ -167,6 +167,27 @@ class RolloutBuffer:
         for v in self.__dict__.values():
             v.clear()
 
+    _SCALARS = {"actions": torch.int64, "logp": torch.float64, "values": torch.float64, "rewards": torch.float64,
+                "terminal": torch.bool, "cut": torch.bool, "boot": torch.float64}  # fmt: skip
+
+    def state(self) -> dict:
+        """The closed steps as tensors (exact: inputs as stored, floats as float64), for a checkpoint."""
+        if self.open:
+            raise ValueError("a buffer with an open step cannot be checkpointed")
+        keys = sorted(self.inputs[0]) if self.inputs else []
+        out = {"inputs": {k: torch.from_numpy(np.stack([np.asarray(x[k]) for x in self.inputs])) for k in keys}}
+        out.update({name: torch.tensor(getattr(self, name), dtype=dtype) for name, dtype in self._SCALARS.items()})
+        return out
+
+    @classmethod
+    def from_state(cls, state: dict) -> RolloutBuffer:
+        buf = cls()
+        n = len(state["rewards"])
+        buf.inputs = [{k: v[i].numpy() for k, v in state["inputs"].items()} for i in range(n)]
+        for name in cls._SCALARS:
+            setattr(buf, name, state[name].tolist())
+        return buf
+
 
 def _average_gradients(model: nn.Module) -> None:
     if dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1:

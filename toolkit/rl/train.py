@@ -319,6 +319,9 @@ class Trainer:
             "optimizers": {m.value: lr.optimizer.state_dict() for m, lr in self.learners.items()},
             "updates": {m.value: lr.updates for m, lr in self.learners.items()},
             "torch_rng": torch.get_rng_state(),
+            # what the next update also learns from, and how it shuffles: a resumed run updates bitwise alike
+            "buffers": {m.value: b.state() for m, b in self.buffers.items() if len(b)},
+            "learner_rng": {m.value: json.dumps(lr.rng.bit_generator.state) for m, lr in self.learners.items()},
         }
 
     def _meta(self) -> dict:
@@ -359,6 +362,9 @@ class Trainer:
             self.learners[Mode(name)].optimizer.load_state_dict(sd)
             self.learners[Mode(name)].updates = st["updates"][name]
         torch.set_rng_state(st["torch_rng"])
+        self.buffers = {Mode(name): RolloutBuffer.from_state(b) for name, b in st.get("buffers", {}).items()}
+        for name, rng_state in st.get("learner_rng", {}).items():
+            self.learners[Mode(name)].rng.bit_generator.state = json.loads(rng_state)
         self.task = int(st["task"])
         rows = self._rows()[: self.task]  # tasks after the checkpoint are redone
         if self.rank == 0:

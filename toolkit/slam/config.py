@@ -123,6 +123,18 @@ class NavMapConfig(StrictModel):
 
 
 class SlamConfig(StrictModel):
+    backend: str = Field(
+        "navslam",
+        pattern="^(navslam|orbslam3)$",
+        description="the SLAM in the navigation loop: navslam (this toolkit's) or orbslam3 (through pyorbslam3: its "
+        "pose and tracking state; the nav map from its poses and the depth frames)",
+    )
+    orbslam3_vocabulary: str | None = Field(
+        None,
+        description="orbslam3: a DBoW2 text vocabulary of depth >= 4; default $PYORBSLAM3_VOCAB, else the shipped "
+        "toolkit vocabulary (k10 L4, built from rendered apartment frames)",
+    )
+    orbslam3_map_every: int = Field(2, ge=1, description="orbslam3: integrate every n-th tracked depth frame")
     orb: ORBConfig = ORBConfig()
     tracking: TrackingConfig = TrackingConfig()
     keyframes: KeyframeConfig = KeyframeConfig()

@@ -21,6 +21,7 @@ and 0 is the floor.
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -33,6 +34,14 @@ from toolkit.se3 import inv, rotation_angle, transform
 from toolkit.slam.config import NavMapConfig
 
 UNKNOWN, FREE, OCCUPIED = -1, 0, 100
+
+
+@dataclass
+class DepthFrame:
+    """A posed depth cloud to insert (what :meth:`NavMap.insert` reads of a keyframe)."""
+
+    T_wc: np.ndarray
+    depth_cloud: np.ndarray
 
 
 class NavMap:

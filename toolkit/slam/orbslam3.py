@@ -10,6 +10,7 @@ original ``ORBvoc.txt``): pass it with ``--vocabulary`` or ``PYORBSLAM3_VOCAB``.
 
 from __future__ import annotations
 
+import atexit
 import os
 import tempfile
 import time
@@ -66,13 +67,32 @@ def settings_yaml(camera: PinholeCamera, orb: ORBConfig, fps: float = 10.0, base
     )
 
 
+SHIPPED_VOCABULARY = Path(__file__).resolve().parents[1] / "assets" / "vocab" / "orbvoc_k10_l4.txt.gz"
+
+
+def _shipped_vocabulary() -> str | None:
+    """The toolkit's depth-4 vocabulary, unpacked once into ``$XDG_CACHE_HOME/safenav`` (ORB-SLAM3 reads text)."""
+    if not SHIPPED_VOCABULARY.is_file():
+        return None
+    import gzip
+
+    from toolkit.io import atomic_write_bytes, sha256_file
+
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "safenav"
+    target = cache / f"orbvoc_k10_l4-{sha256_file(SHIPPED_VOCABULARY)[:12]}.txt"
+    if not target.is_file():
+        cache.mkdir(parents=True, exist_ok=True)
+        atomic_write_bytes(target, gzip.decompress(SHIPPED_VOCABULARY.read_bytes()))
+    return str(target)
+
+
 def _vocabulary(path: str | None) -> str:
-    path = path or os.environ.get("PYORBSLAM3_VOCAB")
+    path = path or os.environ.get("PYORBSLAM3_VOCAB") or _shipped_vocabulary()
     if not path or not Path(path).is_file():
         raise ConfigError(
-            "ORB-SLAM3 needs a DBoW2 text vocabulary of depth >= 4: build one with "
-            "`safenav slam vocab SEQ... --out voc.txt --levels 4` and pass --vocabulary voc.txt "
-            "(or set PYORBSLAM3_VOCAB to ORB-SLAM3's ORBvoc.txt)"
+            f"ORB-SLAM3 needs a DBoW2 text vocabulary of depth >= 4 ({path or 'none given'} is not a file): build "
+            "one with `safenav slam vocab SEQ... --out voc.txt --levels 4` and pass it (--vocabulary, or "
+            "stack.slam.orbslam3_vocabulary), or set PYORBSLAM3_VOCAB to ORB-SLAM3's ORBvoc.txt"
         )
     return path
 
@@ -150,3 +170,71 @@ def run_orbslam3(
         metrics["ate_origin_rmse_m"] = round(ate(est_start, gt, "none")["rmse"], 4)
     atomic_write_text(out / "metrics.json", json_text(metrics, indent=1, sort_keys=True) + "\n")
     return metrics
+
+
+_SYSTEMS: dict[tuple[str, str], object] = {}  # one ORB-SLAM3 per vocabulary and settings in a process
+
+
+def _system(vocabulary: str, settings: str):
+    """An ORB-SLAM3 RGB-D system (loading the vocabulary takes seconds: kept for the process, reset per use)."""
+    import pyorbslam3
+
+    key = (vocabulary, settings)
+    if key not in _SYSTEMS:
+        with tempfile.TemporaryDirectory() as tmp:
+            path = Path(tmp) / "settings.yaml"
+            path.write_text(settings)
+            _SYSTEMS[key] = pyorbslam3.Slam(vocabulary, path, pyorbslam3.Sensor.RGBD)
+        atexit.register(_SYSTEMS[key].shutdown)  # its threads must stop before the interpreter does
+    return _SYSTEMS[key]
+
+
+class OrbSlam3Tracker:
+    """ORB-SLAM3 (RGB-D) behind Nav-SLAM's tracking interface, for the navigation loop
+    (``stack.slam.backend: orbslam3``): ``track`` returns a :class:`~toolkit.slam.system.TrackResult` with its
+    tracking state and its camera pose in the map frame (ORB-SLAM3's world is the camera at its
+    initialisation, anchored at ``T_world_camera0`` there), the frame's ORB features from the toolkit's
+    extractor (N_track and o_fpm are the same for both backends), and a nav map of the tracked depth frames
+    at its poses (every ``orbslam3_map_every``-th, the same OctoMap projection). Until it initialises and
+    while it is lost the last pose is repeated. After a loss ORB-SLAM3 starts a new map in a new frame;
+    the navigation loop ends the episode at LOST (the paper's tracking failure) before that matters.
+    """
+
+    def __init__(self, camera: PinholeCamera, cfg, T_world_camera0: np.ndarray):
+        from toolkit.slam.features import ORBExtractor
+        from toolkit.slam.navmap import NavMap
+
+        try:
+            import pyorbslam3  # noqa: F401
+        except ImportError as e:
+            raise ConfigError("stack.slam.backend: orbslam3 needs pyorbslam3: pip install -e '.[orbslam3]'") from e
+        self.camera, self.cfg = camera, cfg
+        self.T0 = np.asarray(T_world_camera0, float)
+        self.extractor = ORBExtractor.from_config(cfg.orb)
+        self.navmap = NavMap(cfg.navmap, self.T0) if cfg.navmap.enabled else None
+        self.slam = _system(_vocabulary(cfg.orbslam3_vocabulary), settings_yaml(camera, cfg.orb))
+        self.slam.reset()  # a new episode: a new map
+        self._T_anchor: np.ndarray | None = None  # T_world_orbworld, fixed at initialisation
+        self._last = self.T0.copy()
+        self._tracked = 0
+
+    def track(self, rgb: np.ndarray, depth: np.ndarray, t: float, T_prior: np.ndarray | None = None):
+        """Track one frame (``T_prior`` is not used: ORB-SLAM3 has its own motion model)."""
+        import cv2
+
+        from toolkit.slam.navmap import DepthFrame
+        from toolkit.slam.system import TrackingState, TrackResult
+
+        d = np.ascontiguousarray(depth, np.float32)
+        r = self.slam.track_rgbd(np.ascontiguousarray(rgb), d, float(t))
+        state = TrackingState(STATE_NAMES.get(r.state.name, "NOT_INITIALIZED"))
+        feats = self.extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), d)
+        if r.pose_valid and state == TrackingState.OK:
+            T_orb = np.linalg.inv(np.asarray(r.pose_cw, float))  # camera in ORB-SLAM3's world
+            if self._T_anchor is None:
+                self._T_anchor = self._last @ np.linalg.inv(T_orb)  # its world starts where the camera is now
+            self._last = self._T_anchor @ T_orb
+            if self.navmap is not None and self._tracked % self.cfg.orbslam3_map_every == 0:
+                self.navmap.insert(DepthFrame(self._last, self.camera.depth_cloud(d, self.cfg.navmap.pixel_stride)))
+            self._tracked += 1
+        return TrackResult(state, self._last.copy(), len(feats), int(r.num_tracked_points), float(t), features=feats)
