@@ -50,3 +50,33 @@ def test_oracle_needs_discrete_actions(dataset, tmp_path):
     )
     with pytest.raises(ConfigError, match="discrete"):
         navigate(cfg)
+
+
+def test_orbslam3_in_the_loop_drives_the_episode_with_its_pose_and_state(dataset, tmp_path):
+    """stack.slam.backend: orbslam3 with the shipped vocabulary: the oracle drives an episode on ORB-SLAM3's
+    pose and tracking state, the nav map is built from its poses, and the outputs say which SLAM ran."""
+    pytest.importorskip("pyorbslam3")
+    cfg = validate_model(
+        {
+            "dataset": str(dataset),
+            "planner": "oracle",
+            "stack": {"pose": "slam", "slam": {"backend": "orbslam3"}},
+            "max_episodes": 1,
+            "out_dir": str(tmp_path),
+            "env": {"max_episode_steps": 30},
+            "record": True,
+        },
+        NavigateConfig,
+    )
+    summary = navigate(cfg)
+    assert summary["episodes"] == 1
+    (folder,) = list((tmp_path / "episodes").iterdir())
+    import pandas as pd
+
+    frames = pd.read_parquet(folder / "frames.parquet")
+    ok = frames["tracking_state"] == "OK"
+    assert ok.sum() >= 10  # ORB-SLAM3 initialised and tracked
+    est = frames.loc[ok, ["est_base_x", "est_base_y"]].to_numpy()
+    assert abs(est[-1] - est[0]).max() > 0.05  # its poses moved with the robot
+    info = json.loads((folder / "episode.json").read_text())
+    assert "ORB-SLAM3" in json.dumps(info)

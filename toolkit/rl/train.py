@@ -328,7 +328,9 @@ class Trainer:
         return {
             "run": self.cfg.name,
             "tasks": self.task,
-            "pose_source": "Nav-SLAM" if self.cfg.stack.pose == "slam" else "ground-truth pose + feature proxy",
+            "pose_source": ("ORB-SLAM3" if self.cfg.stack.slam.backend == "orbslam3" else "Nav-SLAM")
+            if self.cfg.stack.pose == "slam"
+            else "ground-truth pose + feature proxy",
             "dataset": self.cfg.dataset,
             "seed": self.cfg.seed,
         }
