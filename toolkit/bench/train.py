@@ -15,6 +15,13 @@ def add_parser(sub) -> None:
     p.add_argument("--dataset", default="data/demo", help="a generated dataset with a train split")
     p.add_argument("--tasks", type=int, default=4, help="tasks per pose source")
     p.add_argument("--steps-per-task", type=float, default=None, help="for the projection (default: measured)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        nargs="+",
+        default=[1, 2],
+        help="rollout worker processes to compare (each with envs = workers: tasks per round on the same weights)",
+    )
 
 
 def _net_time(batch: int = 64) -> dict:
@@ -59,27 +66,35 @@ def run(args: argparse.Namespace) -> dict:
     steps_per_task = []
     with tempfile.TemporaryDirectory() as tmp:
         for pose in ("ground_truth", "slam"):
-            cfg = validate_model(
-                {
-                    "name": f"bench-{pose}",
-                    "dataset": args.dataset,
-                    "runs_dir": tmp,
-                    "phases": [{"name": "normal", "tasks": args.tasks, "act": ["normal"], "learn": ["normal"]}],
-                    "ppo": {"rollout_steps": 64},
-                    "env": {"max_episode_steps": 200},
-                    "stack": {"pose": pose},
-                    "checkpoint_every": 1000,
-                },
-                TrainConfig,
-            )
-            summary = Trainer(cfg).run()
-            rows = [json.loads(ln) for ln in (Path(tmp) / cfg.name / "tasks.jsonl").read_text().splitlines()]
-            steps_per_task += [r["steps"] for r in rows]
-            result[f"steps_per_s_{pose}"] = summary["steps_per_s_this_session"]
+            for workers in args.workers:
+                cfg = validate_model(
+                    {
+                        "name": f"bench-{pose}-{workers}",
+                        "dataset": args.dataset,
+                        "runs_dir": tmp,
+                        "phases": [{"name": "normal", "tasks": args.tasks, "act": ["normal"], "learn": ["normal"]}],
+                        "ppo": {"rollout_steps": 64},
+                        "env": {"max_episode_steps": 200},
+                        "stack": {"pose": pose},
+                        "checkpoint_every": 1000,
+                        "envs": workers,
+                        "workers": workers,
+                    },
+                    TrainConfig,
+                )
+                summary = Trainer(cfg).run()
+                rows = [json.loads(ln) for ln in (Path(tmp) / cfg.name / "tasks.jsonl").read_text().splitlines()]
+                steps_per_task += [r["steps"] for r in rows]
+                rate = summary["steps_per_s_this_session"]
+                result[f"steps_per_s_{pose}_workers{workers}"] = rate
+                if workers == args.workers[0]:
+                    result[f"steps_per_s_{pose}"] = rate
     result.update(_net_time())
     spt = args.steps_per_task or sum(steps_per_task) / max(len(steps_per_task), 1)
     result["steps_per_task"] = round(spt, 1)
+    best = max(args.workers)
     for pose in ("ground_truth", "slam"):
-        result[f"projected_1500_tasks_h_{pose}"] = round(1500 * spt / result[f"steps_per_s_{pose}"] / 3600, 2)
+        rate = result[f"steps_per_s_{pose}_workers{best}"]
+        result[f"projected_1500_tasks_h_{pose}"] = round(1500 * spt / rate / 3600, 2)
     result["target_h"] = 3.0
     return result
