@@ -10,7 +10,7 @@ name: record-labels
 dataset: data/pointnav-safenav
 split: train
 scenes: [train_000, train_001, train_002, train_003]
-episodes_per_scene: 12
+episodes_per_scene: 10
 output_dir: data/record-labels
 planner: labels
 labels: expert
@@ -18,5 +18,5 @@ expert: {experts: {views: rendered}}
 driver_noise: 0.1
 slam: false
 workers: 2
-episodes_per_job: 6
+episodes_per_job: 5
 env: {max_episode_steps: 300}
