@@ -113,3 +113,25 @@ def test_an_output_path_under_a_file_is_one_error_line(tmp_path, capsys):
     assert str(blocker) in err and "a file stands where a folder is needed" in err and "Traceback" not in err
     with pytest.raises(OSError):
         main(["--debug", "generate", str(tiny(tmp_path)), "--out", str(blocker / "ds")])
+
+
+def test_progress_without_a_terminal_prints_plain_lines_with_rate_and_eta():
+    import io
+
+    from toolkit.progress import PlainProgress
+
+    out = io.StringIO()
+    with PlainProgress(out, every_s=0.0) as bar:
+        task = bar.add_task("recording demo", total=4)
+        for _ in range(4):
+            bar.advance(task)
+    lines = out.getvalue().splitlines()
+    assert lines[0].startswith("recording demo: 0/4 (0 %)") and "elapsed" in lines[0]
+    assert lines[-1].startswith("recording demo: 4/4 (100 %)") and "eta" in lines[-1]
+    assert not any("\x1b" in ln or "\r" in ln for ln in lines)  # no cursor control in a log
+    quiet = io.StringIO()
+    with PlainProgress(quiet, every_s=3600) as bar:  # at most one line per interval, and the last one
+        task = bar.add_task("x", total=100)
+        for _ in range(100):
+            bar.advance(task)
+    assert len(quiet.getvalue().splitlines()) == 2
