@@ -9,8 +9,8 @@
 name: record-labels
 dataset: data/pointnav-safenav
 split: train
-scenes: [train_000, train_001, train_002, train_003]
-episodes_per_scene: 10
+scenes: [train_000, train_001]
+episodes_per_scene: 20
 output_dir: data/record-labels
 planner: labels
 labels: expert
