@@ -143,3 +143,15 @@ def test_eval_cross_references_are_checked():
     bad = {"name": "P", "planner": "policy", "checkpoint": "x.pt", "train_config": "policies/nope.yaml"}
     with pytest.raises(ConfigError, match="train_config policies/nope.yaml does not exist"):
         validate_model({**base, "methods": [bad]}, EvalConfig, "e.yaml")
+
+
+def test_an_eval_config_survives_a_dump_and_reload_as_its_workers_read_it():
+    from toolkit.config import validate_model
+    from toolkit.evaluation.config import EvalConfig
+
+    for extra in ({}, {"compare": []}):
+        cfg = validate_model(
+            {"name": "e", "dataset": "d", "methods": [{"name": "X", "planner": "dwa"}], **extra}, EvalConfig, "e.yaml"
+        )
+        again = EvalConfig.model_validate(cfg.model_dump(mode="json"))
+        assert again.comparisons() == cfg.comparisons() == []

@@ -24,6 +24,9 @@ class MethodConfig(StrictModel):
     expert: SafeExpertConfig = SafeExpertConfig()
 
 
+DEFAULT_COMPARE = [("DWA", "Safe-Nav"), ("Baseline", "Safe-Nav")]
+
+
 class EvalConfig(StrictModel):
     name: SafeName = Field(description="outputs go to <results_dir>/<name>/")
     dataset: str
@@ -35,8 +38,10 @@ class EvalConfig(StrictModel):
         5.0, ge=0, description="each trial turns the start heading by a seeded offset within +-this (all methods alike)"
     )
     methods: list[MethodConfig]
-    compare: list[tuple[str, str]] = Field(
-        [("DWA", "Safe-Nav"), ("Baseline", "Safe-Nav")], description="per-scene tables (paper Tables 3 and 4)"
+    compare: list[tuple[str, str]] | None = Field(
+        None,
+        description="per-scene tables (paper Tables 3 and 4): pairs of evaluated methods; default: DWA vs Safe-Nav "
+        "and Baseline vs Safe-Nav, where both are evaluated",
     )
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
@@ -52,7 +57,7 @@ class EvalConfig(StrictModel):
         names = [m.name for m in self.methods]
         if len(set(names)) != len(names):
             raise ValueError(f"method names must be unique, got {names}")
-        if "compare" in self.model_fields_set:  # the default pairs apply where both methods are evaluated
+        if self.compare is not None:  # named pairs must be evaluated; the default ones apply where they are
             for pair in self.compare:
                 missing = [n for n in pair if n not in names]
                 if missing:
@@ -65,4 +70,5 @@ class EvalConfig(StrictModel):
     def comparisons(self) -> list[tuple[str, str]]:
         """The ``compare`` pairs whose two methods are both evaluated."""
         names = {m.name for m in self.methods}
-        return [c for c in self.compare if c[0] in names and c[1] in names]
+        pairs = DEFAULT_COMPARE if self.compare is None else self.compare
+        return [tuple(c) for c in pairs if c[0] in names and c[1] in names]
