@@ -127,8 +127,10 @@ def process_running(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
-def kill_and_check_workers(proc, seconds: float = 3.0) -> None:
-    """SIGKILL ``proc`` (its main process only) and assert that its worker processes die with it."""
+def kill_and_check_workers(proc, seconds: float = 10.0) -> None:
+    """SIGKILL ``proc`` (its main process only) and assert that its worker processes die with it (they poll
+    their parent every 0.5 s; on a loaded 2-core machine that took up to ~3 s, so the limit is 10 s --
+    without the poll they would run for minutes)."""
     import signal
     import time
 
