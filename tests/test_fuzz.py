@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +20,6 @@ from toolkit.bench.reliability import config_model, key_paths, mutate, shipped_c
 from toolkit.config import load_yaml_model
 from toolkit.errors import ConfigError, DataError
 
-ROOT = Path(__file__).parents[1]
 FUZZ = settings(
     max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
