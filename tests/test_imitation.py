@@ -197,4 +197,5 @@ def test_the_label_driver_takes_the_switching_modes_expert_action_and_holds_wayp
     acted = f[f["action"] >= 0]
     assert len(acted) > 5
     assert all(int(r["action"]) == int(r[f"expert_{r['expert_mode']}"]) for _, r in acted.iterrows())
+    assert f["expert_mode"].notna().all()  # the last frame, which no action follows, is labelled too
     assert acted["waypoint_distance"].min() < 0.5  # held while the robot closes in (the Safe expert replans)

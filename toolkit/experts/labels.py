@@ -120,19 +120,26 @@ class LabelDriver(LocalPlanner):
         self.waypoint_hold, self.waypoint_radius = hold, radius
         self._started = False
         self.last_mode: str = ""
+        self.last_labels: dict | None = None  # the labels of the frame just acted on (taken by DriverLabels)
         self._mode_steps: dict[str, int] = {}
 
     def reset(self) -> None:
         self._started = False
         self.last_mode = ""
+        self.last_labels = None
         self._mode_steps = {m.value: 0 for m in LABEL_MODES}
 
-    def act(self, inp: LocalPlannerInput) -> Action:
-        if not self._started:  # the loop resets the env before the planner: the episode is known now
+    def start(self) -> None:
+        """Start labelling the episode the env has just been reset to (once per episode)."""
+        if not self._started:
             self.labeler.start()
             self._started = True
+
+    def act(self, inp: LocalPlannerInput) -> Action:
+        self.start()  # the loop resets the env before the planner: the episode is known now
         p = self.env.unwrapped.pose
         labels = self.labeler.label(Pose2D(p.x, p.y, p.yaw), inp.obs["depth"], inp.perception.n_features, inp.waypoint)
+        self.last_labels = labels
         self.last_mode = labels["expert_mode"]
         self._mode_steps[self.last_mode] += 1
         return Action(labels[f"expert_{self.last_mode}"])
@@ -142,3 +149,22 @@ class LabelDriver(LocalPlanner):
 
     def stats(self) -> dict:
         return {"mode_steps": dict(self._mode_steps)}
+
+
+class DriverLabels:
+    """The label columns of a recording whose driver is a :class:`LabelDriver` (``planner: labels`` with
+    ``labels: expert``): the labels the driver computed to act on a frame, instead of computing them a
+    second time (with rendered views each costs renders). The last frame, which no action follows, is
+    labelled by the driver's labeler, whose switching has seen every frame before it."""
+
+    def __init__(self, driver: LabelDriver):
+        self.driver = driver
+
+    def start(self) -> None:
+        self.driver.start()
+
+    def __call__(self, rec: StepRecord) -> dict:
+        labels, self.driver.last_labels = self.driver.last_labels, None
+        if rec.action is None or labels is None:
+            return self.driver.labeler(rec)
+        return labels

@@ -110,10 +110,14 @@ def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: 
         planner = NoisyDriver(planner, cfg.driver_noise, cfg.seed, env)
     labeler = None
     if cfg.labels == "expert":
-        from toolkit.experts.labels import ExpertLabeler
+        from toolkit.experts.labels import DriverLabels, ExpertLabeler, LabelDriver
         from toolkit.experts.safe import SafeExpertConfig
 
-        labeler = ExpertLabeler(env, cfg.dataset, SafeExpertConfig.model_validate(cfg.expert))
+        driver = getattr(planner, "inner", planner)  # under driver noise the driver still labels every frame
+        if isinstance(driver, LabelDriver):  # it labels with the same expert settings (cfg.expert)
+            labeler = DriverLabels(driver)
+        else:
+            labeler = ExpertLabeler(env, cfg.dataset, SafeExpertConfig.model_validate(cfg.expert))
     camera = PinholeCamera.from_config(cfg.env.robot.camera)
     results = []
     for i, ep in enumerate(episodes):
