@@ -158,6 +158,18 @@ def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, t
         evaluate(cfg)
 
 
+def test_scenes_select_the_evaluated_scenes_and_an_unknown_one_names_the_fix(dataset, tmp_path):
+    from toolkit.errors import ConfigError
+    from toolkit.evaluation.run import split_scenes
+
+    every, _ = split_scenes(_cfg(dataset, tmp_path))
+    first = sorted(every)[0]
+    by_scene, paths = split_scenes(_cfg(dataset, tmp_path, scenes=[first], episodes_per_scene=1))
+    assert list(by_scene) == [first] and list(paths) == [first] and len(by_scene[first]) == 1
+    with pytest.raises(ConfigError, match=r"scenes \['nowhere'\] are not in split .*fix 'scenes'"):
+        split_scenes(_cfg(dataset, tmp_path, scenes=["nowhere"]))
+
+
 def test_mcnemar_exact_agrees_with_scipy_binomial_test():
     from scipy.stats import binomtest
 

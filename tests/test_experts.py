@@ -132,6 +132,21 @@ def test_rendered_views_keep_the_normal_expert_out_of_a_blind_turn():
         ModeExperts(grid, CollisionWorld(spec, ROBOT.height), ROBOT, None, experts.cfg)
 
 
+def test_rendered_views_keep_collision_avoidance_from_turning_to_a_blank_wall():
+    """Facing the east wall with a goal to the north-west, collision avoidance turns left; when every view
+    left of east is blind (and those to the right are not) it turns right instead, and without the check
+    (another mode's label) it still turns left."""
+    spec = box_room(4.0, 3.0)
+    grid = compute_occupancy(spec, ROBOT.height)
+    field = CostField(grid, ROBOT.radius, (0.6, 2.5), None, FieldConfig())
+    pose = Pose2D(3.95 - 0.25 - ROBOT.radius, 1.5, 0.0)
+    _, experts, _ = _rendered_experts(spec, lambda deg: 5 < deg < 180)
+    assert experts.collision_avoidance(pose, field, check_views=False) == Action.TURN_LEFT
+    assert experts.collision_avoidance(pose, field) == Action.TURN_RIGHT
+    _, all_blind, _ = _rendered_experts(spec, lambda deg: True)  # no choice keeps the track: clearance decides
+    assert all_blind.collision_avoidance(pose, field) == Action.TURN_LEFT
+
+
 def test_rendered_views_drive_the_tracking_failure_expert():
     """The trackability map predicts the same count everywhere (so the map-based expert goes by progress
     towards an eastern goal: forward); the renders see features only facing south: it turns right."""

@@ -31,6 +31,7 @@ class EvalConfig(StrictModel):
     name: SafeName = Field(description="outputs go to <results_dir>/<name>/")
     dataset: str
     split: str = "test"
+    scenes: list[str] | None = Field(None, description="only these scenes of the split (default: all)")
     episodes_per_scene: int | None = Field(None, ge=1, le=100000, description="the first N episodes of each scene")
     trials: int = Field(5, ge=1, le=1000, description="runs of every episode, each with its own recorded seed")
     seed: int = 0

@@ -23,7 +23,7 @@ import numpy as np
 
 from toolkit.episodes.dataset import load_split
 from toolkit.episodes.episode import PointNavEpisode, group_by_scene
-from toolkit.errors import DataError
+from toolkit.errors import ConfigError, DataError
 from toolkit.evaluation.config import EvalConfig, MethodConfig
 from toolkit.geometry import yaw_to_quat_xyzw
 from toolkit.io import atomic_write_text, json_text, sha256_file
@@ -65,6 +65,24 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
     return digests
 
 
+def split_scenes(cfg: EvalConfig) -> tuple[dict[str, list[PointNavEpisode]], dict[str, str]]:
+    """The evaluated episodes by scene (``scenes``, ``episodes_per_scene``) and those scenes' spec paths."""
+    episodes, scenes = load_split(cfg.dataset, cfg.split)
+    by_scene = group_by_scene(episodes)
+    if cfg.scenes is not None:
+        unknown = sorted(set(cfg.scenes) - set(by_scene))
+        if unknown:
+            raise ConfigError(
+                f"scenes {unknown[:5]} are not in split '{cfg.split}' of {cfg.dataset} (it has "
+                f"{sorted(by_scene)[:3]}...); generate them first (safenav generate) or fix 'scenes'"
+            )
+        by_scene = {s: eps for s, eps in by_scene.items() if s in set(cfg.scenes)}
+        scenes = {s: p for s, p in scenes.items() if s in by_scene}
+    if cfg.episodes_per_scene:
+        by_scene = {s: eps[: cfg.episodes_per_scene] for s, eps in by_scene.items()}
+    return by_scene, scenes
+
+
 def _trackability_digest(cfg: EvalConfig) -> str:
     """One digest of the split's trackability maps (the Safe expert reads them): a rebuilt map reruns its
     parts. A missing map fails first, naming the command that builds it."""
@@ -72,7 +90,7 @@ def _trackability_digest(cfg: EvalConfig) -> str:
 
     from toolkit.scenes.trackability import FILE_NAME
 
-    episodes, scenes = load_split(cfg.dataset, cfg.split)
+    _, scenes = split_scenes(cfg)
     h = hashlib.sha256()
     for scene_id in sorted(scenes):
         path = Path(scenes[scene_id]).parent / FILE_NAME
@@ -203,10 +221,7 @@ def evaluate(cfg: EvalConfig) -> dict:
 def _evaluate(cfg: EvalConfig, digests: dict, out: Path, workers_lock: Path) -> dict:
     from toolkit.evaluation.report import write_report
 
-    episodes, scenes = load_split(cfg.dataset, cfg.split)
-    by_scene = group_by_scene(episodes)
-    if cfg.episodes_per_scene:
-        by_scene = {s: eps[: cfg.episodes_per_scene] for s, eps in by_scene.items()}
+    by_scene, scenes = split_scenes(cfg)
     cfg_json = cfg.model_dump(mode="json")
     jobs, total = [], 0
     keys = {m.name: part_key(cfg_json, m.model_dump(mode="json"), digests.get(m.name)) for m in cfg.methods}

@@ -96,7 +96,9 @@ class ExpertLabeler:
         return {
             "expert_mode": mode.value,
             "expert_normal": int(self.experts.normal(pose, normal_field, mode == Mode.NORMAL)),
-            "expert_collision_avoidance": int(self.experts.collision_avoidance(pose, self.goal_field)),
+            "expert_collision_avoidance": int(
+                self.experts.collision_avoidance(pose, self.goal_field, check_views=mode == Mode.COLLISION_AVOIDANCE)
+            ),
             "expert_tracking_failure_avoidance": int(
                 self.experts.tracking_failure_avoidance(pose, self.goal_field, mode == Mode.TRACKING_FAILURE_AVOIDANCE)
             ),

@@ -36,6 +36,20 @@ class ExpertConfig(StrictModel):
     """Tuning of the mode experts."""
 
     lookahead: float = Field(0.3, gt=0, description="normal: steer towards the path point this far ahead, m")
+    normal: str = Field(
+        "steer",
+        pattern="^(steer|search)$",
+        description="normal: steer: the oracle's steering order towards the lookahead point; search: the first "
+        "action of the best collision-free sequence of search_depth steps (forward / left / right), scored by "
+        "the steps still to go from its end (path cost and the turn to face the path) and a penalty where "
+        "the body ends near an obstacle ahead (the turning radius and collision avoidance's trigger, which "
+        "the steering order cannot see)",
+    )
+    search_depth: int = Field(3, ge=1, le=5, description="normal search: sequence length, steps")
+    near_ahead: float = Field(
+        0.3, ge=0, description="normal search: free space ahead of the body below which a sequence's end is near, m"
+    )
+    near_penalty: float = Field(3.0, ge=0, description="normal search: steps an end near an obstacle costs")
     ahead_max: float = Field(1.0, gt=0, description="collision avoidance: free space ahead counted up to, m")
     progress_weight: float = Field(2.0, ge=0, description="collision avoidance: weight of progress per metre")
     horizon: int = Field(3, ge=1, le=10, description="tracking avoidance: steps each action is looked ahead")
@@ -49,6 +63,12 @@ class ExpertConfig(StrictModel):
         "rendered features), as the Safe expert's planner does",
     )
     blind: int = Field(150, ge=0, description="rendered views: fewer ORB features with depth than this is blind")
+    lose_track_penalty: float = Field(
+        2.0,
+        ge=0,
+        description="rendered views, collision avoidance: score (about metres of free space) a first step that "
+        "loses the track costs",
+    )
     min_carried: int = Field(
         100, ge=0, description="rendered views: a step must keep this many of the current view's features"
     )
@@ -110,9 +130,11 @@ class ModeExperts:
 
     def normal(self, pose: Pose2D, field: CostField, check_views: bool = True) -> Action:
         """Follow ``field``'s path towards its target; with rendered views (and ``check_views``), the first
-        free action in the steering order that keeps the track, where one does."""
+        free action in the preference order (``cfg.normal``) that keeps the track, where one does."""
         target = point_along(field.path(pose.x, pose.y), self.cfg.lookahead)
         order = steer_order(pose.x, pose.y, pose.yaw, target, self.robot.omega_deg)
+        if self.cfg.normal == "search":
+            order = self.search_order(pose, field) or order
         if self.views is not None and check_views:
             for a in order:
                 if a == Action.BACKWARD:
@@ -121,6 +143,43 @@ class ModeExperts:
                 if not hit and self.keeps_track(pose, nxt):
                     return a
         return self._first_free(pose, order)
+
+    def steps_to_go(self, pose: Pose2D, field: CostField) -> float:
+        """About how many steps from ``pose`` to the field's target: its path cost at full speed plus the
+        turns to face the path's lookahead point, and ``near_penalty`` where the body is near an obstacle."""
+        cost = field.cost(pose.x, pose.y)
+        if not math.isfinite(cost):
+            return math.inf
+        target = point_along(field.path(pose.x, pose.y), self.cfg.lookahead)
+        angle = math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.yaw
+        turn = abs((angle + math.pi) % (2 * math.pi) - math.pi)
+        step_m = self.robot.v_max * self.robot.action_duration
+        near = self.free_ahead(pose) < self.cfg.near_ahead
+        return cost / step_m + turn / math.radians(self.robot.omega_deg) + self.cfg.near_penalty * near
+
+    def search_order(self, pose: Pose2D, field: CostField) -> list[Action]:
+        """Forward / left / right ordered by the best collision-free sequence of ``search_depth`` steps each
+        starts (its length + :meth:`steps_to_go` from its end; an action whose first step collides is
+        left out, and a sequence cut short by a collision ends where it stopped, with the near penalty).
+        Empty where every first step collides."""
+
+        def best(p: Pose2D, depth: int) -> float:
+            if depth == 0:
+                return self.steps_to_go(p, field)
+            scores = []
+            for a in TURNS:
+                nxt, hit = self.step(p, a)
+                scores.append(1 + best(nxt, depth - 1) if not hit else math.inf)
+            return min(scores) if math.isfinite(min(scores)) else self.steps_to_go(p, field) + self.cfg.near_penalty
+
+        scored = []
+        for a in TURNS:
+            nxt, hit = self.step(pose, a)
+            if not hit:
+                scored.append((1 + best(nxt, self.cfg.search_depth - 1), TURNS.index(a), a))
+        if not any(math.isfinite(score) for score, _, _ in scored):
+            return []  # off the field's map: no basis for a choice
+        return [a for _, _, a in sorted(scored)]
 
     def rollout(self, pose: Pose2D, action: Action, steps: int | None = None) -> list[Pose2D]:
         """The poses of ``action`` repeated ``steps`` (default ``horizon``) times, until the first that would
@@ -139,9 +198,14 @@ class ModeExperts:
         gain = field.cost(pose.x, pose.y) - field.cost(nxt.x, nxt.y)
         return gain if math.isfinite(gain) else -1.0
 
-    def collision_avoidance(self, pose: Pose2D, field: CostField | None = None, prefer: Action | None = None) -> Action:
+    def collision_avoidance(
+        self, pose: Pose2D, field: CostField | None = None, prefer: Action | None = None, check_views: bool = True
+    ) -> Action:
         """Restore clearance (free space ahead + around the body, ``horizon`` steps on) while keeping progress;
-        ``prefer`` (the last turn taken) gets a small bonus so that the robot does not dither left and right."""
+        ``prefer`` (the last turn taken) gets a small bonus so that the robot does not dither left and right.
+        With rendered views (and ``check_views``), a first step that loses the track (a blind or swapped
+        view) costs ``lose_track_penalty``: near a wall the freest way is often to face a blank one."""
+        check = self.views is not None and check_views
         best, best_score = None, -math.inf
         for a in TURNS:
             poses = self.rollout(pose, a)
@@ -152,6 +216,8 @@ class ModeExperts:
             score = self.free_ahead(end) + 0.5 * min(around, 0.3) + len(poses) / self.cfg.horizon
             score += self.cfg.progress_weight * self._progress(pose, poses[0], field)
             score += 0.1 if a == prefer and a != Action.FORWARD else 0.0
+            if check and not self.keeps_track(pose, poses[0]):
+                score -= self.cfg.lose_track_penalty
             if score > best_score:
                 best, best_score = a, score
         return best if best is not None else self._first_free(pose, (*TURNS, Action.BACKWARD))
