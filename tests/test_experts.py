@@ -42,6 +42,38 @@ def test_collision_avoidance_expert_turns_away_from_a_wall_ahead():
     assert experts.collision_avoidance(pose, field) == Action.TURN_LEFT
 
 
+def _drive(experts: ModeExperts, pose: Pose2D, field: CostField, goal, steps: int = 200) -> tuple[int, int, int]:
+    """Steps to within 0.2 m of ``goal`` driving by the normal expert, the steps whose action collided and
+    those whose camera saw an obstacle nearer than Th_depth (where collision avoidance would fire)."""
+    hits = near = 0
+    for k in range(1, steps + 1):
+        pose, hit = experts.step(pose, experts.normal(pose, field))
+        hits += hit
+        near += experts.sees_near(pose, 0.3)
+        if math.hypot(pose.x - goal[0], pose.y - goal[1]) < 0.2:
+            return k, hits, near
+    return steps, hits, near
+
+
+def test_normal_search_sees_the_turning_radius_and_keeps_off_the_walls():
+    """From a corner facing into it, with the goal in the opposite corner: the oracle's steering order
+    turns on the spot's arc along the walls; the 3-step search gets there sooner, never collides and
+    spends fewer steps with a wall in front of the camera."""
+    from toolkit.experts.modes import ExpertConfig
+
+    spec = box_room(4.0, 3.0)
+    grid = compute_occupancy(spec, ROBOT.height)
+    collision = CollisionWorld(spec, ROBOT.height)
+    goal = (3.3, 2.4)
+    field = CostField(grid, ROBOT.radius, goal, None, FieldConfig(weight=0))
+    start = Pose2D(0.6, 0.6, math.radians(225))
+    assert ModeExperts(grid, collision, ROBOT, None).sees_near(Pose2D(3.95 - 0.3, 1.5, 0.0), 0.3)
+    assert not ModeExperts(grid, collision, ROBOT, None).sees_near(Pose2D(2.0, 1.5, 0.0), 0.3)
+    steer = _drive(ModeExperts(grid, collision, ROBOT, None), start, field, goal)
+    search = _drive(ModeExperts(grid, collision, ROBOT, None, ExpertConfig(normal="search")), start, field, goal)
+    assert search[1] == 0 and search[0] < steer[0] and search[2] <= steer[2], (steer, search)
+
+
 @pytest.fixture(scope="module")
 def half_plain_room():
     """A room whose east and north walls are plain and whose floor is plain; west and south textured."""

@@ -42,12 +42,15 @@ class ExpertConfig(StrictModel):
         description="normal: steer: the oracle's steering order towards the lookahead point; search: the first "
         "action of the best collision-free sequence of search_depth steps (forward / left / right), scored by "
         "the steps still to go from its end (path cost and the turn to face the path) and a penalty where "
-        "the body ends near an obstacle ahead (the turning radius and collision avoidance's trigger, which "
-        "the steering order cannot see)",
+        "the camera there sees an obstacle nearer than near_depth (the turning radius and collision "
+        "avoidance's trigger, which the steering order cannot see)",
     )
     search_depth: int = Field(3, ge=1, le=5, description="normal search: sequence length, steps")
-    near_ahead: float = Field(
-        0.3, ge=0, description="normal search: free space ahead of the body below which a sequence's end is near, m"
+    near_depth: float = Field(
+        0.35,
+        ge=0,
+        description="normal search: an obstacle in the camera's field of view nearer than this (depth along "
+        "the optical axis, m; Th_depth = 0.3 triggers collision avoidance) makes a sequence's end near",
     )
     near_penalty: float = Field(3.0, ge=0, description="normal search: steps an end near an obstacle costs")
     ahead_max: float = Field(1.0, gt=0, description="collision avoidance: free space ahead counted up to, m")
@@ -154,8 +157,22 @@ class ModeExperts:
         angle = math.atan2(target[1] - pose.y, target[0] - pose.x) - pose.yaw
         turn = abs((angle + math.pi) % (2 * math.pi) - math.pi)
         step_m = self.robot.v_max * self.robot.action_duration
-        near = self.free_ahead(pose) < self.cfg.near_ahead
+        near = self.sees_near(pose, self.cfg.near_depth)
         return cost / step_m + turn / math.radians(self.robot.omega_deg) + self.cfg.near_penalty * near
+
+    def sees_near(self, pose: Pose2D, depth: float, rays: int = 7) -> bool:
+        """Whether the camera at ``pose`` sees an obstacle footprint nearer than ``depth`` (along its optical
+        axis, as the depth image's d_min measures), on ``rays`` rays across its horizontal field of view."""
+        cam = self.robot.camera
+        cx = pose.x + cam.mount_forward * math.cos(pose.yaw)
+        cy = pose.y + cam.mount_forward * math.sin(pose.yaw)
+        half = math.radians(cam.hfov_deg) / 2
+        pts = []
+        for theta in np.linspace(-half, half, rays):
+            s = np.arange(0.02, depth / math.cos(theta) + 1e-9, 0.02)  # range along the ray within that depth
+            a = pose.yaw + theta
+            pts.append(np.stack([cx + s * math.cos(a), cy + s * math.sin(a)], 1))
+        return bool((self.collision.clearance(np.concatenate(pts)) < 0.01).any())
 
     def search_order(self, pose: Pose2D, field: CostField) -> list[Action]:
         """Forward / left / right ordered by the best collision-free sequence of ``search_depth`` steps each
