@@ -1,6 +1,7 @@
 """Recorded datasets: TUM layout + frames.parquet, manifest and verify, resume after a kill, Ray, reading."""
 
 import json
+import re
 import subprocess
 import sys
 import time
@@ -165,6 +166,24 @@ def test_view_saves_a_rerun_recording(recorded, tmp_path):
     msg = view(recorded, save=tmp_path / "ep.rrd")
     assert (tmp_path / "ep.rrd").stat().st_size > 10_000 and "wrote" in msg
     assert Path(tmp_path / "ep.rrd").read_bytes()[:4] == b"RRF2"
+    # what the file holds, as Rerun's own CLI reads it: rows per entity over all chunks
+    out = subprocess.run(
+        [str(Path(sys.executable).parent / "rerun"), "rrd", "print", str(tmp_path / "ep.rrd")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    ).stdout
+    rows: dict[str, int] = {}
+    for n, entity in re.findall(r"with (\d+) rows .*? - (/\S+) - ", out):
+        rows[entity] = rows.get(entity, 0) + int(n)
+    episode = sorted((recorded / "episodes").iterdir())[0]
+    frames = pq.read_table(episode / "frames.parquet").num_rows
+    # the estimated camera and its trajectory so far, the depth points and the images: one row a frame
+    for entity in ("/world/estimate_camera", "/world/estimate", "/world/points", "/camera/rgb", "/map/robot"):
+        assert rows.get(entity) == frames, (entity, rows.get(entity), frames)
+    assert 2 <= rows["/map"] <= frames  # the nav map as it grows (every 5 frames, then the final map)
+    assert rows["/world/ground_truth"] == 1  # static
 
 
 def test_docs_list_every_frames_column():

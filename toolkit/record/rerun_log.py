@@ -1,10 +1,13 @@
 """Rerun recordings of a recorded episode folder (``safenav view``).
 
 On the ``frame`` timeline: the RGB image with the ORB keypoints of the SLAM's extractor drawn on it,
-the depth, the binary feature-point image; the camera in 3D (world frame) with the ground-truth and the
-estimated trajectory (the estimate is in the map frame, placed in the world by the episode's start
-pose); the final 2D nav map with the robot, its waypoints and its trail; scalar plots of the feature
-count, tracking state, mode and reward. A default layout (blueprint) arranges the views.
+the depth, the binary feature-point image; in 3D (world frame) the ground-truth camera with its whole
+trajectory, the estimated camera and its trajectory so far (the estimate is in the map frame, placed in
+the world by the episode's start pose), and the frame's depth as coloured points at the estimated pose;
+the 2D nav map as it grows (rebuilt from the recorded depth at the estimated poses every
+``map_every`` frames by the same OctoMap projection; the last frame shows the map the robot planned
+on), cropped to the explored area, with the robot, its waypoints and its trail; scalar plots of the
+feature count, tracking state, mode and reward. A default layout (blueprint) arranges the views.
 """
 
 from __future__ import annotations
@@ -56,8 +59,68 @@ def _blueprint() -> rrb.Blueprint:
     )
 
 
-def log_episode(folder: str | Path, save: str | Path | None = None, spawn: bool = False) -> Path | None:
-    """Log one recorded episode; ``save`` writes an .rrd file, ``spawn`` opens the viewer."""
+def estimated_camera_poses(frames, T_map_world: np.ndarray) -> np.ndarray:
+    """The estimated camera pose of every frame in the map frame (n, 4, 4): the SLAM's where it ran, else
+    (ground-truth pose runs) the ground truth moved into the map frame."""
+    slam = frames[[f"slam_{k}" for k in ("tx", "ty", "tz", "qx", "qy", "qz", "qw")]].to_numpy(float)
+    gt = frames[[f"gt_{k}" for k in ("tx", "ty", "tz", "qx", "qy", "qz", "qw")]].to_numpy(float)
+    return np.array(
+        [from_tum(s) if np.isfinite(s).all() else T_map_world @ from_tum(g) for s, g in zip(slam, gt, strict=True)]
+    )
+
+
+class MapView:
+    """The nav map image of a recorded episode, cropped to the explored area (1 m around the known cells of
+    the final map), and the same map rebuilt frame by frame."""
+
+    MARGIN_M = 1.0
+
+    def __init__(self, folder: Path, T_map_camera0: np.ndarray):
+        import yaml
+
+        from toolkit.slam.config import NavMapConfig
+        from toolkit.slam.navmap import NavMap
+
+        meta = yaml.safe_load((folder / "navmap.yaml").read_text())
+        self.final = np.load(folder / "navmap.npy")
+        self.res, (self.ox, self.oy) = float(meta["resolution"]), meta["origin"][:2]
+        known = np.argwhere(self.final != -1)
+        n = self.final.shape[0]
+        pad = int(self.MARGIN_M / self.res)
+        (r0, c0), (r1, c1) = (known.min(0), known.max(0) + 1) if len(known) else ((0, 0), (n, n))
+        self.rows = slice(max(r0 - pad, 0), min(r1 + pad, n))
+        self.cols = slice(max(c0 - pad, 0), min(c1 + pad, self.final.shape[1]))
+        band = meta.get("band_m")
+        cfg = NavMapConfig(resolution=self.res)
+        if band is not None:  # the run's band in metres -> the config's multiples of the camera height
+            cfg = cfg.model_copy(update={"band": (band[0] / cfg.camera_height, band[1] / cfg.camera_height)})
+        self.live = NavMap(cfg, T_map_camera0)
+        if self.live.grid.shape != self.final.shape or not np.allclose(self.live.origin, (self.ox, self.oy)):
+            self.live = None  # a map of other settings (size): only the final map can be shown
+
+    def image(self, grid: np.ndarray) -> np.ndarray:
+        """The cropped map as a map_server PNG would show it (first row = largest y)."""
+        crop = grid[self.rows, self.cols]
+        img = np.full(crop.shape, 205, np.uint8)
+        img[crop == 0] = 254
+        img[crop == 100] = 0
+        return img[::-1]
+
+    def px(self, x: float, y: float) -> list[float]:
+        """Image coordinates of a map-frame point in the cropped image."""
+        c = (x - self.ox) / self.res - self.cols.start
+        r = (y - self.oy) / self.res - self.rows.start
+        return [c, (self.rows.stop - self.rows.start) - 1 - r]
+
+
+def log_episode(
+    folder: str | Path, save: str | Path | None = None, spawn: bool = False, map_every: int = 5
+) -> Path | None:
+    """Log one recorded episode; ``save`` writes an .rrd file, ``spawn`` opens the viewer; the nav map is
+    rebuilt every ``map_every`` frames."""
+    from toolkit.se3 import inv
+    from toolkit.slam.navmap import DepthFrame
+
     folder = Path(folder)
     frames = read_frames_table(folder).to_pandas()
     ep = read_episode_info(folder)
@@ -74,30 +137,18 @@ def log_episode(folder: str | Path, save: str | Path | None = None, spawn: bool 
     q = ep["episode"]["start_rotation"]
     yaw0 = 2 * np.arctan2(q[2], q[3])
     T_world_map = se2_to_matrix(start[0], start[1], yaw0)
+    T_map_cam = estimated_camera_poses(frames, inv(T_world_map))
     gt = frames[[f"gt_{k}" for k in ("tx", "ty", "tz")]].to_numpy()
-    est_cols = [f"est_base_{k}" for k in ("x", "y")]
-    est_xy = frames[est_cols].to_numpy()
-    est_world = (T_world_map[:2, :2] @ est_xy.T).T + T_world_map[:2, 3]
     rec.log("world/ground_truth", rr.LineStrips3D([gt], colors=[[40, 200, 40]], radii=0.01), static=True)
-    est3 = np.c_[est_world, np.full(len(est_world), camera_height(gt))]
-    rec.log("world/estimate", rr.LineStrips3D([est3], colors=[[230, 60, 60]], radii=0.01), static=True)
     goal = ep["episode"]["goals"][0]["position"]
     rec.log("world/goal", rr.Points3D([[goal[0], goal[1], 0.05]], radii=0.1, colors=[[250, 200, 0]]), static=True)
-    navmap_png, meta = folder / "navmap.png", folder / "navmap.yaml"
-    px = None
-    if navmap_png.is_file() and meta.is_file():
-        import yaml
-
-        m = yaml.safe_load(meta.read_text())
-        res, (ox, oy) = float(m["resolution"]), m["origin"][:2]
-        img = cv2.imread(str(navmap_png), cv2.IMREAD_GRAYSCALE)
-        rec.log("map", rr.Image(img), static=True)
-
-        def px(x: float, y: float) -> list[float]:  # the PNG's first row is the map's top (largest y)
-            return [(x - ox) / res, img.shape[0] - 1 - (y - oy) / res]
-
+    est_world = [T_world_map @ T for T in T_map_cam]
+    view = None
+    if (folder / "navmap.npy").is_file() and (folder / "navmap.yaml").is_file() and len(frames):
+        view = MapView(folder, T_map_cam[0])
     trail = []
-    for _, row in frames.iterrows():
+    last = len(frames) - 1
+    for i, (_, row) in enumerate(frames.iterrows()):
         rec.set_time("frame", sequence=int(row["frame"]))
         rec.set_time("time", duration=float(row["timestamp"]))
         name = f"{row['timestamp']:.6f}.png"
@@ -111,17 +162,31 @@ def log_episode(folder: str | Path, save: str | Path | None = None, spawn: bool 
         T = from_tum(row[[f"gt_{k}" for k in ("tx", "ty", "tz", "qx", "qy", "qz", "qw")]].to_numpy(float))
         rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
         rec.log("world/camera", rr.Pinhole(image_from_camera=camera.K, width=camera.width, height=camera.height))
+        E = est_world[i]
+        rec.log("world/estimate_camera", rr.Transform3D(translation=E[:3, 3], mat3x3=E[:3, :3]))
+        path = np.array([T[:3, 3] for T in est_world[: i + 1]])
+        rec.log("world/estimate", rr.LineStrips3D([path], colors=[[230, 60, 60]], radii=0.01))
+        depth_m = depth.astype(np.float32) / camera.depth_scale
+        cloud = camera.depth_cloud(depth_m, 8)
+        colours = rgb[::8, ::8][depth_m[::8, ::8] > 0]
+        rec.log("world/points", rr.Points3D(cloud @ E[:3, :3].T + E[:3, 3], colors=colours, radii=0.01))
         rec.log("plots/features", rr.Scalars(float(row["n_features"])))
         rec.log("plots/tracking", rr.Scalars(float(STATES.get(row["tracking_state"], -1))))
         rec.log("plots/mode", rr.Scalars(float(MODES.get(row["mode"], -1))))
         if np.isfinite(row["reward"]):
             rec.log("plots/reward", rr.Scalars(float(row["reward"])))
-        if px is not None:
-            trail.append(px(row["est_base_x"], row["est_base_y"]))
+        if view is not None:
+            if i == last or view.live is None:
+                if i == last or i == 0:  # the map the robot planned on
+                    rec.log("map", rr.Image(view.image(view.final)))
+            elif i % map_every == 0:
+                view.live.insert(DepthFrame(T_map_cam[i], camera.depth_cloud(depth_m, 4)))
+                rec.log("map", rr.Image(view.image(view.live.grid)))
+            trail.append(view.px(row["est_base_x"], row["est_base_y"]))
             rec.log("map/trail", rr.LineStrips2D([trail], colors=[[230, 60, 60]]))
             rec.log("map/robot", rr.Points2D([trail[-1]], radii=4.0, colors=[[0, 120, 255]]))
             if np.isfinite(row["waypoint_x"]):
-                rec.log("map/waypoint", rr.Points2D([px(row["waypoint_x"], row["waypoint_y"])], radii=3.0))
+                rec.log("map/waypoint", rr.Points2D([view.px(row["waypoint_x"], row["waypoint_y"])], radii=3.0))
     rec.flush()
     return Path(save) if save is not None else None
 
