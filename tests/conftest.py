@@ -43,7 +43,7 @@ scenes:
 featureless: {{walls: 0.0, floor: 0.0, furniture: 0.0}}
 episodes: {{min_geodesic: 1.0, max_geodesic: {max_geodesic}}}
 splits:
-  {split}: {{scenes: 1, episodes_per_scene: {episodes}}}
+  {split}: {{scenes: {scenes}, episodes_per_scene: {episodes}}}
 trackability: {trackability}
 """
 
@@ -59,8 +59,9 @@ def make_tiny_dataset(
     size_x=(6, 7),
     size_y=(5, 6),
     trackability: str = "{enabled: false}",
+    scenes: int = 1,
 ):
-    """A one-scene textured dataset generated under ``root`` (for the end-to-end tests)."""
+    """A small textured dataset (one scene by default) generated under ``root`` (for the end-to-end tests)."""
     from toolkit.config import load_yaml_model
     from toolkit.episodes.dataset import DatasetConfig
     from toolkit.generate import generate_dataset
@@ -76,6 +77,7 @@ def make_tiny_dataset(
         split=split,
         episodes=episodes,
         trackability=trackability,
+        scenes=scenes,
     )
     (root / "tiny.yaml").write_text(text)
     return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))

@@ -7,7 +7,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from toolkit.errors import SafeNavError
+from toolkit.errors import ConfigError, SafeNavError
 
 
 def os_error_message(exc: OSError) -> str:
@@ -66,8 +66,21 @@ def _cmd_train(args: argparse.Namespace) -> None:
 
 
 def _cmd_export(args: argparse.Namespace) -> None:
+    if args.run == "habitat":
+        import json
+
+        from toolkit.habitat_export import export_habitat
+
+        if args.out is None or args.to is None:
+            raise ConfigError("usage: safenav export habitat DATASET --out DIR (e.g. data/pointnav-safenav)")
+        summary = export_habitat(args.out, args.to)
+        print(json.dumps(summary, sort_keys=True))
+        print(f"wrote habitat-lab's PointNav-v1 layout to {args.to} (docs/datasets.md: habitat-lab)")
+        return
     from toolkit.rl.planner import export_run
 
+    if args.out is None:
+        raise ConfigError("usage: safenav export RUN OUT (a trained run) or safenav export habitat DATASET --out DIR")
     out = export_run(args.run, args.out)
     print(f"wrote {out / 'policy.pt'} (float16) with the run's config, logs and curves")
 
@@ -173,9 +186,14 @@ def build_parser() -> argparse.ArgumentParser:
     _add_set(p, "seed=1")
     p.set_defaults(func=_cmd_train)
 
-    p = sub.add_parser("export", help="a trained run made small for shipping: float16 policy.pt + config and logs")
-    p.add_argument("run", help="run folder, e.g. runs/safenav")
-    p.add_argument("out", help="output folder, e.g. policies/trained/safenav")
+    p = sub.add_parser(
+        "export",
+        help="a trained run made small for shipping (float16 policy.pt + config and logs), or "
+        "`export habitat DATASET --out DIR`: a generated dataset in habitat-lab's PointNav-v1 layout",
+    )
+    p.add_argument("run", help="run folder, e.g. runs/safenav, or the word 'habitat'")
+    p.add_argument("out", nargs="?", help="output folder, e.g. policies/trained/safenav (habitat: the dataset)")
+    p.add_argument("--out", dest="to", help="habitat: output folder")
     p.set_defaults(func=_cmd_export)
 
     p = sub.add_parser("record", help="record episodes (RGB-D, poses, ORB counts, tracking state) with a driver")
