@@ -135,3 +135,8 @@ def test_progress_without_a_terminal_prints_plain_lines_with_rate_and_eta():
         for _ in range(100):
             bar.advance(task)
     assert len(quiet.getvalue().splitlines()) == 2
+    rich_style = io.StringIO()
+    with PlainProgress(rich_style, every_s=0.0) as bar:  # update(advance=, description=) as rich takes it
+        task = bar.add_task("record", total=10)
+        bar.update(task, advance=5, description="record (3.1 frames/s)")
+    assert rich_style.getvalue().splitlines()[-1].startswith("record (3.1 frames/s): 5/10 (50 %)")

@@ -70,10 +70,19 @@ class PlainProgress:
     def advance(self, task_id: int, advance: float = 1.0) -> None:
         self.update(task_id, completed=self.tasks[task_id].completed + advance)
 
-    def update(self, task_id: int, completed: float | None = None, description: str | None = None, **_) -> None:
+    def update(
+        self,
+        task_id: int,
+        completed: float | None = None,
+        description: str | None = None,
+        advance: float | None = None,
+        **_,
+    ) -> None:
         task = self.tasks[task_id]
         if completed is not None:
             task.completed = completed
+        if advance is not None:  # rich's update takes both, as the recorder uses it
+            task.completed += advance
         if description is not None:
             task.description = description
         done = task.total is not None and task.completed >= task.total
