@@ -151,7 +151,7 @@ def test_driver_noise_replaces_a_share_of_the_actions_seeded_by_episode():
 
     def drive(prob, episode_id, steps=400):
         inner = _Always()
-        d = NoisyDriver(inner, prob, seed=3, env=env(episode_id))
+        d = NoisyDriver(inner, prob, seed=3, env=env(episode_id), collision_free=False)
         d.reset()
         acts, modes = [], []
         for _ in range(steps):
@@ -169,3 +169,36 @@ def test_driver_noise_replaces_a_share_of_the_actions_seeded_by_episode():
     assert drive(0.25, "a")[0] == acts and drive(0.25, "b")[0] != acts  # seeded by (seed, episode id)
     with pytest.raises(ValueError, match="discrete"):
         NoisyDriver(DWA(RobotConfig()), 0.1, 0, env("a"))
+
+
+def test_collision_free_driver_noise_never_drives_into_a_wall():
+    """Facing a wall 2 cm beyond what one forward step reaches: free noise turns (or lets the driver act),
+    collision-blind noise drives forward into it on about a third of its draws."""
+    from types import SimpleNamespace
+
+    from toolkit.planning.noise import NOISE_MODE, NoisyDriver
+    from toolkit.scenes.rooms import box_room
+    from toolkit.sim.kinematics import CollisionWorld, Pose2D
+
+    robot = RobotConfig()
+    spec = box_room(4.0, 3.0)
+    pose = Pose2D(3.95 - robot.radius - 0.05, 1.5, 0.0)  # a forward step is 0.1 m
+    base = SimpleNamespace(
+        episode=SimpleNamespace(episode_id="a"),
+        cfg=SimpleNamespace(robot=robot),
+        collision_world=CollisionWorld(spec, robot.height),
+        pose=pose,
+    )
+
+    def draws(collision_free: bool) -> list:
+        d = NoisyDriver(_Always(), 1.0, seed=0, env=SimpleNamespace(unwrapped=base), collision_free=collision_free)
+        d.reset()
+        out = []
+        for _ in range(60):
+            out.append((d.act(None), d.step_info()["mode"]))
+        return out
+
+    free = draws(True)
+    assert Action.FORWARD not in {a for a, _ in free} and {m for _, m in free} == {NOISE_MODE}
+    assert Action.TURN_RIGHT in {a for a, _ in free}
+    assert 10 <= sum(a == Action.FORWARD for a, _ in draws(False)) <= 35

@@ -26,14 +26,17 @@ class NoisyDriver(LocalPlanner):
     """``inner``'s actions, each replaced with probability ``prob`` by a random one. The draws of an episode
     come from a generator seeded by (``seed``, the episode id), so a recording does not depend on how its
     episodes are split into jobs. ``inner`` still decides every frame (its own state, e.g. the switching's
-    persistence, sees every frame)."""
+    persistence, sees every frame). With ``collision_free`` the draw is among the actions whose step does not
+    collide (the simulator's obstacles at the true pose: noise is for visiting states, not for ending
+    episodes on walls); where every one collides, the driver's action stands."""
 
-    def __init__(self, inner: LocalPlanner, prob: float, seed: int, env):
+    def __init__(self, inner: LocalPlanner, prob: float, seed: int, env, collision_free: bool = True):
         if inner.action_mode != "discrete":
             raise ValueError("driver noise needs a driver of discrete actions (not dwa)")
         if not 0.0 <= prob <= 1.0:
             raise ValueError(f"driver noise is a probability in [0, 1], got {prob}")
         self.inner, self.prob, self.seed, self.env = inner, prob, seed, env
+        self.collision_free = collision_free
         self.waypoint_hold, self.waypoint_radius = inner.waypoint_hold, inner.waypoint_radius
         self._rng: np.random.Generator | None = None
         self._noisy = False
@@ -50,9 +53,24 @@ class NoisyDriver(LocalPlanner):
             self._rng = np.random.default_rng([self.seed, zlib.crc32(episode_id.encode())])
         self._noisy = bool(self._rng.random() < self.prob)
         if self._noisy:
+            choices = self._free_actions() if self.collision_free else NOISE_ACTIONS
+            pick = int(self._rng.integers(len(NOISE_ACTIONS)))  # drawn either way: the same stream of draws
+            if not choices:
+                self._noisy = False
+                return action
             self.noisy_steps += 1
-            return NOISE_ACTIONS[int(self._rng.integers(len(NOISE_ACTIONS)))]
+            return choices[pick % len(choices)]
         return action
+
+    def _free_actions(self) -> tuple[Action, ...]:
+        base = self.env.unwrapped
+        robot = base.cfg.robot
+        free = []
+        for a in NOISE_ACTIONS:
+            v, w = robot.velocities(a)
+            if not base.collision_world.move(base.pose, v, w, robot.action_duration, robot.radius)[1]:
+                free.append(a)
+        return tuple(free)
 
     def feedback(self, fb: StepFeedback) -> None:
         self.inner.feedback(fb)

@@ -61,6 +61,12 @@ class RecordConfig(StrictModel):
         description="probability that a frame's action is replaced by a random forward / left / right (DART): "
         "the recording visits the states just off the driver's route (mode column 'noise' there)",
     )
+    driver_noise_free: bool = Field(
+        True,
+        description="draw the noise among the actions that do not collide (the simulator's obstacles; where all "
+        "collide the driver acts); false: any action, so that noise ends an episode on a wall (session 10's "
+        "record-labels recording: 13 of its first 26 episodes)",
+    )
     slam: bool = Field(True, description="run Nav-SLAM (pose, tracking state); false: ground-truth pose + proxy")
     rerun: bool = Field(False, description="also write episode.rrd for `safenav view`")
     workers: int = Field(2, ge=1, description="local worker processes")
@@ -107,7 +113,7 @@ def record_job(cfg_json: dict, scene_path: str, episodes_json: list[dict], out: 
     if cfg.driver_noise > 0:
         from toolkit.planning.noise import NoisyDriver
 
-        planner = NoisyDriver(planner, cfg.driver_noise, cfg.seed, env)
+        planner = NoisyDriver(planner, cfg.driver_noise, cfg.seed, env, collision_free=cfg.driver_noise_free)
     labeler = None
     if cfg.labels == "expert":
         from toolkit.experts.labels import DriverLabels, ExpertLabeler, LabelDriver
