@@ -1,10 +1,10 @@
 # Selection run on the validation split (never on test): behaviour cloning on the label driver's
 # demonstrations (policies/bc-labels.yaml: no driver / label mismatch, rendered-view labels with
-# session 10's collision avoidance and searching normal expert, DART noise) and the same after 2 DAgger
-# rounds (policies/dagger-labels.yaml), on the episodes and settings of evaluation/policies-val.yaml,
-# labels-val.yaml and experts-val.yaml (5 val apartments x 5 episodes, 1 trial, Nav-SLAM in the loop,
-# 500 steps, the most likely action). Session 8's best policy (BC + 2 DAgger rounds on map-judged
-# labels) has its rows on the same runs in evaluation/results/policies-val.
+# session 10's collision avoidance and searching normal expert, DART noise) against session 8's best
+# policy (BC + 2 DAgger rounds on map-judged labels, policies/imitation.yaml), paired on the episodes
+# and settings of evaluation/policies-val.yaml, labels-val.yaml and experts-val.yaml (5 val apartments
+# x 5 episodes, 1 trial, Nav-SLAM in the loop, 500 steps, the most likely action).
+# policies/dagger-labels.yaml (2 DAgger rounds from bc-labels) is the next row to add.
 name: bc-labels-val
 dataset: data/pointnav-safenav
 split: val
@@ -12,8 +12,8 @@ episodes_per_scene: 5
 trials: 1
 methods:
   - {name: BC-labels, planner: policy, checkpoint: policies/trained/bc-labels/policy.pt, train_config: policies/bc-labels.yaml, deterministic: true, learning: true}
-  - {name: DAgger-labels, planner: policy, checkpoint: policies/trained/dagger-labels/policy.pt, train_config: policies/dagger-labels.yaml, deterministic: true, learning: true}
-compare: [[BC-labels, DAgger-labels]]
+  - {name: BC+DAgger, planner: policy, checkpoint: policies/trained/imitation/policy.pt, train_config: policies/imitation.yaml, deterministic: true, learning: true}
+compare: [[BC+DAgger, BC-labels]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
