@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from toolkit.errors import ConfigError, DataError
@@ -134,6 +135,31 @@ def test_imitation_errors_name_the_fix(tmp_path, tracked_dataset):
     }
     with pytest.raises(ConfigError, match="imitation.expert.experts.viws"):
         train(_cfg(tmp_path, tracked_dataset, [dagger]))
+
+
+def test_loading_the_same_frames_again_decodes_nothing_and_gives_the_same_examples(expert_recording, monkeypatch):
+    """DAgger clones again after every round: the frames decoded for an earlier round are reused."""
+    from toolkit.record import mode_frames
+    from toolkit.record.reader import RecordedEpisode
+    from toolkit.rl.modes import Mode
+    from toolkit.rl.observations import ObservationConfig
+
+    obs = ObservationConfig(size=(40, 56))  # settings no other test uses: the first load decodes
+    modes = (Mode.NORMAL, Mode.TRACKING_FAILURE_AVOIDANCE)
+    first = mode_frames.load_mode_examples([str(expert_recording)], modes, obs, 10.0, 0.2)
+    decoded = []
+    original = RecordedEpisode.rgb
+    monkeypatch.setattr(RecordedEpisode, "rgb", lambda self, i: decoded.append(i) or original(self, i))
+    again = mode_frames.load_mode_examples([str(expert_recording)], modes, obs, 10.0, 0.2)
+    assert decoded == []
+    for split in ("train", "val"):
+        for m in modes:
+            a, b = first[split][m], again[split][m]
+            assert a.labels == b.labels
+            assert all(np.array_equal(x, y) for k in a.inputs for x, y in zip(a.inputs[k], b.inputs[k], strict=True))
+    other = ObservationConfig(size=(32, 48))  # other settings: decoded anew
+    mode_frames.load_mode_examples([str(expert_recording)], (Mode.NORMAL,), other, 10.0, 0.2)
+    assert decoded
 
 
 def test_driver_targets_are_the_recorded_actions_within_each_modes_action_set(expert_recording):

@@ -29,6 +29,25 @@ from toolkit.slam.features import ORBExtractor
 _COMPACT = {"rgb": (np.uint8, 255.0), "fpm": (np.uint8, 1.0), "depth": (np.float16, 1.0)}
 
 
+def compact(x: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Inputs as kept in memory: RGB and o_fpm as uint8, depth as float16, C order."""
+    out = {}
+    for k, v in x.items():
+        dtype, scale = _COMPACT.get(k, (np.float32, 1.0))
+        a = (v * scale).round().astype(dtype) if dtype == np.uint8 else v.astype(dtype)
+        # C order: a transposed view (RGB is HWC -> CHW) would stack into strided batches, and this
+        # torch CPU build's convolution backward crashes on those (segfault, "double free")
+        out[k] = np.ascontiguousarray(a)
+    return out
+
+
+# A process's decoded inputs by (episode folder, frame, mode, observation settings): DAgger clones again
+# after every round on the demonstrations plus the rounds so far, and decoding the recorded images
+# (about 80 ms a frame) was most of a round's cloning time. Recorded episodes never change once
+# published (a rerun writes new folders), so an entry is never stale.
+_INPUTS: dict[tuple, dict[str, np.ndarray]] = {}
+
+
 @dataclass
 class ModeExamples:
     """The examples of one mode, one split: input arrays by name, labels (action indices), episode ids."""
@@ -37,12 +56,12 @@ class ModeExamples:
     labels: list[int] = field(default_factory=list)
 
     def add(self, x: dict[str, np.ndarray], label: int) -> None:
+        self.add_compact(compact(x), label)
+
+    def add_compact(self, x: dict[str, np.ndarray], label: int) -> None:
+        """Add inputs already made compact by :func:`compact`."""
         for k, v in x.items():
-            dtype, scale = _COMPACT.get(k, (np.float32, 1.0))
-            a = (v * scale).round().astype(dtype) if dtype == np.uint8 else v.astype(dtype)
-            # C order: a transposed view (RGB is HWC -> CHW) would stack into strided batches, and this
-            # torch CPU build's convolution backward crashes on those (segfault, "double free")
-            self.inputs.setdefault(k, []).append(np.ascontiguousarray(a))
+            self.inputs.setdefault(k, []).append(v)
         self.labels.append(label)
 
     def __len__(self) -> int:
@@ -93,6 +112,7 @@ def load_mode_examples(
         raise ValueError(f"targets must be 'mode_experts' or 'driver', got {targets!r}")
     o = orb or ORBConfig()
     extractor = ORBExtractor.from_config(o)
+    settings = (obs_cfg.model_dump_json(), float(far), o.model_dump_json())
     episodes = []
     for root in roots:
         ds = RecordedDataset(root)
@@ -121,11 +141,13 @@ def load_mode_examples(
             ex = out[split][mode]
             if max_frames is not None and len(ex) >= max_frames:
                 continue
-            rgb, depth = ep.rgb(i), ep.depth(i)
-            uv = np.zeros((0, 2))
-            if "fpm" in MODE_INPUTS[mode][0]:
-                uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
-            target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
-            x = mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg)
-            ex.add(x, MODE_ACTIONS[mode].index(Action(label)))
+            key = (str(ep.folder), i, mode.value, settings)
+            if key not in _INPUTS:
+                rgb, depth = ep.rgb(i), ep.depth(i)
+                uv = np.zeros((0, 2))
+                if "fpm" in MODE_INPUTS[mode][0]:
+                    uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
+                target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
+                _INPUTS[key] = compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg))
+            ex.add_compact(_INPUTS[key], MODE_ACTIONS[mode].index(Action(label)))
     return out
