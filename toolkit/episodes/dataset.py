@@ -27,7 +27,7 @@ from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.episode import PointNavEpisode, read_episodes
 from toolkit.episodes.geodesic import GridGraph, shortest_path
 from toolkit.episodes.sampler import EpisodeSamplerConfig
-from toolkit.errors import DataError
+from toolkit.errors import ConfigError, DataError
 from toolkit.robot import RobotConfig
 from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig
 from toolkit.scenes.occupancy import OccupancyGrid
@@ -175,6 +175,16 @@ def summary_markdown(name: str, summary: dict) -> str:
             lines.append(f"{b:>8} m | {'#' * int(round(30 * c / peak)):<30} {c}")
         lines.append("```")
     return "\n".join(lines) + "\n"
+
+
+def check_scenes(wanted: list[str], available, split: str, dataset) -> None:
+    """A config's ``scenes`` must name scenes of the split: the first unknown ones and the fix, if not."""
+    unknown = sorted(set(wanted) - set(available))
+    if unknown:
+        raise ConfigError(
+            f"scenes {unknown[:5]} are not in split '{split}' of {dataset} (it has {sorted(available)[:3]}...); "
+            "generate them first (safenav generate) or fix 'scenes'"
+        )
 
 
 def load_split(dataset_dir: str | Path, split: str) -> tuple[list[PointNavEpisode], dict[str, Path]]:

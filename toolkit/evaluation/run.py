@@ -21,9 +21,9 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from toolkit.episodes.dataset import load_split
+from toolkit.episodes.dataset import check_scenes, load_split
 from toolkit.episodes.episode import PointNavEpisode, group_by_scene
-from toolkit.errors import ConfigError, DataError
+from toolkit.errors import DataError
 from toolkit.evaluation.config import EvalConfig, MethodConfig
 from toolkit.geometry import yaw_to_quat_xyzw
 from toolkit.io import atomic_write_text, json_text, sha256_file
@@ -70,12 +70,7 @@ def split_scenes(cfg: EvalConfig) -> tuple[dict[str, list[PointNavEpisode]], dic
     episodes, scenes = load_split(cfg.dataset, cfg.split)
     by_scene = group_by_scene(episodes)
     if cfg.scenes is not None:
-        unknown = sorted(set(cfg.scenes) - set(by_scene))
-        if unknown:
-            raise ConfigError(
-                f"scenes {unknown[:5]} are not in split '{cfg.split}' of {cfg.dataset} (it has "
-                f"{sorted(by_scene)[:3]}...); generate them first (safenav generate) or fix 'scenes'"
-            )
+        check_scenes(cfg.scenes, by_scene, cfg.split, cfg.dataset)
         by_scene = {s: eps for s, eps in by_scene.items() if s in set(cfg.scenes)}
         scenes = {s: p for s, p in scenes.items() if s in by_scene}
     if cfg.episodes_per_scene:

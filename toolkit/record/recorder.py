@@ -22,7 +22,7 @@ from pathlib import Path
 from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
-from toolkit.episodes.dataset import load_split
+from toolkit.episodes.dataset import check_scenes, load_split
 from toolkit.errors import ConfigError
 from toolkit.parallel import run_jobs
 from toolkit.planning.dwa import DWAConfig
@@ -150,12 +150,7 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
             raise ConfigError(f"episode_ids {sorted(missing)[:5]} are not in split '{cfg.split}' of {cfg.dataset}")
         episodes = [e for e in episodes if e.episode_id in wanted]
     if cfg.scenes is not None:
-        unknown = sorted(set(cfg.scenes) - set(scenes))
-        if unknown:
-            raise ConfigError(
-                f"scenes {unknown[:5]} are not in split '{cfg.split}' of {cfg.dataset} "
-                f"(it has {sorted(scenes)[:3]}...); generate them first (safenav generate) or fix 'scenes'"
-            )
+        check_scenes(cfg.scenes, scenes, cfg.split, cfg.dataset)
         episodes = [e for e in episodes if e.scene_id in set(cfg.scenes)]
     if cfg.episodes_per_scene:
         episodes = [e for eps in group_by_scene(episodes).values() for e in eps[: cfg.episodes_per_scene]]
