@@ -4,7 +4,8 @@
 # settings as evaluation/experts-val.yaml and policies-val.yaml (5 val apartments x 5 episodes, 1 trial,
 # Nav-SLAM in the loop, 500 steps), so the rows sit beside the Safe expert's and the learned policies'.
 # Labels (map): the mode experts judge views by the trackability map (the labels of session 8).
-# Labels (rendered): experts.views: rendered (the normal expert skips steps into blind or swapped views,
+# Labels (rendered): experts.views: rendered, as in session 9 (lose_track_penalty: 0: collision avoidance
+# by clearance only; the normal expert skips steps into blind or swapped views,
 # tracking-failure avoidance counts rendered features).
 name: labels-val
 dataset: data/pointnav-safenav
@@ -13,7 +14,7 @@ episodes_per_scene: 5
 trials: 1
 methods:
   - {name: Labels (map), planner: labels}
-  - {name: Labels (rendered), planner: labels, expert: {experts: {views: rendered}}}
+  - {name: Labels (rendered), planner: labels, expert: {experts: {views: rendered, lose_track_penalty: 0}}}
 compare: [[Labels (map), Labels (rendered)]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
