@@ -149,7 +149,8 @@ class ModeExperts:
 
     def steps_to_go(self, pose: Pose2D, field: CostField) -> float:
         """About how many steps from ``pose`` to the field's target: its path cost at full speed plus the
-        turns to face the path's lookahead point, and ``near_penalty`` where the body is near an obstacle."""
+        turns to face the path's lookahead point, and ``near_penalty`` where the camera there sees an obstacle
+        nearer than ``near_depth``."""
         cost = field.cost(pose.x, pose.y)
         if not math.isfinite(cost):
             return math.inf
@@ -177,8 +178,8 @@ class ModeExperts:
     def search_order(self, pose: Pose2D, field: CostField) -> list[Action]:
         """Forward / left / right ordered by the best collision-free sequence of ``search_depth`` steps each
         starts (its length + :meth:`steps_to_go` from its end; an action whose first step collides is
-        left out, and a sequence cut short by a collision ends where it stopped, with the near penalty).
-        Empty where every first step collides."""
+        left out, and a pose from which every step collides ends its sequence there, with the near
+        penalty). Empty where every first step collides or no end is on the field's map."""
 
         def best(p: Pose2D, depth: int) -> float:
             if depth == 0:
