@@ -143,6 +143,7 @@ def log_episode(
     goal = ep["episode"]["goals"][0]["position"]
     rec.log("world/goal", rr.Points3D([[goal[0], goal[1], 0.05]], radii=0.1, colors=[[250, 200, 0]]), static=True)
     est_world = [T_world_map @ T for T in T_map_cam]
+    est_xyz = np.array([T[:3, 3] for T in est_world])
     view = None
     if (folder / "navmap.npy").is_file() and (folder / "navmap.yaml").is_file() and len(frames):
         view = MapView(folder, T_map_cam[0])
@@ -164,8 +165,7 @@ def log_episode(
         rec.log("world/camera", rr.Pinhole(image_from_camera=camera.K, width=camera.width, height=camera.height))
         E = est_world[i]
         rec.log("world/estimate_camera", rr.Transform3D(translation=E[:3, 3], mat3x3=E[:3, :3]))
-        path = np.array([T[:3, 3] for T in est_world[: i + 1]])
-        rec.log("world/estimate", rr.LineStrips3D([path], colors=[[230, 60, 60]], radii=0.01))
+        rec.log("world/estimate", rr.LineStrips3D([est_xyz[: i + 1]], colors=[[230, 60, 60]], radii=0.01))
         depth_m = depth.astype(np.float32) / camera.depth_scale
         cloud = camera.depth_cloud(depth_m, 8)
         colours = rgb[::8, ::8][depth_m[::8, ::8] > 0]
