@@ -151,3 +151,31 @@ def kill_and_check_workers(proc, seconds: float = 10.0) -> None:
 def temporaries(folder) -> list:
     """Temporary files of interrupted atomic writes under ``folder`` (there must be none after a run)."""
     return sorted(p for p in Path(folder).rglob(".*.tmp-*"))
+
+
+def kill_at_random_points(argv: list[str], seed: int, kills: int, window_s: tuple[float, float]) -> list[str]:
+    """Start ``safenav <argv>`` and SIGKILL its main process after a delay drawn from ``window_s`` (seeded),
+    ``kills`` times in a row, each start at once after the last kill (as a user rerunning would); checks
+    every time that the workers died with it. Returns what happened per start ("killed at 4.31 s" or
+    "finished"), for the failure message: a run that finished before its kill ends the chain."""
+    import random
+    import subprocess
+    import sys
+
+    rng = random.Random(seed)
+    log = []
+    for _ in range(kills):
+        delay = rng.uniform(*window_s)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "toolkit.cli", *argv], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+        )
+        try:
+            proc.wait(timeout=delay)
+        except subprocess.TimeoutExpired:
+            kill_and_check_workers(proc)
+            log.append(f"killed at {delay:.2f} s")
+            continue
+        assert proc.returncode == 0, f"safenav {' '.join(argv)} failed (exit {proc.returncode}) after {log}"
+        log.append("finished")
+        break
+    return log

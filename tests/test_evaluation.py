@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import kill_and_check_workers, make_tiny_dataset, temporaries
+from conftest import kill_and_check_workers, kill_at_random_points, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
 from toolkit.errors import DataError
@@ -262,22 +262,28 @@ def reference(dataset, tmp_path_factory):
 
 @pytest.mark.slow
 def test_an_eval_killed_mid_run_and_rerun_at_once_equals_an_uninterrupted_one(dataset, reference, tmp_path):
-    """SIGKILL to the main process while its two workers run parts; the rerun starts immediately."""
+    """SIGKILL to the main process while its two workers run parts, then at random points; each rerun starts
+    immediately."""
     cfg = _cfg(dataset, tmp_path / "killed", workers=2)
     path = tmp_path / "eval.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
+    t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "eval", str(path)], stdout=subprocess.DEVNULL)
     parts = tmp_path / "killed" / "tiny" / "parts"
     deadline = time.time() + 300
     while time.time() < deadline and not list(parts.glob("*/*.json")):  # kill once the first of 4 parts is in
         time.sleep(0.1)
+    first_part = time.monotonic() - t0
     kill_and_check_workers(proc)
     assert not (tmp_path / "killed" / "tiny" / "results.json").exists()
+    # then killed again at random points of the 3 parts left (the first took start-up plus one part's time)
+    kills = kill_at_random_points(["eval", str(path)], 3, 2, (0.5, 2.5 * first_part))
     rerun = evaluate(cfg)
-    assert json.loads((tmp_path / "killed" / "tiny" / "timing.json").read_text())["episodes_run_now"] < 8
+    if kills[-1] != "finished":
+        assert json.loads((tmp_path / "killed" / "tiny" / "timing.json").read_text())["episodes_run_now"] < 8
     assert not temporaries(tmp_path / "killed")
     rerun["config"].pop("results_dir")
-    assert rerun == reference
+    assert rerun == reference, f"after the kills {kills}"
 
 
 def test_p_values_below_a_thousandth_are_not_printed_as_zero():

@@ -1,6 +1,7 @@
 """Kill-safety: one run per output folder (a live owner refuses a second run, a rerun waits for a killed
-run's workers and removes its temporaries), and a killed `safenav generate` rerun at once gives the bytes
-of an uninterrupted one. The kill tests of record, eval and train live beside their other tests."""
+run's workers and removes its temporaries), and a `safenav generate` killed mid-run and then at random
+points, rerun at once each time, gives the bytes of an uninterrupted one. The kill tests of record, eval
+and train live beside their other tests."""
 
 from __future__ import annotations
 
@@ -131,7 +132,7 @@ def _digests(root: Path) -> dict[str, str]:
 
 @pytest.mark.slow
 def test_a_generate_killed_mid_run_and_rerun_at_once_writes_the_uninterrupted_bytes(tmp_path):
-    from conftest import kill_and_check_workers, temporaries
+    from conftest import kill_and_check_workers, kill_at_random_points, temporaries
 
     from toolkit.config import load_yaml_model
     from toolkit.episodes.dataset import DatasetConfig
@@ -139,7 +140,9 @@ def test_a_generate_killed_mid_run_and_rerun_at_once_writes_the_uninterrupted_by
 
     for name in ("reference", "killed"):
         (tmp_path / f"{name}.yaml").write_text(GENERATE.format(out=tmp_path / name))
+    t0 = time.monotonic()
     generate_dataset(load_yaml_model(tmp_path / "reference.yaml", DatasetConfig))
+    seconds = time.monotonic() - t0
     proc = subprocess.Popen(
         [sys.executable, "-m", "toolkit.cli", "generate", str(tmp_path / "killed.yaml")], stdout=subprocess.DEVNULL
     )
@@ -148,10 +151,12 @@ def test_a_generate_killed_mid_run_and_rerun_at_once_writes_the_uninterrupted_by
         time.sleep(0.02)
     kill_and_check_workers(proc)  # in the second of 6 scenes
     assert not (tmp_path / "killed" / "dataset.json").exists()
+    # then killed again at random points of what is left (about 4 s of start-up on top of the reference run)
+    kills = kill_at_random_points(["generate", str(tmp_path / "killed.yaml")], 7, 4, (1.0, seconds + 5.0))
     generate_dataset(load_yaml_model(tmp_path / "killed.yaml", DatasetConfig))
     assert not temporaries(tmp_path / "killed")
     reference, killed = _digests(tmp_path / "reference"), _digests(tmp_path / "killed")
-    assert killed == reference
+    assert killed == reference, f"after the kills {kills}"
 
     def meta(name):  # dataset.json names the output folder; everything else in it must match
         m = json.loads((tmp_path / name / "dataset.json").read_text())

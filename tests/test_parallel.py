@@ -1,4 +1,4 @@
-"""Local worker processes: they never outlive the main process."""
+"""Local worker processes: they never outlive the main process, even inside a native call that holds the GIL."""
 
 from __future__ import annotations
 
@@ -8,19 +8,26 @@ import textwrap
 import time
 from pathlib import Path
 
+import pytest
 from conftest import child_pids, kill_and_check_workers, process_running
 
 REPO = Path(__file__).parents[1]
 
 
-def test_workers_exit_when_the_main_process_is_killed(tmp_path):
+# time.sleep releases the GIL; a catastrophically backtracking regex runs for minutes in C without releasing
+# it (as a renderer compiling shaders or a scene loading does): the worker's watching thread cannot run
+WAITS = {"sleeping": "time.sleep(120)", "holding the GIL": 're.match(r"(a+)+$", "a" * 40 + "b")'}
+
+
+@pytest.mark.parametrize("wait", WAITS)
+def test_workers_exit_when_the_main_process_is_killed(tmp_path, wait):
     (tmp_path / "jobmod.py").write_text(
         textwrap.dedent(
-            """
-            import os, time
+            f"""
+            import os, re, time
             def job(folder):
-                open(os.path.join(folder, f"{os.getpid()}.pid"), "w").close()
-                time.sleep(120)
+                open(os.path.join(folder, f"{{os.getpid()}}.pid"), "w").close()
+                {WAITS[wait]}
                 return os.getpid()
             """
         )

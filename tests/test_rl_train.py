@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
-from conftest import kill_and_check_workers, make_tiny_dataset, temporaries
+from conftest import kill_and_check_workers, kill_at_random_points, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
 from toolkit.errors import ConfigError
@@ -122,11 +122,13 @@ def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp
 
 @pytest.mark.slow
 def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequence(trivial, tmp_path):
-    """SIGKILL in the last of 3 tasks: the rerun (started at once) keeps the finished tasks, redoes the
-    interrupted one and ends bitwise where an uninterrupted run ends (the steps not yet learnt from and
-    the learner's shuffling state are in last.pt), leaving no temporary files."""
+    """SIGKILL in the last of 3 tasks, then at a random point: the rerun (started at once) keeps the finished
+    tasks, redoes the interrupted one and ends bitwise where an uninterrupted run ends (the steps not yet
+    learnt from and the learner's shuffling state are in last.pt), leaving no temporary files."""
     reference = tmp_path / "reference"
+    t0 = time.monotonic()
     train(_cfg(trivial, reference, 3))
+    seconds = time.monotonic() - t0
     cfg = _cfg(trivial, tmp_path / "killed", 3)
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
@@ -137,8 +139,9 @@ def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequenc
         time.sleep(0.1)
     time.sleep(1.0)  # into task 3
     kill_and_check_workers(proc)
+    kills = kill_at_random_points(["train", str(path)], 11, 1, (0.5, seconds / 3 + 3.0))  # about a task's time
     summary = train(cfg)
-    assert summary["resumed"] and summary["tasks"] == 3
+    assert summary["resumed"] and summary["tasks"] == 3, kills
     assert not temporaries(tmp_path / "killed")
 
     def rows(run):
@@ -153,7 +156,7 @@ def test_a_train_killed_mid_task_and_rerun_at_once_resumes_the_same_task_sequenc
     def weights(run):
         return weights_digest(load_policy_planner(run / "smoke" / "policy.pt").networks)
 
-    assert weights(tmp_path / "killed") == weights(reference)  # bitwise: same updates on the same steps
+    assert weights(tmp_path / "killed") == weights(reference), f"after {kills}"  # bitwise: same updates
 
 
 def test_a_mode_that_learns_must_act(trivial, tmp_path):

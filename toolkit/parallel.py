@@ -39,6 +39,47 @@ def exit_with_parent(parent_pid: int, workers_lock: str | None = None) -> None:
         os._exit(3)
 
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+    _start_watchdog(parent_pid)
+
+
+# A process, not a thread, because a thread needs the GIL: a worker inside a long native call that holds it
+# (a renderer's first frames compiling shaders, a scene loading) outlived its killed parent by over 10 s.
+_WATCHDOG = """
+import os, sys, time
+parent, worker = int(sys.argv[1]), int(sys.argv[2])
+def stat():
+    with open(f"/proc/{worker}/stat") as f:
+        fields = f.read().rsplit(")", 1)[1].split()
+    return int(fields[1]), fields[19]  # ppid, start time
+try:
+    born = stat()[1]
+    while True:
+        ppid, started = stat()
+        if started != born:
+            break  # the worker is gone and its pid taken by another process
+        if ppid != parent:
+            os.kill(worker, 9)
+            break
+        time.sleep(float(sys.argv[3]))
+except (OSError, ValueError, IndexError):
+    pass  # the worker has exited
+"""
+
+
+def _start_watchdog(parent_pid: int) -> None:
+    """Start a tiny process that SIGKILLs this worker once ``parent_pid`` is no longer its parent (Linux:
+    it reads /proc; elsewhere only the watching thread runs)."""
+    import subprocess
+    import sys
+
+    if not os.path.exists(f"/proc/{os.getpid()}/stat"):
+        return
+    subprocess.Popen(
+        [sys.executable, "-S", "-I", "-c", _WATCHDOG, str(parent_pid), str(os.getpid()), str(PARENT_POLL_S)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def run_jobs(
