@@ -12,7 +12,8 @@ demo: setup
 	$(BIN)/safenav demo --dataset data/demo --out out/demo
 	$(BIN)/safenav eval evaluation/demo.yaml
 
-test: setup
+test:
+	@bash scripts/bootstrap.sh --test
 	$(BIN)/python -m pytest -q
 
 test-fast: setup

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Idempotent set-up of a fresh Debian 12/13 machine for the Safe-Nav toolkit:
 #   1. system packages: a Vulkan CPU driver new enough for SAPIEN (Mesa >= 24.3), the loader, vulkaninfo;
-#   2. a virtual environment in .venv with the toolkit installed editable with its dev extras.
+#   2. a virtual environment in .venv with the toolkit installed editable with its dev extras;
+#   3. with --test (make test): Debian's chromium, which the web-viewer test drives headless.
 # A second run does no network work: each step checks before it acts.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -86,6 +87,22 @@ install_venv() {
   echo "$hash" > "$STAMP"
 }
 
+install_test_browser() {
+  if command -v chromium >/dev/null; then
+    log "chromium present (the web-viewer test)"
+    return
+  fi
+  if ! command -v apt-get >/dev/null; then
+    log "no apt-get: install chromium yourself for the web-viewer test (it is skipped without it)"
+    return
+  fi
+  local SUDO; SUDO=$(need_root)
+  log "installing chromium (the web-viewer test drives it headless)"
+  $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq chromium >/dev/null
+}
+
 install_system_packages
 install_venv
+if [ "${1:-}" = "--test" ]; then install_test_browser; fi
 log "ready: $VENV/bin/safenav"

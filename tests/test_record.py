@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -11,7 +12,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 import yaml
-from conftest import kill_and_check_workers, make_tiny_dataset, temporaries
+from conftest import kill_and_check_workers, kill_at_random_points, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
 from toolkit.record.frames import SCHEMA
@@ -111,6 +112,7 @@ def test_resume_after_a_kill_mid_episode_loses_and_duplicates_nothing(dataset, r
     out = tmp_path / "killed"
     cfg_path = tmp_path / "rec.yaml"
     cfg_path.write_text(yaml.safe_dump(_cfg(dataset, out, workers=2)))  # one episode per worker
+    t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "record", str(cfg_path)], stdout=subprocess.DEVNULL)
     deadline = time.time() + 240
     while time.time() < deadline:  # kill once an episode is half written
@@ -118,17 +120,20 @@ def test_resume_after_a_kill_mid_episode_loses_and_duplicates_nothing(dataset, r
         if len(partial) >= 4:
             break
         time.sleep(0.2)
+    half = time.monotonic() - t0
     kill_and_check_workers(proc)
     assert not (out / "manifest.json").exists()
+    # then killed again at random points (up to start-up and about an episode's time)
+    kills = kill_at_random_points(["record", str(cfg_path)], 5, 2, (0.5, 2.0 * half))
     result = record(validate_model(_cfg(dataset, out, workers=2), RecordConfig))  # at once, as a user would
     assert not list((out / "episodes").glob(".partial-*")) and not temporaries(out)
-    assert result["episodes"] == 2 and result["recorded_now"] + result["skipped_done"] == 2
+    assert result["episodes"] == 2 and result["recorded_now"] + result["skipped_done"] == 2, kills
     a = json.loads((recorded / "manifest.json").read_text())
     b = json.loads((out / "manifest.json").read_text())
     for m in (a, b):  # what legitimately differs between the two runs: where and how long
         m.pop("run")
         m["config"].pop("output_dir")
-    assert a == b  # same files, same bytes: deterministic and nothing lost or duplicated
+    assert a == b, f"after the kills {kills}"  # same files, same bytes: nothing lost or duplicated
 
 
 def test_ray_executor_records_the_same_data(dataset, recorded, tmp_path):
@@ -183,6 +188,7 @@ def test_view_saves_a_rerun_recording(recorded, tmp_path):
     for entity in ("/world/estimate_camera", "/world/estimate", "/world/points", "/camera/rgb", "/map/robot"):
         assert rows.get(entity) == frames, (entity, rows.get(entity), frames)
     assert 2 <= rows["/map"] <= frames  # the nav map as it grows (every 5 frames, then the final map)
+    assert rows["/map/path"] == rows["/map"]  # the A* path replanned on each of those maps
     assert rows["/world/ground_truth"] == 1  # static
 
 
@@ -313,6 +319,34 @@ def test_view_serves_a_recording_in_the_web_viewer_and_never_writes_into_a_datas
     finally:
         stop_group(proc)
     assert b"serving" in proc.stdout.read()
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="`make test` installs Debian's chromium")
+def test_headless_chromium_shows_a_served_episode_in_rerun_s_web_viewer(recorded):
+    """`safenav view DATASET --web` as a user runs it, the printed page opened in headless Chromium: the
+    viewer must connect to the served recording and paint its entities - the ORB keypoints over the RGB
+    image (orange points) and the robot on the nav map (a blue dot). The viewer draws everything, text
+    included, into one WebGL canvas, so the entities are found by their colours in the screenshot."""
+    sys.path.insert(0, str(Path(__file__).parent / "helpers"))
+    from chromium import screenshot_when
+
+    from toolkit.viz.view import stop_group, web_url
+
+    def pixels_near(image: np.ndarray, rgb: tuple[int, int, int]) -> int:
+        return int((np.abs(image.astype(int) - rgb).sum(-1) < 30).sum())
+
+    def shows_the_episode(image: np.ndarray) -> bool:
+        return pixels_near(image, (255, 80, 0)) >= 100 and pixels_near(image, (0, 120, 255)) >= 30
+
+    port = 9152
+    cmd = [sys.executable, "-m", "toolkit.cli", "view", str(recorded), "--web", "--port", str(port)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        assert web_url(port) in proc.stdout.readline()  # the page it prints is the page that shows the run
+        image = screenshot_when(web_url(port), shows_the_episode, seconds=240)
+    finally:
+        stop_group(proc)
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 500  # a rendered viewer, not a blank page
 
 
 def test_the_readmes_python_snippets_run_as_written(dataset, recorded):

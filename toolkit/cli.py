@@ -217,7 +217,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode", help="episode id within a dataset (default: the first)")
     p.add_argument("--save", help="write the recording to this .rrd file instead of opening the viewer")
     p.add_argument("--web", action="store_true", help="serve it in Rerun's web viewer on 127.0.0.1 (no display needed)")
-    p.add_argument("--port", type=int, default=9090, help="--web: the HTTP port (default 9090)")
+    p.add_argument(
+        "--port",
+        type=int,
+        default=9090,
+        help="--web: the HTTP port (default 9090; the recording is served on the next port)",
+    )
     p.set_defaults(func=_cmd_view)
 
     p = sub.add_parser("eval", help="evaluate methods against ground truth: SR, SPL, CR, TFR tables and figures")

@@ -6,8 +6,9 @@ trajectory, the estimated camera and its trajectory so far (the estimate is in t
 the world by the episode's start pose), and the frame's depth as coloured points at the estimated pose;
 the 2D nav map as it grows (rebuilt from the recorded depth at the estimated poses every
 ``map_every`` frames by the same OctoMap projection; the last frame shows the map the robot planned
-on), cropped to the explored area, with the robot, its waypoints and its trail; scalar plots of the
-feature count, tracking state, mode and reward. A default layout (blueprint) arranges the views.
+on), cropped to the explored area, with the robot, its waypoints, its trail and the A* path to the goal
+(replanned on each rebuilt map, as the stack plans); scalar plots of the feature count, tracking state,
+mode and reward. A default layout (blueprint) arranges the views.
 """
 
 from __future__ import annotations
@@ -106,6 +107,15 @@ class MapView:
         img[crop == 100] = 0
         return img[::-1]
 
+    def path(self, grid: np.ndarray, start_xy, goal_xy, inflation_m: float) -> list[list[float]]:
+        """The A* path the stack plans on ``grid`` from ``start_xy`` to ``goal_xy`` (map frame), in image
+        coordinates; within the cropped area (a goal beyond it is approached to the crop's edge)."""
+        from toolkit.planning.astar import plan_on_map
+
+        origin = (self.ox + self.cols.start * self.res, self.oy + self.rows.start * self.res)
+        plan = plan_on_map(grid[self.rows, self.cols], origin, self.res, start_xy, goal_xy, inflation_m)
+        return [self.px(x, y) for x, y in plan.path] if plan.found else []
+
     def px(self, x: float, y: float) -> list[float]:
         """Image coordinates of a map-frame point in the cropped image."""
         c = (x - self.ox) / self.res - self.cols.start
@@ -149,6 +159,8 @@ def log_episode(
         view = MapView(folder, T_map_cam[0])
     trail = []
     last = len(frames) - 1
+    goal_map = (inv(T_world_map) @ np.array([goal[0], goal[1], 0.0, 1.0]))[:2]
+    inflation = _inflation_m(folder)
     for i, (_, row) in enumerate(frames.iterrows()):
         rec.set_time("frame", sequence=int(row["frame"]))
         rec.set_time("time", duration=float(row["timestamp"]))
@@ -176,19 +188,44 @@ def log_episode(
         if np.isfinite(row["reward"]):
             rec.log("plots/reward", rr.Scalars(float(row["reward"])))
         if view is not None:
+            here = (float(row["est_base_x"]), float(row["est_base_y"]))
+            grid = None
             if i == last or view.live is None:
                 if i == last or i == 0:  # the map the robot planned on
-                    rec.log("map", rr.Image(view.image(view.final)))
+                    grid = view.final
             elif i % map_every == 0:
                 view.live.insert(DepthFrame(T_map_cam[i], camera.depth_cloud(depth_m, 4)))
-                rec.log("map", rr.Image(view.image(view.live.grid)))
-            trail.append(view.px(row["est_base_x"], row["est_base_y"]))
+                grid = view.live.grid
+            if grid is not None:
+                rec.log("map", rr.Image(view.image(grid)))
+                path = view.path(grid, here, goal_map, inflation) if np.isfinite(here).all() else []
+                rec.log("map/path", rr.LineStrips2D([path] if path else [], colors=[[0, 190, 190]]))
+            trail.append(view.px(*here))
             rec.log("map/trail", rr.LineStrips2D([trail], colors=[[230, 60, 60]]))
             rec.log("map/robot", rr.Points2D([trail[-1]], radii=4.0, colors=[[0, 120, 255]]))
             if np.isfinite(row["waypoint_x"]):
                 rec.log("map/waypoint", rr.Points2D([view.px(row["waypoint_x"], row["waypoint_y"])], radii=3.0))
     rec.flush()
     return Path(save) if save is not None else None
+
+
+def _inflation_m(folder: Path) -> float:
+    """A*'s inflation in the run that recorded ``folder`` (robot radius + margin, from the dataset's
+    manifest; the defaults where it has none)."""
+    import json
+
+    from toolkit.planning.stack import StackConfig
+    from toolkit.robot import RobotConfig
+
+    radius, margin = RobotConfig().radius, StackConfig().inflation_margin
+    manifest = folder.parent.parent / "manifest.json"
+    try:
+        cfg = json.loads(manifest.read_text())["config"]
+        radius = float(cfg.get("env", {}).get("robot", {}).get("radius", radius))
+        margin = float(cfg.get("stack", {}).get("inflation_margin", margin))
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass  # a folder outside a finished dataset: the defaults
+    return radius + margin
 
 
 def camera_height(gt: np.ndarray) -> float:

@@ -32,7 +32,8 @@ def _episode_folder(path: Path, episode: str | None) -> Path:
 
 
 def web_command(rrd: Path, port: int) -> list[str]:
-    """The Rerun command that serves ``rrd`` in its web viewer on 127.0.0.1:``port``."""
+    """The Rerun command that serves ``rrd`` in its web viewer on 127.0.0.1:``port``, the recording itself
+    from Rerun's gRPC server on the next port (two served recordings do not share a data port)."""
     return [
         sys.executable,
         "-m",
@@ -42,14 +43,22 @@ def web_command(rrd: Path, port: int) -> list[str]:
         "127.0.0.1",
         "--web-viewer-port",
         str(port),
+        "--port",
+        str(port + 1),
         str(rrd),
     ]
 
 
+def web_url(port: int) -> str:
+    """The page that opens the recording served by :func:`web_command` (the bare page shows Rerun's
+    welcome screen: the viewer connects to the data server named in ``url``)."""
+    return f"http://127.0.0.1:{port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{port + 1}%2Fproxy"
+
+
 def serve_web(rrd: Path, port: int = 9090) -> str:
     """Serve a recording in Rerun's web viewer until interrupted (Ctrl-C)."""
-    url = f"http://127.0.0.1:{port}"
-    tunnel = f"ssh -L {port}:127.0.0.1:{port}"
+    url = web_url(port)
+    tunnel = f"ssh -L {port}:127.0.0.1:{port} -L {port + 1}:127.0.0.1:{port + 1}"
     print(f"serving {rrd} in Rerun's web viewer at {url} (Ctrl-C stops; from another machine: {tunnel})")
     proc = subprocess.Popen(web_command(rrd, port))  # in our process group: Ctrl-C reaches it too
     try:
