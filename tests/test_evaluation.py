@@ -111,6 +111,8 @@ def test_tables_equal_the_csv_and_a_rerun_is_identical(dataset, tmp_path):
     assert "Table 3: DWA vs Oracle" in md and "| Total |" in md
     assert (out / "figures" / "metrics_per_scene.png").is_file()
     assert list((out / "figures").glob("trajectories_*.png"))
+    failed = {r["outcome"] for r in rows} - {"success"}  # one figure per reason some run ended with
+    assert {p.stem for p in (out / "figures").glob("failures_*.png")} == {f"failures_{o}" for o in failed}
     first = (out / "results.json").read_text()
     shutil.rmtree(out / "parts")
     evaluate(_cfg(dataset, tmp_path))

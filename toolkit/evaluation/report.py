@@ -218,6 +218,40 @@ def _save(fig, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _load_grid(scene_dir: Path):
+    from toolkit.scenes.occupancy import OccupancyGrid
+
+    return OccupancyGrid.load(scene_dir / "gt_map")
+
+
+def _draw_run(ax, grid, r: dict, title: str, zoom_m: float | None = None) -> None:
+    """One run's path on the ground-truth map, coloured by mode, its start (black) and goal (gold); the
+    point where a failed run ended is marked with a red cross. ``zoom_m``: show only the path's
+    surroundings, this far around it (at least a square of 4 * zoom_m)."""
+    ext = [grid.origin[0], grid.origin[0] + grid.shape[1] * grid.resolution]
+    ext += [grid.origin[1], grid.origin[1] + grid.shape[0] * grid.resolution]
+    ax.imshow(grid.occupied, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=1.5)
+    xy = np.array(r["trajectory"])
+    if len(xy) > 1:
+        for k in range(len(xy) - 1):
+            ax.plot(xy[k : k + 2, 0], xy[k : k + 2, 1], color=MODE_COLORS.get(r["modes"][k], "tab:red"), lw=2)
+        ax.plot(*xy[0], "ko", ms=5)
+        if r["outcome"] != "success":
+            ax.plot(*xy[-1], "x", color="red", ms=10, mew=2.5)
+    ax.plot(*r["goal"], "*", color="gold", ms=12, mec="k")
+    if zoom_m is not None and len(xy):
+        centre = (xy.min(0) + xy.max(0)) / 2
+        half = max(float((xy.max(0) - xy.min(0)).max()) / 2 + zoom_m, 2 * zoom_m)
+        ax.set_xlim(centre[0] - half, centre[0] + half)
+        ax.set_ylim(centre[1] - half, centre[1] + half)
+    ax.set_title(title, fontsize=9)
+    ax.set_xticks([])
+    ax.set_yticks([])
+
+
+_MODE_LEGEND = "blue normal, green collision avoidance, magenta tracking-failure avoidance"
+
+
 def _trajectory_figure(rows: list[dict], scene_dir: Path, episode_id: str, path: Path) -> None:
     """Every method's trial-0 path on the ground-truth map; a mode policy's path coloured by mode."""
     import matplotlib
@@ -225,29 +259,67 @@ def _trajectory_figure(rows: list[dict], scene_dir: Path, episode_id: str, path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from toolkit.scenes.occupancy import OccupancyGrid
-
-    grid = OccupancyGrid.load(scene_dir / "gt_map")
+    grid = _load_grid(scene_dir)
     runs = [r for r in rows if r["episode_id"] == episode_id and r["trial"] == 0]
     fig, axes = plt.subplots(1, len(runs), figsize=(4 * len(runs), 4), squeeze=False)
-    ext = [grid.origin[0], grid.origin[0] + grid.shape[1] * grid.resolution]
-    ext += [grid.origin[1], grid.origin[1] + grid.shape[0] * grid.resolution]
     for ax, r in zip(axes[0], runs, strict=True):
-        ax.imshow(grid.occupied, origin="lower", extent=ext, cmap="Greys", vmin=0, vmax=1.5)
-        xy = np.array(r["trajectory"])
-        if len(xy) > 1:
-            for k in range(len(xy) - 1):
-                ax.plot(xy[k : k + 2, 0], xy[k : k + 2, 1], color=MODE_COLORS.get(r["modes"][k], "tab:red"), lw=2)
-            ax.plot(*xy[0], "ko", ms=5)
-        ax.plot(*r["goal"], "*", color="gold", ms=12, mec="k")
-        ax.set_title(f"{r['method']}: {r['outcome']}", fontsize=9)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    fig.suptitle(
-        f"{episode_id} (blue normal, green collision avoidance, magenta tracking-failure avoidance)", fontsize=9
-    )
+        _draw_run(ax, grid, r, f"{r['method']}: {r['outcome']}")
+    fig.suptitle(f"{episode_id} ({_MODE_LEGEND})", fontsize=9)
     fig.tight_layout()
     _save(fig, path)
+
+
+def _failure_figures(rows: list[dict], scene_files: dict, figs: Path, per_method: int = 4) -> list[Path]:
+    """One figure per failure reason (``failures_<reason>.png``): for each method that failed so, its
+    ``per_method`` worst runs of that reason - those that ended earliest - on their apartment's map."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from toolkit.evaluation.failures import REASONS
+
+    grids: dict[str, object] = {}
+    written = []
+    for reason in REASONS:
+        failed = defaultdict(list)
+        for r in rows:
+            if r["outcome"] == reason:
+                failed[r["method"]].append(r)
+        if not failed:
+            continue
+        worst = {
+            m: sorted(rs, key=lambda r: (r["steps"], r["episode_id"], r["trial"]))[:per_method]
+            for m, rs in failed.items()
+        }
+        cols = max(len(rs) for rs in worst.values())
+        fig, axes = plt.subplots(len(worst), cols, figsize=(3.6 * cols, 3.6 * len(worst)), squeeze=False)
+        for row_axes, (method, runs) in zip(axes, worst.items(), strict=True):
+            for k, ax in enumerate(row_axes):
+                if k >= len(runs):
+                    ax.axis("off")
+                    continue
+                r = runs[k]
+                if r["scene"] not in grids:
+                    grids[r["scene"]] = _load_grid(Path(scene_files[r["scene"]]).parent)
+                last_mode = r["modes"][-1] if r["modes"] else "-"
+                _draw_run(
+                    ax,
+                    grids[r["scene"]],
+                    r,
+                    f"{method}: {r['episode_id']} t{r['trial']}\nstep {r['steps']}, {last_mode}",
+                    zoom_m=1.0,
+                )
+        fig.suptitle(
+            f"{reason.replace('_', ' ')}: the earliest of each method's {sum(map(len, failed.values()))} runs "
+            f"that ended so, 1 m around their paths (red x: where; {_MODE_LEGEND})",
+            fontsize=9,
+        )
+        fig.tight_layout()
+        path = figs / f"failures_{reason}.png"
+        _save(fig, path)
+        written.append(path)
+    return written
 
 
 def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: dict, timing: dict) -> dict:
@@ -295,4 +367,5 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
     chosen = sorted({(r["scene"], r["episode_id"]) for r in rows})[: cfg.figure_episodes]
     for scene, ep in chosen:
         _trajectory_figure(rows, Path(scene_files[scene]).parent, ep, figs / f"trajectories_{ep}.png")
+    _failure_figures(rows, scene_files, figs)
     return results
