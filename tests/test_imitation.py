@@ -162,6 +162,31 @@ def test_loading_the_same_frames_again_decodes_nothing_and_gives_the_same_exampl
     assert decoded
 
 
+def test_collision_avoidance_can_also_learn_from_frames_near_obstacles_in_other_modes(expert_recording):
+    """collision_frames_m: collision avoidance learns, besides the frames where the switching picks it,
+    from every other frame whose nearest depth is under the distance, labelled by its own expert."""
+    from toolkit.record.mode_frames import load_mode_examples
+    from toolkit.record.reader import RecordedDataset
+    from toolkit.rl.modes import MODE_ACTIONS, Mode
+    from toolkit.rl.observations import ObservationConfig
+    from toolkit.rl.rewards import depth_stats
+    from toolkit.robot import Action
+
+    obs, ca = ObservationConfig(size=(48, 64)), Mode.COLLISION_AVOIDANCE
+    within = 1.0
+    plain = load_mode_examples([str(expert_recording)], (ca,), obs, 10.0, 0.0)["train"][ca]
+    near = load_mode_examples([str(expert_recording)], (ca,), obs, 10.0, 0.0, collision_frames_m=within)["train"][ca]
+    expected = []
+    for ep in RecordedDataset(expert_recording).episodes:
+        for i, r in ep.frames.iterrows():
+            label = int(r["expert_collision_avoidance"])
+            if r["action"] < 0 or r["expert_mode"] == "" or label < 0 or Action(label) not in MODE_ACTIONS[ca]:
+                continue
+            if r["expert_mode"] == ca.value or depth_stats(ep.depth(i), 10.0)[0] < within:
+                expected.append(MODE_ACTIONS[ca].index(Action(label)))
+    assert near.labels == expected and len(near) > len(plain)
+
+
 def test_driver_targets_are_the_recorded_actions_within_each_modes_action_set(expert_recording):
     """targets: driver clones the Safe expert itself: a mode's labels are the driver's actions on the frames
     where the switching picks that mode, and frames where it backs up leave the three-action modes."""

@@ -95,6 +95,7 @@ class Imitator:
             ic.seed,
             ic.max_frames,
             targets=ic.targets,
+            collision_frames_m=ic.collision_frames_m,
         )
         rows = []
         for mode in phase.learn:

@@ -22,6 +22,7 @@ from toolkit.record.frames import LABEL_COLUMNS
 from toolkit.record.reader import RecordedDataset
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode
 from toolkit.rl.observations import ObservationConfig, mode_inputs
+from toolkit.rl.rewards import depth_stats
 from toolkit.robot import Action
 from toolkit.slam.config import ORBConfig
 from toolkit.slam.features import ORBExtractor
@@ -102,12 +103,17 @@ def load_mode_examples(
     max_frames: int | None = None,
     orb: ORBConfig | None = None,
     targets: str = "mode_experts",
+    collision_frames_m: float | None = None,
 ) -> dict[str, dict[Mode, ModeExamples]]:
     """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets.
 
     ``targets``: ``mode_experts`` — each mode's expert action (``expert_<mode>``); ``driver`` — the action
     the recording's driver took, where it is one of the mode's actions (frames where it is not are left
-    out): with the Safe expert driving, its view-aware route, split by the mode the switching picks."""
+    out): with the Safe expert driving, its view-aware route, split by the mode the switching picks.
+
+    ``collision_frames_m``: collision avoidance also learns from the frames where the switching picked
+    another mode but the nearest depth is under this distance (every frame carries each mode's expert
+    label); None: only from the frames where the switching picks it."""
     if targets not in ("mode_experts", "driver"):
         raise ValueError(f"targets must be 'mode_experts' or 'driver', got {targets!r}")
     o = orb or ORBConfig()
@@ -123,6 +129,7 @@ def load_mode_examples(
     n_val = int(round(val_fraction * len(ids))) if len(ids) > 1 else 0
     val_ids = {ids[i] for i in rng.permutation(len(ids))[:n_val]}
     out = {"train": {m: ModeExamples() for m in modes}, "val": {m: ModeExamples() for m in modes}}
+    near_ca = collision_frames_m is not None and Mode.COLLISION_AVOIDANCE in modes
     for ep in episodes:
         split = "val" if (str(ep.folder), ep.id) in val_ids else "train"
         f = ep.frames
@@ -130,24 +137,36 @@ def load_mode_examples(
             row = f.iloc[i]
             if row["action"] < 0 or row["expert_mode"] == "":
                 continue
-            mode = Mode(row["expert_mode"])
-            if mode not in modes:
-                continue
-            if targets == "driver" and row["mode"] == NOISE_MODE:
-                continue  # the injected noise's action, not the driver's
-            label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
-            if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
-                continue
-            ex = out[split][mode]
-            if max_frames is not None and len(ex) >= max_frames:
-                continue
-            key = (str(ep.folder), i, mode.value, settings)
-            if key not in _INPUTS:
-                rgb, depth = ep.rgb(i), ep.depth(i)
-                uv = np.zeros((0, 2))
-                if "fpm" in MODE_INPUTS[mode][0]:
-                    uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
-                target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
-                _INPUTS[key] = compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg))
-            ex.add_compact(_INPUTS[key], MODE_ACTIONS[mode].index(Action(label)))
+            picked = Mode(row["expert_mode"])
+            for mode in (picked, Mode.COLLISION_AVOIDANCE) if near_ca else (picked,):
+                if mode not in modes or (mode is not picked and not _near(ep, i, far, collision_frames_m)):
+                    continue
+                if targets == "driver" and row["mode"] == NOISE_MODE:
+                    continue  # the injected noise's action, not the driver's
+                label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
+                if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
+                    continue
+                ex = out[split][mode]
+                if max_frames is not None and len(ex) >= max_frames:
+                    continue
+                key = (str(ep.folder), i, mode.value, settings)
+                if key not in _INPUTS:
+                    rgb, depth = ep.rgb(i), ep.depth(i)
+                    uv = np.zeros((0, 2))
+                    if "fpm" in MODE_INPUTS[mode][0]:
+                        uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
+                    target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
+                    _INPUTS[key] = compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg))
+                ex.add_compact(_INPUTS[key], MODE_ACTIONS[mode].index(Action(label)))
     return out
+
+
+_NEAREST: dict[tuple[str, int, float], float] = {}  # d_min of a recorded frame (see _INPUTS: never stale)
+
+
+def _near(ep, i: int, far: float, within_m: float) -> bool:
+    """Whether frame ``i``'s nearest valid depth (d_min, as the switching measures it) is under ``within_m``."""
+    key = (str(ep.folder), i, float(far))
+    if key not in _NEAREST:
+        _NEAREST[key] = depth_stats(ep.depth(i), far)[0]
+    return _NEAREST[key] < within_m

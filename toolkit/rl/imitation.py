@@ -31,6 +31,14 @@ class ImitationConfig(StrictModel):
         description="what each mode learns: mode_experts, its expert's action (the normal mode follows the held "
         "waypoint); driver, the recording driver's action where it is one of the mode's (the Safe expert's route)",
     )
+    collision_frames_m: float | None = Field(
+        None,
+        gt=0,
+        le=10,
+        description="collision avoidance also learns from frames where the switching picked another mode but the "
+        "nearest depth is under this distance, m (every frame carries each mode's expert label); None: only "
+        "where the switching picks it (the paper's split)",
+    )
     seed: int = 0
     # DAgger
     rounds: int = Field(0, ge=0, le=50, description="dagger: rounds of learner-driven, expert-labelled recording")
