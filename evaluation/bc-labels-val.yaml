@@ -4,7 +4,7 @@
 # policy (BC + 2 DAgger rounds on map-judged labels, policies/imitation.yaml), paired on the episodes
 # and settings of evaluation/policies-val.yaml, labels-val.yaml and experts-val.yaml (5 val apartments
 # x 5 episodes, 1 trial, Nav-SLAM in the loop, 500 steps, the most likely action).
-# policies/dagger-labels.yaml (2 DAgger rounds from bc-labels) is the next row to add.
+# DAgger-labels: policies/dagger-labels.yaml, 2 DAgger rounds from BC-labels with the same experts.
 name: bc-labels-val
 dataset: data/pointnav-safenav
 split: val
@@ -13,7 +13,8 @@ trials: 1
 methods:
   - {name: BC-labels, planner: policy, checkpoint: policies/trained/bc-labels/policy.pt, train_config: policies/bc-labels.yaml, deterministic: true, learning: true}
   - {name: BC+DAgger, planner: policy, checkpoint: policies/trained/imitation/policy.pt, train_config: policies/imitation.yaml, deterministic: true, learning: true}
-compare: [[BC+DAgger, BC-labels]]
+  - {name: DAgger-labels, planner: policy, checkpoint: policies/trained/dagger-labels/policy.pt, train_config: policies/dagger-labels.yaml, deterministic: true, learning: true}
+compare: [[BC+DAgger, BC-labels], [BC-labels, DAgger-labels]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
