@@ -4,7 +4,9 @@
 # policy (BC + 2 DAgger rounds on map-judged labels, policies/imitation.yaml), paired on the episodes
 # and settings of evaluation/policies-val.yaml, labels-val.yaml and experts-val.yaml (5 val apartments
 # x 5 episodes, 1 trial, Nav-SLAM in the loop, 500 steps, the most likely action).
-# DAgger-labels: policies/dagger-labels.yaml, 2 DAgger rounds from BC-labels with the same experts.
+# DAgger-labels: policies/dagger-labels.yaml, 2 DAgger rounds from BC-labels with the same experts;
+# DAgger-labels+CA-near: its collision avoidance cloned again with the frames under 0.5 m of depth
+# (policies/dagger-labels-ca-near.yaml).
 name: bc-labels-val
 dataset: data/pointnav-safenav
 split: val
@@ -14,7 +16,8 @@ methods:
   - {name: BC-labels, planner: policy, checkpoint: policies/trained/bc-labels/policy.pt, train_config: policies/bc-labels.yaml, deterministic: true, learning: true}
   - {name: BC+DAgger, planner: policy, checkpoint: policies/trained/imitation/policy.pt, train_config: policies/imitation.yaml, deterministic: true, learning: true}
   - {name: DAgger-labels, planner: policy, checkpoint: policies/trained/dagger-labels/policy.pt, train_config: policies/dagger-labels.yaml, deterministic: true, learning: true}
-compare: [[BC+DAgger, BC-labels], [BC-labels, DAgger-labels]]
+  - {name: DAgger-labels+CA-near, planner: policy, checkpoint: policies/trained/dagger-labels-ca-near/policy.pt, train_config: policies/dagger-labels-ca-near.yaml, deterministic: true, learning: true}
+compare: [[BC+DAgger, BC-labels], [BC-labels, DAgger-labels], [DAgger-labels, DAgger-labels+CA-near]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

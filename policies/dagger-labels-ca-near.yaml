@@ -4,7 +4,8 @@
 # steps of 0.1 m: 774 more there), each labelled by the collision-avoidance expert, which labels every
 # frame. The evaluations showed the clones colliding in collision avoidance within 5-13 steps of the
 # start (evaluation/results/bc-labels-val/figures/failures_collision.png). Needs the runs of
-# `safenav train policies/dagger-labels.yaml` (its demonstrations and DAgger rounds).
+# `safenav train policies/dagger-labels.yaml` (its demonstrations and DAgger rounds). Starting from
+# DAgger's weights, the validation loss rose after the first epoch: the epoch with the lowest is kept.
 name: dagger-labels-ca-near
 dataset: data/pointnav-safenav
 split: train
@@ -17,6 +18,7 @@ phases:
     imitation:
       datasets: [data/record-labels, runs/dagger-labels/dagger/dagger-0, runs/dagger-labels/dagger/dagger-1]
       epochs: 8
+      keep: best_val
       collision_frames_m: 0.5
 env: {max_episode_steps: 300}
 stack: {pose: ground_truth}

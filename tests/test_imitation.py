@@ -50,6 +50,32 @@ def test_behaviour_cloning_fits_its_frames_and_lowers_the_validation_loss(tmp_pa
     assert len((tmp_path / "runs" / "bc" / "imitation.jsonl").read_text().splitlines()) == len(rows)
 
 
+def test_keep_best_val_keeps_the_weights_of_the_epoch_with_the_lowest_validation_loss(
+    tmp_path, tracked_dataset, expert_recording
+):
+    """Early stopping: the kept weights are bitwise those of a run stopped at the best epoch (cloning is
+    seeded per epoch, so a shorter run retraces the longer one's first epochs)."""
+    from toolkit.imitate import train
+    from toolkit.rl.planner import load_policy_planner
+    from toolkit.rl.train import weights_digest
+
+    def run(name: str, epochs: int, keep: str) -> tuple[list[dict], str]:
+        imitation = {"datasets": [str(expert_recording)], "epochs": epochs, "lr": 5e-3, "val_fraction": 0.34}
+        phase = {"name": "bc", "kind": "imitation", "act": ["normal"], "learn": ["normal"]}
+        train(_cfg(tmp_path, tracked_dataset, [{**phase, "imitation": {**imitation, "keep": keep}}], name=name))
+        out = tmp_path / "runs" / name
+        rows = [json.loads(ln) for ln in (out / "imitation.jsonl").read_text().splitlines()]
+        return rows, weights_digest(load_policy_planner(out / "policy.pt").networks)
+
+    rows, kept = run("best", 6, "best_val")
+    epochs = [r for r in rows if "epoch" in r]
+    best = min(epochs, key=lambda r: r["val_loss"])["epoch"]
+    assert rows[-1] == {"step": "bc", "phase": "bc", "mode": "normal", "kept_epoch": best}
+    assert best < 6, "the validation loss must rise at the end on these frames (lr 5e-3), or this test shows nothing"
+    assert run("stopped", best, "last")[1] == kept
+    assert run("last", 6, "last")[1] != kept
+
+
 def test_a_dagger_round_adds_expert_labelled_learner_frames_and_resumes(tmp_path, tracked_dataset, expert_recording):
     import pandas as pd
 

@@ -107,6 +107,7 @@ class Imitator:
                 )
             net, n_actions = self.nets[mode], len(MODE_ACTIONS[mode])
             opt = torch.optim.Adam(net.parameters(), lr=ic.lr, weight_decay=ic.weight_decay)
+            best: tuple[float, int, dict] | None = None  # (val loss, epoch, weights) for keep: best_val
             for epoch in range(ic.epochs):
                 rng = np.random.default_rng([ic.seed, epoch, len(rows)])
                 losses = [cross_entropy_step(net, opt, b, y) for b, y in train.batches(ic.batch_size, rng)]
@@ -127,9 +128,17 @@ class Imitator:
                     "val_confusion": va.get("confusion"),
                     "seconds": round(time.perf_counter() - t0, 1),
                 }
+                if ic.keep == "best_val" and len(val) and (best is None or va["loss"] < best[0]):
+                    best = (va["loss"], epoch + 1, {k: v.detach().clone() for k, v in net.state_dict().items()})
                 rows.append(row)
                 with open(self.log_path, "a") as f:
                     f.write(json_text(row) + "\n")
+            if best is not None:
+                net.load_state_dict(best[2])
+                with open(self.log_path, "a") as f:  # which epoch's weights the mode keeps
+                    f.write(
+                        json_text({"step": step, "phase": phase.name, "mode": mode.value, "kept_epoch": best[1]}) + "\n"
+                    )
         return rows
 
     # ---- DAgger ------------------------------------------------------------------------------------

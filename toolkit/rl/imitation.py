@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from pydantic import Field
+from pydantic import Field, model_validator
 from torch import nn
 
 from toolkit.config import StrictModel
@@ -31,6 +31,12 @@ class ImitationConfig(StrictModel):
         description="what each mode learns: mode_experts, its expert's action (the normal mode follows the held "
         "waypoint); driver, the recording driver's action where it is one of the mode's (the Safe expert's route)",
     )
+    keep: str = Field(
+        "last",
+        pattern="^(last|best_val)$",
+        description="the weights each mode keeps: last, those of the last epoch; best_val, those of the epoch with "
+        "the lowest validation loss (early stopping; needs val_fraction > 0)",
+    )
     collision_frames_m: float | None = Field(
         None,
         gt=0,
@@ -48,6 +54,12 @@ class ImitationConfig(StrictModel):
         default_factory=dict,
         description="dagger: SafeExpertConfig settings of the labels (e.g. {experts: {views: rendered}})",
     )
+
+    @model_validator(mode="after")
+    def _best_needs_validation(self) -> ImitationConfig:
+        if self.keep == "best_val" and self.val_fraction == 0:
+            raise ValueError("keep: best_val picks the epoch by its validation loss: set val_fraction > 0")
+        return self
 
 
 def cross_entropy_step(
