@@ -41,6 +41,7 @@ def screenshot_when(url: str, ready: Callable[[np.ndarray], bool], seconds: floa
         "chromium",
         "--headless=new",
         "--no-sandbox",  # tests run as root in containers
+        "--disable-dev-shm-usage",  # containers give /dev/shm 64 MB
         "--use-angle=swiftshader",
         "--enable-unsafe-swiftshader",
         "--window-size=1280,800",
