@@ -300,6 +300,8 @@ def test_view_serves_a_recording_in_the_web_viewer_and_never_writes_into_a_datas
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(DataError, match="--web"):
         view(rrd)  # no display: says what to do, opens nothing
+    with pytest.raises(DataError, match="port in 1-65534"):
+        view(rrd, web=65535)  # its data port would not exist
     folder = tmp_path / "ds" / "episodes" / "e"
     folder.mkdir(parents=True)
     (folder / "frames.parquet").write_bytes(b"")

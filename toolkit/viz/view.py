@@ -89,6 +89,8 @@ def stop_group(proc: subprocess.Popen) -> None:
 def view(path: Path, episode: str | None = None, save: Path | None = None, web: int | None = None) -> str:
     """Open the episode (or a saved .rrd) in the viewer, ``save`` it to an .rrd, or serve it in the browser on
     port ``web``. Nothing is ever written into a dataset: without a display it needs ``save`` or ``web``."""
+    if web is not None and not 1 <= web <= 65534:
+        raise DataError(f"--port {web}: the page needs a port in 1-65534 (the recording is served on the next one)")
     if path.suffix == ".rrd":
         if not path.is_file():
             raise DataError(f"{path} does not exist")
