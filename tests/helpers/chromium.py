@@ -21,14 +21,28 @@ import numpy as np
 
 
 def _devtools_url(proc: subprocess.Popen, seconds: float) -> str:
+    """The DevTools HTTP address chromium prints on stderr (waits at most ``seconds``, silent or not: a
+    thread reads the lines, so a buffered line is never missed and a silent chromium never blocks us)."""
+    import queue
+    import threading
+
+    lines: queue.Queue = queue.Queue()
+
+    def pump() -> None:  # keeps draining stderr afterwards too: a full pipe would stall chromium
+        for ln in proc.stderr:
+            lines.put(ln)
+
+    threading.Thread(target=pump, daemon=True).start()
     deadline = time.time() + seconds
-    for line in proc.stderr:
+    while time.time() < deadline:
+        try:
+            line = lines.get(timeout=max(deadline - time.time(), 0.01))
+        except queue.Empty:
+            break
         found = re.search(r"DevTools listening on ws://127\.0\.0\.1:(\d+)/", line)
         if found:
             return f"http://127.0.0.1:{found.group(1)}"
-        if time.time() > deadline:
-            break
-    raise RuntimeError("chromium did not open its DevTools port")
+    raise RuntimeError(f"chromium did not open its DevTools port within {seconds:.0f} s")
 
 
 def screenshot_when(url: str, ready: Callable[[np.ndarray], bool], seconds: float = 180.0) -> np.ndarray:
