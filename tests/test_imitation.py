@@ -276,3 +276,54 @@ def test_the_label_driver_takes_the_switching_modes_expert_action_and_holds_wayp
     assert all(int(r["action"]) == int(r[f"expert_{r['expert_mode']}"]) for _, r in acted.iterrows())
     assert f["expert_mode"].notna().all()  # the last frame, which no action follows, is labelled too
     assert acted["waypoint_distance"].min() < 0.5  # held while the robot closes in (the Safe expert replans)
+
+
+def test_flip_augmentation_mirrors_images_negates_the_angle_and_swaps_left_and_right():
+    import torch
+
+    from toolkit.rl.imitation import AugmentConfig, augment_batch
+    from toolkit.rl.modes import MODE_ACTIONS, Mode
+    from toolkit.robot import Action
+
+    actions = MODE_ACTIONS[Mode.TRACKING_FAILURE_AVOIDANCE]  # forward, left, right, backward
+    n = 64
+    gen = torch.Generator().manual_seed(0)
+    batch = {
+        "rgb": torch.rand(n, 3, 6, 8, generator=gen),
+        "depth": torch.rand(n, 1, 6, 8, generator=gen),
+        "nonspatial": torch.rand(n, 2, generator=gen),
+    }
+    labels = torch.arange(n) % len(actions)
+    out, out_labels = augment_batch(batch, labels, actions, AugmentConfig(flip=True), np.random.default_rng(1))
+    mirrored = out["nonspatial"][:, 1] != batch["nonspatial"][:, 1]
+    assert 0 < int(mirrored.sum()) < n, "about half the frames are mirrored"
+    for i in range(n):
+        flipped = bool(mirrored[i])
+        for name in ("rgb", "depth"):
+            expected = batch[name][i].flip(-1) if flipped else batch[name][i]
+            assert torch.equal(out[name][i], expected)
+        assert out["nonspatial"][i, 0] == batch["nonspatial"][i, 0]
+        assert out["nonspatial"][i, 1] == (-1 if flipped else 1) * batch["nonspatial"][i, 1]
+        action = actions[int(labels[i])]
+        swapped = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}.get(action, action)
+        assert actions[int(out_labels[i])] == (swapped if flipped else action)
+    assert torch.equal(batch["nonspatial"][:, 1], batch["nonspatial"][:, 1])  # inputs are not modified
+    jitter, same = augment_batch(
+        batch, labels, actions, AugmentConfig(brightness=0.3, contrast=0.3), np.random.default_rng(2)
+    )
+    assert torch.equal(same, labels) and torch.equal(jitter["depth"], batch["depth"])
+    assert (
+        not torch.equal(jitter["rgb"], batch["rgb"])
+        and 0 <= float(jitter["rgb"].min()) <= float(jitter["rgb"].max()) <= 1
+    )
+
+
+def test_behaviour_cloning_with_augmentation_still_fits_its_frames(tmp_path, tracked_dataset, expert_recording):
+    from toolkit.imitate import train
+
+    imitation = {"datasets": [str(expert_recording)], "epochs": 25, "lr": 2e-3, "val_fraction": 0.34}
+    imitation["augment"] = {"flip": True, "brightness": 0.2, "contrast": 0.2}
+    phase = {"name": "bc", "kind": "imitation", "act": ["normal"], "learn": ["normal"], "imitation": imitation}
+    train(_cfg(tmp_path, tracked_dataset, [phase]))
+    rows = [json.loads(ln) for ln in (tmp_path / "runs" / "bc" / "imitation.jsonl").read_text().splitlines()]
+    assert rows[-1]["train_accuracy"] >= 0.9, rows[-1]

@@ -229,6 +229,23 @@ def test_episodes_per_scene_takes_the_first_episodes_of_every_apartment(dataset,
     assert done == 0 and [e["episode_id"] for _, eps in jobs for e in eps] == [episodes[0].episode_id]
 
 
+def test_skip_per_scene_records_the_episodes_a_first_recording_left_out(dataset, tmp_path):
+    from toolkit.episodes.dataset import load_split
+    from toolkit.episodes.episode import group_by_scene
+    from toolkit.record.recorder import _jobs, prepared
+
+    by_scene = group_by_scene(load_split(dataset, "test")[0])
+    cfg = _cfg(dataset, tmp_path / "x", skip_per_scene=1, episodes_per_scene=1)
+    jobs, _ = _jobs(prepared(validate_model(cfg, RecordConfig)), tmp_path / "x")
+    assert [e["episode_id"] for _, eps in jobs for e in eps] == [eps[1].episode_id for eps in by_scene.values()]
+    jobs, _ = _jobs(
+        prepared(validate_model(_cfg(dataset, tmp_path / "y", skip_per_scene=1), RecordConfig)), tmp_path / "y"
+    )
+    assert [e["episode_id"] for _, eps in jobs for e in eps] == [
+        e.episode_id for eps in by_scene.values() for e in eps[1:]
+    ]
+
+
 def test_scenes_keeps_only_those_apartments_and_names_an_unknown_one(dataset, tmp_path):
     from toolkit.episodes.dataset import load_split
     from toolkit.errors import ConfigError

@@ -33,7 +33,7 @@ from toolkit.errors import ConfigError
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.io import atomic_write_text, json_text
 from toolkit.record.mode_frames import load_mode_examples
-from toolkit.rl.imitation import cross_entropy_step, evaluate
+from toolkit.rl.imitation import augment_batch, cross_entropy_step, evaluate
 from toolkit.rl.modes import MODE_ACTIONS
 from toolkit.rl.planner import PolicyPlanner, networks_from_checkpoint, read_checkpoint
 from toolkit.rl.train import PhaseConfig, TrainConfig, Trainer, check_phases, initial_networks
@@ -110,7 +110,11 @@ class Imitator:
             best: tuple[float, int, dict] | None = None  # (val loss, epoch, weights) for keep: best_val
             for epoch in range(ic.epochs):
                 rng = np.random.default_rng([ic.seed, epoch, len(rows)])
-                losses = [cross_entropy_step(net, opt, b, y) for b, y in train.batches(ic.batch_size, rng)]
+                batches = train.batches(ic.batch_size, rng)
+                if ic.augment.enabled:
+                    actions = MODE_ACTIONS[mode]
+                    batches = (augment_batch(b, y, actions, ic.augment, rng) for b, y in batches)
+                losses = [cross_entropy_step(net, opt, b, y) for b, y in batches]
                 tr = evaluate(net, train.batches(256), n_actions)
                 va = evaluate(net, val.batches(256), n_actions) if len(val) else {}
                 row = {

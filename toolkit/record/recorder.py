@@ -42,6 +42,12 @@ class RecordConfig(StrictModel):
     episodes_per_scene: int | None = Field(
         None, ge=1, description="the first N episodes of each scene (before max_episodes): every apartment is seen"
     )
+    skip_per_scene: int = Field(
+        0,
+        ge=0,
+        description="leave out the first N episodes of each scene (before episodes_per_scene): a second recording "
+        "of the same apartments on episodes the first did not use",
+    )
     episode_ids: list[str] | None = Field(None, description="only these episodes of the split (e.g. a DAgger round)")
     scenes: list[str] | None = Field(None, description="only the episodes of these apartments of the split")
     output_dir: str = Field(description="the recorded dataset's folder")
@@ -152,8 +158,9 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
     if cfg.scenes is not None:
         check_scenes(cfg.scenes, scenes, cfg.split, cfg.dataset)
         episodes = [e for e in episodes if e.scene_id in set(cfg.scenes)]
-    if cfg.episodes_per_scene:
-        episodes = [e for eps in group_by_scene(episodes).values() for e in eps[: cfg.episodes_per_scene]]
+    if cfg.skip_per_scene or cfg.episodes_per_scene:
+        end = cfg.skip_per_scene + cfg.episodes_per_scene if cfg.episodes_per_scene else None
+        episodes = [e for eps in group_by_scene(episodes).values() for e in eps[cfg.skip_per_scene : end]]
     episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes
     ep_dir = out / "episodes"
     ep_dir.mkdir(parents=True, exist_ok=True)

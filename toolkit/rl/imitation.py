@@ -13,6 +13,23 @@ from pydantic import Field, model_validator
 from torch import nn
 
 from toolkit.config import StrictModel
+from toolkit.robot import Action
+
+
+class AugmentConfig(StrictModel):
+    """Training-batch augmentation of behaviour cloning (validation batches are never augmented)."""
+
+    flip: bool = Field(
+        False,
+        description="mirror half the frames left-right: images flipped, o_angle negated, left and right swapped in "
+        "the label (the experts and the switching are symmetric, so the mirrored frame is labelled too)",
+    )
+    brightness: float = Field(0.0, ge=0, lt=1, description="RGB scaled by a factor drawn in [1 - b, 1 + b] per frame")
+    contrast: float = Field(0.0, ge=0, lt=1, description="RGB contrast about its mean scaled in [1 - c, 1 + c]")
+
+    @property
+    def enabled(self) -> bool:
+        return self.flip or self.brightness > 0 or self.contrast > 0
 
 
 class ImitationConfig(StrictModel):
@@ -45,6 +62,7 @@ class ImitationConfig(StrictModel):
         "nearest depth is under this distance, m (every frame carries each mode's expert label); None: only "
         "where the switching picks it (the paper's split)",
     )
+    augment: AugmentConfig = AugmentConfig()
     seed: int = 0
     # DAgger
     rounds: int = Field(0, ge=0, le=50, description="dagger: rounds of learner-driven, expert-labelled recording")
@@ -60,6 +78,40 @@ class ImitationConfig(StrictModel):
         if self.keep == "best_val" and self.val_fraction == 0:
             raise ValueError("keep: best_val picks the epoch by its validation loss: set val_fraction > 0")
         return self
+
+
+_MIRRORED = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}
+
+
+def augment_batch(
+    batch: dict[str, torch.Tensor],
+    labels: torch.Tensor,
+    actions: tuple[Action, ...],
+    cfg: AugmentConfig,
+    rng: np.random.Generator,
+) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+    """A training batch augmented by ``cfg`` (new tensors; ``labels`` index ``actions``)."""
+    n = len(labels)
+    out = dict(batch)
+    if cfg.flip:
+        mirror = torch.from_numpy(rng.random(n) < 0.5)
+        swap = torch.tensor([actions.index(_MIRRORED.get(a, a)) for a in actions])
+        for name, x in batch.items():
+            if name == "nonspatial":  # (o_dis, o_angle): the mirrored waypoint is at -o_angle
+                x = x.clone()
+                x[mirror, 1] = -x[mirror, 1]
+                out[name] = x
+            else:
+                out[name] = torch.where(mirror.view(-1, *[1] * (x.dim() - 1)), x.flip(-1), x)
+        labels = torch.where(mirror, swap[labels], labels)
+    if "rgb" in out and (cfg.brightness > 0 or cfg.contrast > 0):
+        rgb = out["rgb"]
+        b = torch.from_numpy(rng.uniform(1 - cfg.brightness, 1 + cfg.brightness, n).astype(np.float32))
+        c = torch.from_numpy(rng.uniform(1 - cfg.contrast, 1 + cfg.contrast, n).astype(np.float32))
+        mean = rgb.mean(dim=(1, 2, 3), keepdim=True)
+        rgb = (rgb - mean) * c.view(-1, 1, 1, 1) + mean * b.view(-1, 1, 1, 1)
+        out["rgb"] = rgb.clamp(0, 1)
+    return out, labels
 
 
 def cross_entropy_step(
