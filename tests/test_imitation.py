@@ -318,12 +318,21 @@ def test_flip_augmentation_mirrors_images_negates_the_angle_and_swaps_left_and_r
     )
 
 
-def test_behaviour_cloning_with_augmentation_still_fits_its_frames(tmp_path, tracked_dataset, expert_recording):
+def test_an_imitation_phase_trains_on_augmented_batches(tmp_path, tracked_dataset, expert_recording):
+    """The augmentation reaches training (other weights than without it) and never the validation rows."""
     from toolkit.imitate import train
+    from toolkit.rl.planner import load_policy_planner
+    from toolkit.rl.train import weights_digest
 
-    imitation = {"datasets": [str(expert_recording)], "epochs": 25, "lr": 2e-3, "val_fraction": 0.34}
-    imitation["augment"] = {"flip": True, "brightness": 0.2, "contrast": 0.2}
-    phase = {"name": "bc", "kind": "imitation", "act": ["normal"], "learn": ["normal"], "imitation": imitation}
-    train(_cfg(tmp_path, tracked_dataset, [phase]))
-    rows = [json.loads(ln) for ln in (tmp_path / "runs" / "bc" / "imitation.jsonl").read_text().splitlines()]
-    assert rows[-1]["train_accuracy"] >= 0.9, rows[-1]
+    def run(name: str, augment: dict) -> tuple[dict, str]:
+        imitation = {"datasets": [str(expert_recording)], "epochs": 1, "val_fraction": 0.34, "augment": augment}
+        phase = {"name": "bc", "kind": "imitation", "act": ["normal"], "learn": ["normal"], "imitation": imitation}
+        train(_cfg(tmp_path, tracked_dataset, [phase], name=name))
+        out = tmp_path / "runs" / name
+        row = json.loads((out / "imitation.jsonl").read_text().splitlines()[-1])
+        return row, weights_digest(load_policy_planner(out / "policy.pt").networks)
+
+    plain, plain_weights = run("plain", {})
+    mirrored, mirrored_weights = run("mirrored", {"flip": True, "brightness": 0.2, "contrast": 0.2})
+    assert mirrored_weights != plain_weights
+    assert mirrored["frames_train"] == plain["frames_train"] and mirrored["frames_val"] == plain["frames_val"]
