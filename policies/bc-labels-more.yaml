@@ -1,6 +1,6 @@
 # Behaviour cloning of the three Safe-Nav modes (as policies/bc-labels.yaml) on more of the label
 # driver's demonstrations: record-labels (train_000-001, episodes 1-20), record-labels-more (the same
-# apartments, episodes 21-40) and record-labels-new (train_002-003, episodes 1-20), with training
+# apartments, episodes 21-40) and record-labels-new (train_002-003, episodes 1-10), with training
 # batches mirrored left-right (turns swapped, o_angle negated) and RGB brightness / contrast jitter,
 # and per mode the epoch with the lowest held-out loss. Why: bc-labels' normal mode fits its 3,416
 # frames (0.89) and generalises worse (0.78 held out, falling after epoch 4), and its collision
