@@ -336,3 +336,27 @@ def test_an_imitation_phase_trains_on_augmented_batches(tmp_path, tracked_datase
     mirrored, mirrored_weights = run("mirrored", {"flip": True, "brightness": 0.2, "contrast": 0.2})
     assert mirrored_weights != plain_weights
     assert mirrored["frames_train"] == plain["frames_train"] and mirrored["frames_val"] == plain["frames_val"]
+
+
+def test_decoding_in_worker_processes_gives_the_same_examples(expert_recording, monkeypatch):
+    from toolkit.record import mode_frames
+    from toolkit.rl.modes import Mode
+    from toolkit.rl.observations import ObservationConfig
+
+    modes = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE)
+    here = mode_frames.load_mode_examples([str(expert_recording)], modes, ObservationConfig(size=(36, 48)), 10.0, 0.2)
+    monkeypatch.setattr(mode_frames, "_FRAMES_PER_JOB", 7)  # several jobs on 2 processes
+    obs = ObservationConfig(size=(36, 44))  # other settings: nothing cached
+    pooled = mode_frames.load_mode_examples([str(expert_recording)], modes, obs, 10.0, 0.2, workers=2)
+    alone = mode_frames.load_mode_examples([str(expert_recording)], modes, obs, 10.0, 0.2)  # from the cache
+    monkeypatch.setattr(mode_frames, "_INPUTS", {})
+    fresh = mode_frames.load_mode_examples([str(expert_recording)], modes, obs, 10.0, 0.2)  # decoded here
+    for split in ("train", "val"):
+        for m in modes:
+            assert len(pooled[split][m]) == len(here[split][m])
+            for other in (alone, fresh):
+                a, b = pooled[split][m], other[split][m]
+                assert a.labels == b.labels
+                for k in a.inputs:
+                    assert all(np.array_equal(x, y) for x, y in zip(a.inputs[k], b.inputs[k], strict=True))
+    assert sum(len(pooled["train"][m]) for m in modes) > 7

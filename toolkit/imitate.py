@@ -43,8 +43,8 @@ from toolkit.runlock import run_lock
 class Imitator:
     """The imitation and DAgger phases of one run."""
 
-    def __init__(self, cfg: TrainConfig, phases: list[PhaseConfig]):
-        self.cfg, self.phases = cfg, phases
+    def __init__(self, cfg: TrainConfig, phases: list[PhaseConfig], workers_lock: str | None = None):
+        self.cfg, self.phases, self.workers_lock = cfg, phases, workers_lock
         for phase in phases:  # a misspelt label setting fails now, not after a round of driving
             try:
                 SafeExpertConfig.model_validate(phase.imitation.expert)
@@ -96,6 +96,8 @@ class Imitator:
             ic.max_frames,
             targets=ic.targets,
             collision_frames_m=ic.collision_frames_m,
+            workers=ic.workers,
+            workers_lock=self.workers_lock,
         )
         rows = []
         for mode in phase.learn:
@@ -221,7 +223,7 @@ def train(cfg: TrainConfig) -> dict:
 def _train(cfg: TrainConfig, out: Path, first_ppo: int, n_phases: int, workers_lock: str | None = None) -> dict:
     summary: dict = {}
     if first_ppo > 0:
-        summary.update(Imitator(cfg, cfg.phases[:first_ppo]).run())
+        summary.update(Imitator(cfg, cfg.phases[:first_ppo], workers_lock).run())
     if first_ppo < n_phases:
         init = str(out / "imitation.pt") if first_ppo > 0 else cfg.init_from
         ppo_cfg = cfg.model_copy(update={"phases": cfg.phases[first_ppo:], "init_from": init})

@@ -11,6 +11,7 @@ Arrays are kept compact in memory (RGB and o_fpm as uint8, depth as float16).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -104,6 +105,8 @@ def load_mode_examples(
     orb: ORBConfig | None = None,
     targets: str = "mode_experts",
     collision_frames_m: float | None = None,
+    workers: int = 1,
+    workers_lock: str | None = None,
 ) -> dict[str, dict[Mode, ModeExamples]]:
     """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets.
 
@@ -113,11 +116,13 @@ def load_mode_examples(
 
     ``collision_frames_m``: collision avoidance also learns from the frames where the switching picked
     another mode but the nearest depth is under this distance (every frame carries each mode's expert
-    label); None: only from the frames where the switching picks it."""
+    label); None: only from the frames where the switching picks it.
+
+    ``workers``: processes that decode the recorded images (about 80 ms a frame), ``workers_lock`` the run's
+    lock they hold (:func:`toolkit.parallel.run_jobs`); the examples are the same for any number."""
     if targets not in ("mode_experts", "driver"):
         raise ValueError(f"targets must be 'mode_experts' or 'driver', got {targets!r}")
     o = orb or ORBConfig()
-    extractor = ORBExtractor.from_config(o)
     settings = (obs_cfg.model_dump_json(), float(far), o.model_dump_json())
     episodes = []
     for root in roots:
@@ -130,6 +135,7 @@ def load_mode_examples(
     val_ids = {ids[i] for i in rng.permutation(len(ids))[:n_val]}
     out = {"train": {m: ModeExamples() for m in modes}, "val": {m: ModeExamples() for m in modes}}
     near_ca = collision_frames_m is not None and Mode.COLLISION_AVOIDANCE in modes
+    picked_frames = []  # (split, mode, episode, frame, label) in the order the examples are added
     for ep in episodes:
         split = "val" if (str(ep.folder), ep.id) in val_ids else "train"
         f = ep.frames
@@ -146,19 +152,80 @@ def load_mode_examples(
                 label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
                 if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
                     continue
-                ex = out[split][mode]
-                if max_frames is not None and len(ex) >= max_frames:
-                    continue
-                key = (str(ep.folder), i, mode.value, settings)
-                if key not in _INPUTS:
-                    rgb, depth = ep.rgb(i), ep.depth(i)
-                    uv = np.zeros((0, 2))
-                    if "fpm" in MODE_INPUTS[mode][0]:
-                        uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
-                    target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
-                    _INPUTS[key] = compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg))
-                ex.add_compact(_INPUTS[key], MODE_ACTIONS[mode].index(Action(label)))
+                picked_frames.append((split, mode, ep, i, label))
+    counts = {(sp, m): 0 for sp in out for m in modes}
+    wanted = []
+    for split, mode, ep, i, label in picked_frames:
+        if max_frames is not None and counts[split, mode] >= max_frames:
+            continue
+        counts[split, mode] += 1
+        wanted.append((split, mode, ep, i, label))
+    _decode([(ep, i, mode) for _, mode, ep, i, _ in wanted], settings, obs_cfg, far, o, workers, workers_lock)
+    for split, mode, ep, i, label in wanted:
+        out[split][mode].add_compact(
+            _INPUTS[(str(ep.folder), i, mode.value, settings)], MODE_ACTIONS[mode].index(Action(label))
+        )
     return out
+
+
+def decode_frames(folder: str, frames: list[tuple[int, str]], obs_json: str, far: float, orb_json: str) -> list:
+    """The compact inputs of some (frame, mode) of one recorded episode (a worker-process job)."""
+    from toolkit.record.reader import RecordedEpisode
+
+    ep = RecordedEpisode(Path(folder))
+    obs_cfg, orb = ObservationConfig.model_validate_json(obs_json), ORBConfig.model_validate_json(orb_json)
+    extractor = ORBExtractor.from_config(orb)
+    out = []
+    for i, mode_name in frames:
+        mode = Mode(mode_name)
+        rgb, depth = ep.rgb(i), ep.depth(i)
+        uv = np.zeros((0, 2))
+        if "fpm" in MODE_INPUTS[mode][0]:
+            uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
+        row = ep.frames.iloc[i]
+        target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
+        out.append(compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg)))
+    return out
+
+
+_FRAMES_PER_JOB = 400  # a job is a fresh interpreter (about 3 s to start): enough frames to pay for it
+
+
+def _decode(
+    frames: list, settings: tuple, obs_cfg: ObservationConfig, far: float, orb: ORBConfig, workers: int, workers_lock
+) -> None:
+    """Decode into the process cache the (episode, frame, mode) inputs it does not hold yet."""
+    from toolkit.parallel import run_jobs
+
+    todo: dict[str, list[tuple[int, str]]] = {}
+    for ep, i, mode in frames:
+        key = (str(ep.folder), i, mode.value, settings)
+        if key not in _INPUTS:
+            todo.setdefault(str(ep.folder), []).append((i, mode.value))
+    chunks = [
+        (folder, fr[k : k + _FRAMES_PER_JOB]) for folder, fr in todo.items() for k in range(0, len(fr), _FRAMES_PER_JOB)
+    ]
+    jobs = []  # several episodes per job: most hold far fewer frames than a job should decode
+    for folder, fr in chunks:
+        if jobs and sum(len(f) for _, f in jobs[-1]) + len(fr) <= _FRAMES_PER_JOB:
+            jobs[-1].append((folder, fr))
+        else:
+            jobs.append([(folder, fr)])
+    n = sum(len(fr) for _, fr in chunks)
+    workers = max(1, min(workers, -(-n // _FRAMES_PER_JOB)))
+    args = [(job, settings[0], far, settings[2]) for job in jobs]
+
+    def done(result: list[tuple[str, list[tuple[int, str]], list]]) -> None:
+        for folder, fr, inputs in result:
+            for (i, mode_name), x in zip(fr, inputs, strict=True):
+                _INPUTS[(folder, i, mode_name, settings)] = x
+
+    run_jobs(decode_job, args, done, workers=workers, workers_lock=workers_lock)
+
+
+def decode_job(job: list[tuple[str, list[tuple[int, str]]]], obs_json: str, far: float, orb_json: str) -> list:
+    """:func:`decode_frames` for the episodes of one job: [(folder, frames, inputs)]."""
+    return [(folder, fr, decode_frames(folder, fr, obs_json, far, orb_json)) for folder, fr in job]
 
 
 _NEAREST: dict[tuple[str, int, float], float] = {}  # d_min of a recorded frame (see _INPUTS: never stale)

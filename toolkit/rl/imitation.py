@@ -67,7 +67,9 @@ class ImitationConfig(StrictModel):
     # DAgger
     rounds: int = Field(0, ge=0, le=50, description="dagger: rounds of learner-driven, expert-labelled recording")
     episodes_per_round: int = Field(20, ge=1, le=10000, description="dagger: training episodes per round")
-    workers: int = Field(2, ge=1, le=64, description="dagger: recording processes")
+    workers: int = Field(
+        2, ge=1, le=64, description="worker processes: those that decode the recorded frames, and DAgger's recording"
+    )
     expert: dict = Field(
         default_factory=dict,
         description="dagger: SafeExpertConfig settings of the labels (e.g. {experts: {views: rendered}})",
