@@ -15,7 +15,7 @@ phases:
     learn: [normal, collision_avoidance, tracking_failure_avoidance]
     imitation:
       datasets: [data/record-labels, data/record-labels-more, data/record-labels-new]
-      epochs: 10
+      epochs: 6
       batch_size: 64
       lr: 0.0005
       keep: best_val
