@@ -135,7 +135,8 @@ def load_mode_examples(
     val_ids = {ids[i] for i in rng.permutation(len(ids))[:n_val]}
     out = {"train": {m: ModeExamples() for m in modes}, "val": {m: ModeExamples() for m in modes}}
     near_ca = collision_frames_m is not None and Mode.COLLISION_AVOIDANCE in modes
-    picked_frames = []  # (split, mode, episode, frame, label) in the order the examples are added
+    wanted = []  # (split, mode, episode, frame, label) in the order the examples are added
+    counts = {(sp, m): 0 for sp in out for m in modes}
     for ep in episodes:
         split = "val" if (str(ep.folder), ep.id) in val_ids else "train"
         f = ep.frames
@@ -152,15 +153,11 @@ def load_mode_examples(
                 label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
                 if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
                     continue
-                picked_frames.append((split, mode, ep, i, label))
-    counts = {(sp, m): 0 for sp in out for m in modes}
-    wanted = []
-    for split, mode, ep, i, label in picked_frames:
-        if max_frames is not None and counts[split, mode] >= max_frames:
-            continue
-        counts[split, mode] += 1
-        wanted.append((split, mode, ep, i, label))
-    _decode([(ep, i, mode) for _, mode, ep, i, _ in wanted], settings, obs_cfg, far, o, workers, workers_lock)
+                if max_frames is not None and counts[split, mode] >= max_frames:
+                    continue
+                counts[split, mode] += 1
+                wanted.append((split, mode, ep, i, label))
+    _decode([(ep, i, mode) for _, mode, ep, i, _ in wanted], settings, workers, workers_lock)
     for split, mode, ep, i, label in wanted:
         out[split][mode].add_compact(
             _INPUTS[(str(ep.folder), i, mode.value, settings)], MODE_ACTIONS[mode].index(Action(label))
@@ -191,10 +188,9 @@ def decode_frames(folder: str, frames: list[tuple[int, str]], obs_json: str, far
 _FRAMES_PER_JOB = 400  # a job is a fresh interpreter (about 3 s to start): enough frames to pay for it
 
 
-def _decode(
-    frames: list, settings: tuple, obs_cfg: ObservationConfig, far: float, orb: ORBConfig, workers: int, workers_lock
-) -> None:
-    """Decode into the process cache the (episode, frame, mode) inputs it does not hold yet."""
+def _decode(frames: list, settings: tuple, workers: int, workers_lock: str | None) -> None:
+    """Decode into the process cache the (episode, frame, mode) inputs it does not hold yet; ``settings`` is
+    (observation config JSON, far plane, ORB config JSON)."""
     from toolkit.parallel import run_jobs
 
     todo: dict[str, list[tuple[int, str]]] = {}
@@ -213,7 +209,7 @@ def _decode(
             jobs.append([(folder, fr)])
     n = sum(len(fr) for _, fr in chunks)
     workers = max(1, min(workers, -(-n // _FRAMES_PER_JOB)))
-    args = [(job, settings[0], far, settings[2]) for job in jobs]
+    args = [(job, *settings) for job in jobs]
 
     def done(result: list[tuple[str, list[tuple[int, str]], list]]) -> None:
         for folder, fr, inputs in result:
