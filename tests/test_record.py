@@ -382,3 +382,21 @@ def test_the_readmes_python_snippets_run_as_written(dataset, recorded):
         namespace: dict = {}
         exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 (the documentation is the test)
     assert len(namespace["frames"]) > 0 and next(iter(namespace["loader"]))["rgb"].shape[0] >= 1
+
+
+def test_near_obstacle_starts_record_episodes_that_begin_at_an_obstacle(dataset, tmp_path):
+    from toolkit.episodes.dataset import load_split
+
+    source = {e.episode_id: e for e in load_split(dataset, "test")[0]}
+    out = tmp_path / "near"
+    kw = {
+        "near_obstacle_starts": {"gap_m": [0.03, 0.12], "facing_deg": 20},
+        "slam": False,
+        "env": {"max_episode_steps": 3},
+    }
+    summary = record(validate_model(_cfg(dataset, out, **kw), RecordConfig))
+    assert summary["episodes"] == len(source)
+    for ep in RecordedDataset(out).episodes:
+        assert ep.id.removesuffix("-near") in source
+        # the camera sits 0.15 m ahead of the centre: a gap of at most 0.12 m, faced within 20 deg, is near
+        assert ep.frames.iloc[0]["depth_min"] < 0.35, ep.id

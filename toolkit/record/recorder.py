@@ -23,6 +23,7 @@ from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.dataset import check_scenes, load_split
+from toolkit.episodes.near_starts import NearStartsConfig
 from toolkit.errors import ConfigError
 from toolkit.parallel import run_jobs
 from toolkit.planning.dwa import DWAConfig
@@ -50,6 +51,11 @@ class RecordConfig(StrictModel):
     )
     episode_ids: list[str] | None = Field(None, description="only these episodes of the split (e.g. a DAgger round)")
     scenes: list[str] | None = Field(None, description="only the episodes of these apartments of the split")
+    near_obstacle_starts: NearStartsConfig | None = Field(
+        None,
+        description="start each episode next to an obstacle, facing it (ids get '-near'): the states where "
+        "collision avoidance acts (toolkit.episodes.near_starts)",
+    )
     output_dir: str = Field(description="the recorded dataset's folder")
     planner: str = Field("oracle", pattern="^(oracle|expert|labels|random|dwa|policy)$", description="the driver")
     labels: str = Field(
@@ -162,6 +168,8 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
         end = cfg.skip_per_scene + cfg.episodes_per_scene if cfg.episodes_per_scene else None
         episodes = [e for eps in group_by_scene(episodes).values() for e in eps[cfg.skip_per_scene : end]]
     episodes = episodes[: cfg.max_episodes] if cfg.max_episodes else episodes
+    if cfg.near_obstacle_starts is not None:
+        episodes = _moved_near_obstacles(cfg, episodes, scenes)
     ep_dir = out / "episodes"
     ep_dir.mkdir(parents=True, exist_ok=True)
     done = 0
@@ -181,6 +189,18 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
         for k in range(0, len(todo), per_job):
             jobs.append((str(scenes[scene_id]), [e.model_dump(mode="json") for e in todo[k : k + per_job]]))
     return jobs, done
+
+
+def _moved_near_obstacles(cfg: RecordConfig, episodes: list, scenes: dict[str, Path]) -> list:
+    from toolkit.episodes.episode import group_by_scene
+    from toolkit.episodes.near_starts import near_obstacle_episodes
+    from toolkit.scenes.occupancy import OccupancyGrid
+
+    moved = []
+    for scene_id, eps in group_by_scene(episodes).items():
+        grid = OccupancyGrid.load(Path(scenes[scene_id]).parent / "gt_map")
+        moved += near_obstacle_episodes(grid, eps, cfg.near_obstacle_starts, cfg.env.robot.radius, cfg.seed)
+    return moved
 
 
 def record(cfg: RecordConfig, out: str | Path | None = None) -> dict:
