@@ -23,6 +23,7 @@ def env():
         episode_at(2.0, 1.5, 0.0, (3.0, 1.5)),
         episode_at(1.0, 1.0, math.pi / 2, (1.0, 2.2)),
         episode_at(2.0, 1.5, 0.0, (1.0, 1.5)),
+        episode_at(3.75, 1.5, 0.0, (1.0, 1.5)),  # camera 5 cm from the wall face x = 3.95
     ]
     e = make_env(spec, eps)
     yield e
@@ -48,6 +49,17 @@ def test_rgb_is_textured_and_depth_hits_the_known_wall(env):
     # floor pixels at the bottom row: plausible, valid depth within [near, far]
     valid = obs["depth"][obs["depth"] > 0]
     assert valid.min() >= 0.1 and valid.max() <= 10.0
+
+
+def test_a_wall_nearer_than_the_depth_range_is_seen_and_reads_the_minimum_range(env):
+    """The body's front is 2 cm from the wall, the camera 5 cm: the wall fills the view (it is not clipped
+    away to show what lies behind it) and every depth pixel reads the sensor's 0.1 m minimum."""
+    obs, info = env.reset(options={"episode_index": 3})
+    assert not info["collision"]
+    assert obs["depth"].min() == pytest.approx(0.1) and obs["depth"].max() == pytest.approx(0.1)
+    from toolkit.rl.rewards import depth_stats
+
+    assert depth_stats(obs["depth"], 10.0)[0] == pytest.approx(0.1)  # d_min: collision avoidance's trigger
 
 
 def test_camera_frame_convention(env):

@@ -6,7 +6,6 @@ import shutil
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -294,16 +293,6 @@ def test_p_values_below_a_thousandth_are_not_printed_as_zero():
     assert p_text(0.0001) == "p < 0.001" and p_text(0.004) == "p = 0.004" and p_text(0.5) == "p = 0.500"
 
 
-def _ray_node(*args: str, block: bool = False):
-    ray = str(Path(sys.executable).parent / "ray")
-    cmd = [ray, "start", *args, "--disable-usage-stats", "--node-ip-address=127.0.0.1"]
-    if block:  # the node lives as long as this process group: killing the group kills the node
-        return subprocess.Popen(
-            [*cmd, "--block"], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
-        )
-    return subprocess.run(cmd, check=True, capture_output=True, timeout=120)
-
-
 @pytest.mark.slow
 def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(dataset, reference, tmp_path):
     """A head with no CPUs and one worker node on 127.0.0.1; the worker node is killed once the first part
@@ -311,32 +300,31 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
     pytest.importorskip("ray")
     import os
     import signal
-    import socket
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
+    from toolkit.ray_cluster import free_port, ray_node, stop_nodes
+
+    port = free_port()
     address = f"127.0.0.1:{port}"
     cfg = _cfg(dataset, tmp_path / "ray", executor="ray", ray_address=address)
     path = tmp_path / "eval.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
     nodes = []
     try:
-        _ray_node("--head", f"--port={port}", "--num-cpus=0", "--include-dashboard=false")
-        nodes.append(_ray_node(f"--address={address}", "--num-cpus=1", block=True))
+        ray_node("--head", f"--port={port}", "--num-cpus=0", "--include-dashboard=false")
+        nodes.append(ray_node(f"--address={address}", "--num-cpus=1", block=True))
         run = subprocess.Popen([sys.executable, "-m", "toolkit.cli", "eval", str(path)], stdout=subprocess.DEVNULL)
         parts = tmp_path / "ray" / "tiny" / "parts"
         deadline = time.time() + 300
         while time.time() < deadline and not list(parts.glob("*/*.json")):
             time.sleep(0.2)
         os.killpg(nodes[0].pid, signal.SIGKILL)  # the worker node and the job it was running
-        nodes.append(_ray_node(f"--address={address}", "--num-cpus=1", block=True))
+        nodes.append(ray_node(f"--address={address}", "--num-cpus=1", block=True))
         assert run.wait(timeout=600) == 0
     finally:
         for n in nodes:
             if n.poll() is None:
                 os.killpg(n.pid, signal.SIGKILL)
-        subprocess.run([str(Path(sys.executable).parent / "ray"), "stop", "--force"], capture_output=True, timeout=120)
+        stop_nodes()
     result = json.loads((tmp_path / "ray" / "tiny" / "results.json").read_text())
     result["config"].pop("results_dir")
     result["config"].pop("ray_address")

@@ -278,13 +278,14 @@ def test_degenerate_frames_never_give_nan_or_ok(frame):
     assert states[-1] == TrackingState.LOST and TrackingState.OK not in states[1:]
 
 
-@pytest.mark.parametrize("depth", ["nan", "zero", "negative"])
+@pytest.mark.parametrize("depth", ["nan", "zero", "negative", "saturated"])
 def test_invalid_depth_is_ignored_not_fatal(depth):
     slam = make_slam()
     d = {
         "nan": np.full((480, 640), np.nan, np.float32),
         "zero": np.zeros((480, 640), np.float32),
         "negative": np.full((480, 640), -1.0, np.float32),
+        "saturated": np.full((480, 640), 0.1, np.float32),  # the sensor's minimum: a wall nearer than 0.1 m
     }[depth]
     rgb = cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB)
     r = slam.track(rgb, d, 0.0)

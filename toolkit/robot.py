@@ -35,7 +35,9 @@ class CameraConfig(StrictModel):
         description="camera ahead of the base centre, m: at the front of the body as on the paper's robot, so "
         "the depth image's minimum (d_min, Th_depth) measures the gap in front of the body",
     )
-    near: float = Field(0.1, gt=0, le=10.0, description="nearest valid depth, m")
+    near: float = Field(
+        0.1, gt=0, le=10.0, description="nearest valid depth, m; a nearer surface reads this (the sensor saturates)"
+    )
     far: float = Field(10.0, gt=0, le=100.0, description="farthest valid depth, m; beyond it depth is 0 (invalid)")
 
     @property

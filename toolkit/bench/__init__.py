@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import plan, ppo, record, reliability, render, slam, trackability, train
+from toolkit.bench import executors, plan, ppo, record, reliability, render, slam, trackability, train
 
 BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "render": render.run,
@@ -16,6 +16,7 @@ BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "record": record.run,
     "trackability": trackability.run,
     "reliability": reliability.run,
+    "executors": executors.run,
 }
 
 
@@ -28,3 +29,4 @@ def add_bench_parsers(sub) -> None:
     record.add_parser(sub)
     trackability.add_parser(sub)
     reliability.add_parser(sub)
+    executors.add_parser(sub)

@@ -13,7 +13,8 @@ episodes, a start and goal are drawn with the habitat rules from the episode see
 **Success**: the base within the goal radius (0.2 m) of the goal; there is no STOP action.
 **Failure**: a collision (the footprint touches an obstacle; the robot stops at the last free pose).
 
-Observations (``obs_mode="rgbd"``): ``rgb`` uint8 HxWx3, ``depth`` float32 HxW metres (0 = invalid),
+Observations (``obs_mode="rgbd"``): ``rgb`` uint8 HxWx3, ``depth`` float32 HxW metres (0 = nothing within
+``far``; a surface nearer than ``near`` reads ``near``),
 ``pointgoal`` float32 [distance, angle] of the goal in the robot frame (eq. 5-6, angle left-positive).
 ``info`` carries the ground truth: ``T_world_base``, ``T_world_camera`` (optical frame, x right,
 y down, z forward), ``collision``, ``distance_to_goal``, ``geodesic_to_goal``, ``path_length``.
@@ -66,6 +67,22 @@ class EnvConfig(StrictModel):
     success_reward: float = Field(2.5, description="habitat PointNav success bonus (dense/sparse modes)")
     slack_reward: float = Field(-0.01, description="habitat PointNav per-step penalty (dense mode)")
     collision_reward: float = Field(-1.0, description="penalty for ending the episode in a collision")
+
+
+# The renderer's near clipping plane, m. The camera sits inside the body, ``radius - mount_forward`` (3 cm)
+# behind its front: with the clipping plane at the sensor's 0.1 m range, a wall closer than that vanished
+# from the RGB and the depth, and the robot saw the room behind it in the step before it hit the wall.
+# Surfaces nearer than the sensor's ``near`` now render and read ``near`` in depth (habitat-lab's depth
+# sensor clips to min_depth the same way), so d_min and the switching see them.
+RENDER_NEAR_PLANE = 0.01
+
+
+def saturate_near(depth, near: float):
+    """Depth (numpy or torch, metres, 0 = nothing within far) with readings in (0, near) set to ``near``."""
+    if isinstance(depth, torch.Tensor):
+        return torch.where((depth > 0) & (depth < near), torch.full_like(depth, near), depth)
+    depth[(depth > 0) & (depth < near)] = near
+    return depth
 
 
 def _depth_shader(pack: str) -> ShaderConfig:
@@ -148,7 +165,7 @@ class PointNavEnv(BaseEnv):
                 cam.width,
                 cam.height,
                 intrinsic=cam.intrinsic,
-                near=cam.near,
+                near=min(RENDER_NEAR_PLANE, cam.near),
                 far=cam.far,
                 mount=self.robot_body,
                 shader_config=_depth_shader(self.cfg.shader),
@@ -292,13 +309,15 @@ class PointNavEnv(BaseEnv):
         sensor = self.scene.sensors[CAMERA_UID]
         if self.cfg.shader != "minimal" or self.backend.render_backend != "sapien_cpu":
             data = self._get_obs_sensor_data()[CAMERA_UID]
-            return {"rgb": data["rgb"], "depth": data["depth"]}
+            return {"rgb": data["rgb"], "depth": saturate_near(data["depth"], self.cfg.robot.camera.near)}
         self.scene.update_render(update_sensors=True, update_human_render_cameras=False)
         camera = sensor.camera._render_cameras[0]
         camera.take_picture()
         color = camera.get_picture("Color")
         position = camera.get_picture("PositionSegmentation")  # camera-frame mm, OpenGL axes: depth = -z
-        depth = np.multiply(position[..., 2], np.float32(-0.001), dtype=np.float32)
+        depth = saturate_near(
+            np.multiply(position[..., 2], np.float32(-0.001), dtype=np.float32), self.cfg.robot.camera.near
+        )
         rgb = cv2.cvtColor(color, cv2.COLOR_RGBA2RGB)  # 15x faster than slicing off alpha with numpy
         return {"rgb": torch.from_numpy(rgb)[None], "depth": torch.from_numpy(depth)[None]}
 

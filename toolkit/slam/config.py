@@ -23,7 +23,7 @@ class ORBConfig(StrictModel):
 
 
 class TrackingConfig(StrictModel):
-    min_depth: float = Field(0.1, gt=0, description="m; nearer depth is invalid")
+    min_depth: float = Field(0.1, gt=0, description="m; nearer depth, and depth at it (saturated), is invalid")
     virtual_baseline: float = Field(
         0.6,
         gt=0,

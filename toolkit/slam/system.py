@@ -35,6 +35,8 @@ from toolkit.slam.map import KeyFrame, Map
 from toolkit.slam.matching import match_ratio, rotation_consistent, search_by_projection
 from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
 
+SATURATION = 1.001  # readings within 0.1 % of min_depth are the sensor's saturated minimum
+
 
 class TrackingState(str, Enum):
     NOT_INITIALIZED = "NOT_INITIALIZED"
@@ -141,7 +143,10 @@ class NavSLAM:
             else depth.astype(np.float32)
         )
         tc = self.cfg.tracking
-        d = np.where(np.isfinite(d) & (d >= tc.min_depth) & (d <= tc.max_depth), d, 0.0).astype(np.float32)
+        # a reading at min_depth is a saturated one (the simulated sensor, like habitat-lab's, reads a nearer
+        # surface as its minimum range), not a range: invalid as well
+        valid = np.isfinite(d) & (d > tc.min_depth * SATURATION) & (d <= tc.max_depth)
+        d = np.where(valid, d, 0.0).astype(np.float32)
         return gray, d
 
     # ---- the main entry point ------------------------------------------------------------------------
