@@ -120,7 +120,9 @@ def test_tables_equal_the_csv_and_a_rerun_is_identical(dataset, tmp_path):
 
 
 @pytest.mark.slow
-def test_a_rerun_reuses_finished_parts_only_while_the_method_is_unchanged(dataset, tmp_path):
+def test_a_rerun_reuses_finished_parts_only_while_the_method_and_simulator_are_unchanged(
+    dataset, tmp_path, monkeypatch
+):
     def run(**kw):
         evaluate(_cfg(dataset, tmp_path, trials=1, **kw))
         return json.loads((tmp_path / "tiny" / "timing.json").read_text())["episodes_run_now"]
@@ -137,6 +139,10 @@ def test_a_rerun_reuses_finished_parts_only_while_the_method_is_unchanged(datase
         / next(iter(sorted(p.name for p in (tmp_path / "tiny" / "parts" / "Oracle").iterdir())))
     ).write_text("{trunc")
     assert run(methods=changed) == 2  # an unreadable part (one scene: both episodes) is run again
+    import toolkit.evaluation.run as eval_run
+
+    monkeypatch.setattr(eval_run, "SIM_REVISION", eval_run.SIM_REVISION + 1)
+    assert run(methods=changed) == 4  # another simulator: nothing made with the old one is reused
 
 
 def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, tmp_path):

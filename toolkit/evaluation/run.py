@@ -30,6 +30,7 @@ from toolkit.io import atomic_write_text, json_text, sha256_file
 from toolkit.parallel import run_jobs
 from toolkit.progress import progress
 from toolkit.runlock import run_lock
+from toolkit.sim import SIM_REVISION
 
 
 def trial_seed(seed: int, episode_id: str, trial: int) -> int:
@@ -115,9 +116,9 @@ _NOT_IN_PART_KEY = (
 def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -> str:
     """What a part's rows depend on: the evaluation settings, the method and its checkpoint's bytes. A
     finished part is reused on a rerun only under the same key (a retrained checkpoint or an edited
-    config reruns it instead of reporting stale rows)."""
+    config reruns it instead of reporting stale rows, and so does a change of the simulator: SIM_REVISION)."""
     what = {k: v for k, v in cfg_json.items() if k not in _NOT_IN_PART_KEY}
-    what.update(method=method_json, checkpoint_sha256=checkpoint_sha256)
+    what.update(method=method_json, checkpoint_sha256=checkpoint_sha256, sim_revision=SIM_REVISION)
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
