@@ -165,6 +165,23 @@ def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, t
         evaluate(cfg)
 
 
+@pytest.mark.slow
+def test_a_shielded_policy_method_runs_and_counts_its_overrides(dataset, tmp_path):
+    from toolkit.rl.modes import Mode
+    from toolkit.rl.planner import PolicyConfig, PolicyPlanner
+
+    PolicyPlanner(PolicyConfig(modes=(Mode.NORMAL,)), seed=0).save(tmp_path / "policy.pt")
+    method = {"name": "Shielded", "planner": "policy", "checkpoint": str(tmp_path / "policy.pt")}
+    cfg = _cfg(dataset, tmp_path, trials=1, methods=[{**method, "shield": {"enabled": True}}], compare=[])
+    evaluate(cfg)
+    rows = [
+        r
+        for part in (tmp_path / "tiny" / "parts" / "Shielded").glob("*.json")
+        for r in json.loads(part.read_text())["rows"]
+    ]
+    assert rows and all(r["planner_stats"]["shield_overrides"] >= 0 for r in rows)
+
+
 def test_scenes_select_the_evaluated_scenes_and_an_unknown_one_names_the_fix(dataset, tmp_path):
     from toolkit.errors import ConfigError
     from toolkit.evaluation.run import split_scenes

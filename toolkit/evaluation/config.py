@@ -9,6 +9,7 @@ from pydantic import Field, model_validator
 from toolkit.config import SafeLabel, SafeName, StrictModel
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.planning.dwa import DWAConfig
+from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
 from toolkit.sim.env import EnvConfig
 
@@ -22,6 +23,9 @@ class MethodConfig(StrictModel):
     learning: bool = Field(False, description="list the method in Table 2 (learning methods)")
     dwa: DWAConfig = DWAConfig()
     expert: SafeExpertConfig = SafeExpertConfig()
+    shield: ShieldConfig = Field(
+        ShieldConfig(), description="planner policy: replace actions that would hit the nav map's obstacles"
+    )
 
 
 DEFAULT_COMPARE = [("DWA", "Safe-Nav"), ("Baseline", "Safe-Nav")]

@@ -125,6 +125,8 @@ def run_episode(
             held_steps = 0
             last_plan_failed = nav is not None and path is None and not wp.is_goal
             no_path_plans += last_plan_failed
+        if nav is None and getattr(planner, "needs_navmap", False):
+            nav = stack.map_view(p.pose[:2], stack.goal)
         inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal))
         action = planner.act(inp)
         if planner.action_mode == "velocity":

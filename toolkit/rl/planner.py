@@ -26,6 +26,7 @@ from toolkit.errors import DataError
 from toolkit.geometry import relative_distance_angle
 from toolkit.io import atomic_write_bytes
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
+from toolkit.planning.shield import ActionShield, ShieldConfig
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode, ModeSwitch, SwitchConfig
 from toolkit.rl.networks import ModeNetwork, NetworkConfig
 from toolkit.rl.observations import ObservationConfig, batch, mode_inputs
@@ -38,7 +39,7 @@ from toolkit.rl.rewards import (
     normal_reward,
     tracking_failure_reward,
 )
-from toolkit.robot import Action
+from toolkit.robot import Action, RobotConfig
 
 CHECKPOINT_FORMAT = "safenav-policy/1"
 SAFE_NAV_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE, Mode.TRACKING_FAILURE_AVOIDANCE)
@@ -78,8 +79,11 @@ class PolicyPlanner(LocalPlanner):
         deterministic: bool = True,
         seed: int = 0,
         collect: tuple[Mode, ...] = (),
+        shield: ActionShield | None = None,
     ):
         self.cfg = cfg
+        self.shield = shield
+        self.needs_navmap = shield is not None  # the loop then passes the nav map every step
         self.networks = networks or {m: ModeNetwork(m, cfg.network) for m in cfg.modes}
         missing = [m.value for m in cfg.modes if m not in self.networks]
         if missing:
@@ -103,12 +107,17 @@ class PolicyPlanner(LocalPlanner):
         self._mode_rewards = {m.value: 0.0 for m in self.cfg.modes}
         self.last_mode: Mode | None = None
         self.last_terms: dict[str, float] = {}
+        if self.shield is not None:
+            self.shield.reset()
 
     def stats(self) -> dict[str, Any]:
-        return {
+        out = {
             "mode_steps": dict(self._mode_steps),
             "mode_rewards": {k: round(v, 3) for k, v in self._mode_rewards.items()},
         }
+        if self.shield is not None:
+            out["shield_overrides"] = self.shield.overrides
+        return out
 
     def step_info(self) -> dict[str, Any]:
         return {
@@ -155,6 +164,10 @@ class PolicyPlanner(LocalPlanner):
             logits, value = net(batch([x]))
         probs = torch.softmax(logits[0], -1)
         a = int(probs.argmax()) if self.deterministic else int(torch.multinomial(probs, 1, generator=self.generator))
+        if self.shield is not None:  # the policy's choice first, then the rest by probability
+            order = [a] + [int(i) for i in torch.argsort(probs, descending=True) if int(i) != a]
+            chosen = self.shield.choose(inp.navmap, inp.pose, [MODE_ACTIONS[mode][i] for i in order])
+            a = MODE_ACTIONS[mode].index(chosen)
         if buf is not None:
             buf.add(x, a, float(torch.log(probs[a] + 1e-12)), float(value[0]))
         action = MODE_ACTIONS[mode][a]
@@ -306,8 +319,16 @@ def export_run(run_dir: str | Path, out_dir: str | Path) -> Path:
     return out_dir
 
 
-def load_policy_planner(path: str | Path, deterministic: bool = True, seed: int = 0) -> PolicyPlanner:
-    """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``)."""
+def load_policy_planner(
+    path: str | Path,
+    deterministic: bool = True,
+    seed: int = 0,
+    shield: ShieldConfig | None = None,
+    robot: RobotConfig | None = None,
+) -> PolicyPlanner:
+    """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``); with an enabled
+    ``shield``, its actions are checked against the nav map (:mod:`toolkit.planning.shield`)."""
     ck = read_checkpoint(path)
     cfg = PolicyConfig.model_validate(ck["config"])
-    return PolicyPlanner(cfg, networks_from_checkpoint(ck, cfg), deterministic=deterministic, seed=seed)
+    guard = ActionShield(robot or RobotConfig(), shield) if shield is not None and shield.enabled else None
+    return PolicyPlanner(cfg, networks_from_checkpoint(ck, cfg), deterministic=deterministic, seed=seed, shield=guard)

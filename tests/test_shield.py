@@ -1,0 +1,79 @@
+"""The collision shield: actions that would sweep the body into a mapped obstacle are replaced."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import torch
+
+from toolkit.planning.local import LocalPlannerInput, NavMapView
+from toolkit.planning.path import Waypoint
+from toolkit.planning.shield import ActionShield, ShieldConfig
+from toolkit.rl.modes import Mode
+from toolkit.rl.planner import PolicyConfig, PolicyPlanner
+from toolkit.robot import Action, RobotConfig
+
+RES = 0.05
+
+
+def _map(wall_x: float | None = None, box: bool = False) -> NavMapView:
+    """5 m x 5 m, all free, with an occupied column at ``wall_x`` or a ring 0.25 m around (1, 2.5)."""
+    grid = np.zeros((100, 100), np.int8)
+    if wall_x is not None:
+        grid[:, int(wall_x / RES)] = 100
+    if box:
+        ys, xs = np.mgrid[0:100, 0:100]
+        r = np.hypot((xs + 0.5) * RES - 1.0, (ys + 0.5) * RES - 2.5)
+        grid[(r > 0.24) & (r < 0.3)] = 100
+    return NavMapView(grid, (0.0, 0.0), RES)
+
+
+def test_free_space_of_each_action_and_the_choice():
+    shield = ActionShield(RobotConfig(), ShieldConfig(margin=0.02))
+    pose = (1.0, 2.5, 0.0)
+    nav = _map(wall_x=1.30)  # the wall's near face 0.30 m ahead of the centre: 0.12 m of gap
+    assert shield.free_space(nav, pose, Action.FORWARD) < 0.02  # 0.1 m forward leaves ~0 after the grid's slack
+    assert shield.free_space(nav, pose, Action.TURN_LEFT) > 0.02
+    assert shield.choose(nav, pose, [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]) == Action.TURN_LEFT
+    assert shield.overrides == 1
+    assert shield.choose(_map(), pose, [Action.FORWARD, Action.TURN_LEFT]) == Action.FORWARD  # nothing mapped
+    assert shield.choose(None, pose, [Action.TURN_RIGHT, Action.FORWARD]) == Action.TURN_RIGHT  # no map yet
+    assert shield.overrides == 1
+
+
+def test_where_every_action_is_blocked_the_one_that_keeps_the_most_space_is_taken():
+    shield = ActionShield(RobotConfig(), ShieldConfig(margin=0.02))
+    nav, pose = _map(box=True), (1.0, 2.5, 0.0)
+    ranked = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.BACKWARD]
+    gaps = [shield.free_space(nav, pose, a) for a in ranked]
+    assert max(gaps) < 0.02
+    assert shield.choose(nav, pose, ranked) == ranked[int(np.argmax(gaps))]
+
+
+class _Fixed(torch.nn.Module):
+    """A mode network that always prefers forward, then left, then right."""
+
+    def forward(self, x):
+        n = next(iter(x.values())).shape[0]
+        return torch.tensor([[3.0, 2.0, 1.0]]).repeat(n, 1), torch.zeros(n)
+
+
+def _act(planner: PolicyPlanner, nav: NavMapView | None) -> Action:
+    depth = np.full((480, 640), 2.0, np.float32)
+    obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": depth}
+    perception = SimpleNamespace(n_features=500, features=SimpleNamespace(uv=np.zeros((0, 2))))
+    wp = Waypoint(np.array([1.6, 2.5]), 0.6, 0.0, False)
+    return planner.act(LocalPlannerInput(obs, (1.0, 2.5, 0.0), wp, nav, perception))
+
+
+def test_a_shielded_policy_takes_its_next_choice_only_where_its_first_would_hit_the_map():
+    cfg = PolicyConfig(modes=(Mode.NORMAL,))
+    shielded = PolicyPlanner(
+        cfg, {Mode.NORMAL: _Fixed()}, shield=ActionShield(RobotConfig(), ShieldConfig(enabled=True))
+    )
+    assert shielded.needs_navmap
+    assert _act(shielded, _map()) == Action.FORWARD
+    assert _act(shielded, _map(wall_x=1.30)) == Action.TURN_LEFT
+    assert shielded.stats()["shield_overrides"] == 1
+    plain = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()})
+    assert not plain.needs_navmap and _act(plain, _map(wall_x=1.30)) == Action.FORWARD
+    assert "shield_overrides" not in plain.stats()

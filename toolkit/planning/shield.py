@@ -1,0 +1,78 @@
+"""A collision shield for discrete-action local planners: an action whose swept body would touch an
+obstacle on the robot's own navigation map is replaced by the next-best one that keeps clear.
+
+Why (a departure from the paper, off by default): the learned modes see 57 deg ahead and remember
+nothing, and the clones' collisions were side swipes — in the 25 val runs of ``bc-labels-more``, 14
+collisions, the nearest obstacle at the collision 36-91 deg off the heading in 12 of them, outside the
+camera's view (the paper's own Fig. 14b limitation, where it suggests memory). The SLAM's nav map is
+that memory: walls seen on the way in are on it. The shield uses only what the robot has (its
+estimated pose and map), never the ground truth, and changes nothing where the map shows no obstacle
+within reach of the next ``steps`` actions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field
+
+from toolkit.config import StrictModel
+from toolkit.planning.local import NavMapView
+from toolkit.robot import Action, RobotConfig
+from toolkit.sim.kinematics import Pose2D, integrate_arc
+
+SUBSTEP_M = 0.02  # swept-body sampling along an action's arc
+
+
+class ShieldConfig(StrictModel):
+    """``shield`` of a policy method: off keeps the paper's behaviour."""
+
+    enabled: bool = Field(False, description="replace actions that would hit a mapped obstacle (not in the paper)")
+    margin: float = Field(
+        0.02, ge=0.0, le=0.5, description="free space, m, the swept body must keep from mapped obstacles"
+    )
+    steps: int = Field(1, ge=1, le=10, description="repeats of the action whose sweep is checked")
+
+
+class ActionShield:
+    """Checks discrete actions against a :class:`NavMapView` (occupied cells only: unknown is not an obstacle)."""
+
+    def __init__(self, robot: RobotConfig, cfg: ShieldConfig):
+        self.robot, self.cfg = robot, cfg
+        self.overrides = 0  # actions replaced in the current episode
+
+    def reset(self) -> None:
+        self.overrides = 0
+
+    def swept(self, pose: tuple[float, float, float], action: Action) -> np.ndarray:
+        """(n, 3) poses along ``steps`` repeats of ``action`` from ``pose``."""
+        v, w = self.robot.velocities(action)
+        duration = self.robot.action_duration * self.cfg.steps
+        n = max(1, math.ceil(abs(v) * duration / SUBSTEP_M), math.ceil(abs(w) * duration / 0.1))
+        return integrate_arc(Pose2D(*pose), v, w, duration, n)
+
+    def free_space(self, nav: NavMapView, pose: tuple[float, float, float], action: Action) -> float:
+        """The smallest gap, m, between the body and a mapped obstacle along the action's sweep (inf: none
+        mapped near)."""
+        poses = self.swept(pose, action)
+        field = nav.clearance
+        rows = ((poses[:, 1] - nav.origin[1]) // nav.resolution).astype(int)
+        cols = ((poses[:, 0] - nav.origin[0]) // nav.resolution).astype(int)
+        inside = (rows >= 0) & (rows < field.shape[0]) & (cols >= 0) & (cols < field.shape[1])
+        if not inside.any():
+            return math.inf
+        # half a cell of slack is lost to the grid: count it against the robot (as DWA does)
+        d = field[rows[inside], cols[inside]] - nav.resolution / 2
+        return float(d.min()) - self.robot.radius
+
+    def choose(self, nav: NavMapView | None, pose: tuple[float, float, float], ranked: list[Action]) -> Action:
+        """The first of ``ranked`` (the policy's preference order) that keeps ``margin``; where none does,
+        the one that keeps the most; without a map, the first."""
+        if nav is None or not ranked:
+            return ranked[0]
+        gaps = [self.free_space(nav, pose, a) for a in ranked]
+        keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
+        chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
+        self.overrides += chosen != ranked[0]
+        return chosen
