@@ -4,6 +4,7 @@
 # toolkit/sim/__init__.py). BC-labels-more: policies/bc-labels-more.yaml, rerun under revision 2 (its
 # bc-labels-val rows are revision 1). BC-labels-near: its collision avoidance cloned again with the label
 # driver's frames from starts next to obstacles (datasets/record-labels-near.yaml, policies/bc-labels-near.yaml).
+# +shield: the same checkpoint, its actions checked against the nav map (toolkit/planning/shield.py).
 name: ca-near-val
 dataset: data/pointnav-safenav
 split: val
@@ -11,7 +12,8 @@ episodes_per_scene: 5
 trials: 1
 methods:
   - {name: BC-labels-more, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true}
-compare: []
+  - {name: BC-labels-more+shield, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true}}
+compare: [[BC-labels-more, BC-labels-more+shield]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
