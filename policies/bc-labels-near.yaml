@@ -20,5 +20,6 @@ phases:
       lr: 0.0005
       keep: best_val
       augment: {flip: true}
+      workers: 2
 env: {max_episode_steps: 300}
 stack: {pose: ground_truth}
