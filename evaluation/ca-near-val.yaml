@@ -13,7 +13,8 @@ trials: 1
 methods:
   - {name: BC-labels-more, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true}
   - {name: BC-labels-more+shield, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true}}
-compare: [[BC-labels-more, BC-labels-more+shield]]
+  - {name: BC-labels-near, planner: policy, checkpoint: policies/trained/bc-labels-near/policy.pt, train_config: policies/bc-labels-near.yaml, deterministic: true, learning: true}
+compare: [[BC-labels-more, BC-labels-more+shield], [BC-labels-more, BC-labels-near]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
