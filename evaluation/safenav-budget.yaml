@@ -1,19 +1,28 @@
-# The evaluation of evaluation/safenav.yaml cut to what a 2-core CPU runs in minutes: the same 5 test
-# apartments, 2 episodes each, 2 trials.
+# The 100-run protocol (issue #15): all 20 test episodes of each of the 5 test apartments, 1 trial, Nav-SLAM
+# in the loop, 500 steps; evaluation/safenav.yaml stays the paper's (5 trials). The learned policies are
+# selected on the val split (docs/policies.md), never here. Rows, in the order they run (parts are kept,
+# so an interrupted run resumes where it stopped):
+# - Safe-Nav-IL: the three Safe-Nav modes cloned from the label driver (policies/bc-labels-more.yaml), the
+#   best of the val selections of sessions 12-13 (evaluation/bc-labels-val.yaml, ca-near-val.yaml).
+# - DWA: the classic local planner on the same SLAM map.
+# - Safe-Nav-PPO / Baseline-PPO / PPO: the paper's PPO from scratch, normal mode only, end-to-end
+#   (policies/safenav.yaml, baseline.yaml, ppo_e2e.yaml; ~13k frames on 2 cores).
+# - Safe expert, Oracle: privileged (ground-truth map and trackability), the ceilings.
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
-episodes_per_scene: 2
-trials: 2
+episodes_per_scene: 20
+trials: 1
 methods:
-  - {name: Safe-Nav, planner: policy, checkpoint: policies/trained/safenav/policy.pt, train_config: policies/safenav.yaml, learning: true}
-  - {name: Baseline, planner: policy, checkpoint: policies/trained/baseline/policy.pt, train_config: policies/baseline.yaml, learning: true}
-  - {name: Safe-Nav-SLAM, planner: policy, checkpoint: policies/trained/safenav-slam/policy.pt, train_config: policies/safenav-slam.yaml, learning: true}
-  - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
+  - {name: Safe-Nav-IL, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true}
   - {name: DWA, planner: dwa}
+  - {name: Safe-Nav-PPO, planner: policy, checkpoint: policies/trained/safenav/policy.pt, train_config: policies/safenav.yaml, learning: true}
+  - {name: Baseline-PPO, planner: policy, checkpoint: policies/trained/baseline/policy.pt, train_config: policies/baseline.yaml, learning: true}
+  - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
+  - {name: Safe expert, planner: expert}
   - {name: Oracle, planner: oracle}
-compare: [[DWA, Safe-Nav], [Baseline, Safe-Nav]]
-env: {max_episode_steps: 300}
+compare: [[DWA, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO]]
+env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
 figure_episodes: 2
