@@ -98,11 +98,27 @@ def test_names_that_become_folders_cannot_escape_their_root(bad):
         (EvalConfig, {"name": bad, "dataset": "d", "methods": [{"name": "DWA", "planner": "dwa"}]}),
         (MethodConfig, {"name": bad, "planner": "dwa"}),
         (TrainConfig, {"name": bad, "dataset": "d"}),
+        (TrainConfig, {"name": "ok", "dataset": "d", "phases": [{"name": bad, "tasks": 1}]}),
     ):
         with pytest.raises(ConfigError, match="not a safe name"):
             validate_model(data, model, "test")
     ok = validate_model({"name": "Safe expert (IL)", "planner": "dwa"}, MethodConfig, "test")
     assert ok.name == "Safe expert (IL)"
+
+
+def test_a_path_built_from_names_is_confined_to_its_root(tmp_path):
+    """The second guard behind the name patterns: every folder built from an id or name is checked to lie
+    under its root after normalisation, while a user's own symlinked root keeps working."""
+    from toolkit.errors import DataError
+    from toolkit.io import confined
+
+    assert confined(tmp_path, "run", "x.json") == tmp_path / "run" / "x.json"
+    for names in (("..",), ("../x",), ("a/../../x",), ("/etc",), ("",), (".",), ("a", "..")):
+        with pytest.raises(DataError, match="rename it"):
+            confined(tmp_path, *names)
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    assert confined(tmp_path / "link", "run") == tmp_path / "link" / "run"
 
 
 @pytest.mark.parametrize(

@@ -286,3 +286,49 @@ def test_corrupt_empty_or_non_finite_checkpoints_are_refused(tmp_path):
         read_checkpoint(write("empty.pt", with_digest({**ck, "networks": {}})))
     shutil.copy(shipped, tmp_path / "copy.pt")
     assert read_checkpoint(tmp_path / "copy.pt")["digest"] == read_checkpoint(shipped)["digest"]
+
+
+def test_a_corrupt_training_state_is_refused_on_resume(tmp_path):
+    """``last.pt`` (what a resumed run continues from: weights, optimiser state, buffers) carries a digest of
+    all of it: one flipped tensor byte, NaN weights or a state from before digests is a DataError naming the
+    file and the way out, never a run that silently continues from damaged state."""
+    import io
+
+    import torch
+
+    from toolkit.errors import DataError
+    from toolkit.rl.planner import state_digest
+    from toolkit.rl.train import TRAIN_FORMAT, read_train_state
+
+    weights = {"normal": {"w": torch.arange(6, dtype=torch.float32).reshape(2, 3), "n": torch.tensor(3)}}
+    st = {
+        "format": TRAIN_FORMAT,
+        "task": 7,
+        "policy": {"networks": weights},
+        "optimizers": {"normal": {"state": {0: {"exp_avg": torch.ones(4)}}, "param_groups": [{"lr": 1e-4}]}},
+        "buffers": {"normal": {"rewards": torch.zeros(5, dtype=torch.float64)}},
+    }
+
+    def write(name: str, state: dict):
+        buf = io.BytesIO()
+        torch.save(state, buf)
+        (tmp_path / name).write_bytes(buf.getvalue())
+        return tmp_path / name
+
+    good = write("last.pt", {**st, "state_digest": state_digest(st)})
+    assert read_train_state(good)["task"] == 7
+    # a value changed after the digest was taken (what a flipped byte in a tensor's storage does)
+    damaged = {**st, "optimizers": {"normal": {"state": {0: {"exp_avg": torch.tensor([1.0, 1, 1, 1.0001])}}}}}
+    with pytest.raises(DataError, match="flipped.pt.*digest"):
+        read_train_state(write("flipped.pt", {**damaged, "state_digest": state_digest(st)}))
+    with pytest.raises(DataError, match="old.pt.*no digest"):
+        read_train_state(write("old.pt", st))
+    nan = {**st, "policy": {"networks": {"normal": {"w": torch.full((2, 3), float("nan"))}}}}
+    with pytest.raises(DataError, match="nan.pt.*non-finite"):
+        read_train_state(write("nan.pt", {**nan, "state_digest": state_digest(nan)}))
+    raw = bytearray(good.read_bytes())
+    raw[raw.index(torch.ones(4).numpy().tobytes()) + 5] ^= 0x10  # inside exp_avg's stored bytes
+    (tmp_path / "bytes.pt").write_bytes(bytes(raw))
+    with pytest.raises(DataError, match="bytes.pt"):
+        read_train_state(tmp_path / "bytes.pt")
+    assert state_digest(st) != state_digest(damaged)

@@ -371,18 +371,22 @@ def test_initialisation_after_moving_anchors_at_the_odometry_pose():
 
 
 def test_json_outputs_never_hold_nan(tmp_path):
-    """Non-finite numbers are written as null: a bare NaN is not JSON."""
+    """Non-finite numbers are written as null with a reason beside them: a bare NaN is not JSON."""
     import json
+    import math
 
     from toolkit.errors import DataError
     from toolkit.io import json_text
     from toolkit.slam.run import run_slam
     from toolkit.slam.tum import SequenceWriter
 
-    assert json.loads(json_text({"a": float("nan"), "b": [1.0, float("inf")], "c": (2,)})) == {
+    assert json.loads(json_text({"a": float("nan"), "b": [1.0, float("inf")], "c": (2,), "d": -math.inf})) == {
         "a": None,
+        "a_null_reason": "the value was not a number (NaN)",
         "b": [1.0, None],
         "c": [2],
+        "d": None,
+        "d_null_reason": "the value was -infinity",
     }
     # an empty sequence is refused before anything is written (it used to give exit 0 and a metrics.json of zeros)
     seq = SequenceWriter(tmp_path / "empty", PinholeCamera(500.0, 500.0, 319.5, 239.5, 640, 480)).close()

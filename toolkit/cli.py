@@ -42,39 +42,36 @@ def _cmd_demo(args: argparse.Namespace) -> None:
 
 
 def _cmd_navigate(args: argparse.Namespace) -> None:
-    import json
-
     from toolkit.config import load_yaml_model, parse_override
+    from toolkit.io import json_text
     from toolkit.navigate import NavigateConfig, navigate
 
     cfg = load_yaml_model(args.config, NavigateConfig, dict(parse_override(o) for o in args.set))
-    print(json.dumps(navigate(cfg), sort_keys=True))
+    print(json_text(navigate(cfg), sort_keys=True))
     print(f"wrote episode outcomes to {cfg.out_dir}")
 
 
 def _cmd_train(args: argparse.Namespace) -> None:
-    import json
-
     from toolkit.config import load_yaml_model, parse_override
     from toolkit.imitate import train
+    from toolkit.io import json_text
     from toolkit.rl.train import TrainConfig
 
     cfg = load_yaml_model(args.config, TrainConfig, dict(parse_override(o) for o in args.set))
-    print(json.dumps(train(cfg), sort_keys=True))
+    print(json_text(train(cfg), sort_keys=True))
     logs = "curves: curves.png" if any(ph.kind == "ppo" for ph in cfg.phases) else "log: imitation.jsonl"
     print(f"wrote the run to {Path(cfg.runs_dir) / cfg.name} (policy: policy.pt, {logs})")
 
 
 def _cmd_export(args: argparse.Namespace) -> None:
     if args.run == "habitat":
-        import json
-
         from toolkit.habitat_export import export_habitat
+        from toolkit.io import json_text
 
         if args.out is None or args.to is None:
             raise ConfigError("usage: safenav export habitat DATASET --out DIR (e.g. data/pointnav-safenav)")
         summary = export_habitat(args.out, args.to)
-        print(json.dumps(summary, sort_keys=True))
+        print(json_text(summary, sort_keys=True))
         print(f"wrote habitat-lab's PointNav-v1 layout to {args.to} (docs/datasets.md: habitat-lab)")
         return
     from toolkit.rl.planner import export_run
@@ -86,14 +83,13 @@ def _cmd_export(args: argparse.Namespace) -> None:
 
 
 def _cmd_record(args: argparse.Namespace) -> None:
-    import json
-
     from toolkit.config import load_yaml_model, parse_override
+    from toolkit.io import json_text
     from toolkit.record.recorder import RecordConfig, record
 
     cfg = load_yaml_model(args.config, RecordConfig, dict(parse_override(o) for o in args.set))
     result = record(cfg, args.out)
-    print(json.dumps(result, sort_keys=True))
+    print(json_text(result, sort_keys=True))
     print(f"wrote the recorded dataset to {result['dataset']} (card: README.md, check: safenav dataset verify)")
 
 
@@ -136,12 +132,11 @@ def _cmd_eval(args: argparse.Namespace) -> None:
 
 
 def _cmd_bench(args: argparse.Namespace) -> None:
-    import json
-
     from toolkit.bench import BENCHMARKS
+    from toolkit.io import json_text
 
     result = BENCHMARKS[args.name](args)
-    print(json.dumps(result, sort_keys=True))
+    print(json_text(result, sort_keys=True))
 
 
 def _add_set(p: argparse.ArgumentParser, example: str) -> None:

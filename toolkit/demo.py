@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -63,6 +62,6 @@ def run_demo(dataset: Path, out: Path, steps: int = 150, split: str = "test") ->
         "geodesic_distance_m": episode.info.geodesic_distance,
     }
     atomic_write_text(out / "summary.json", json_text(summary, indent=1) + "\n")
-    print(json.dumps(summary))
+    print(json_text(summary))
     env.close()
     return out

@@ -31,7 +31,7 @@ from pydantic import ValidationError
 
 from toolkit.errors import ConfigError
 from toolkit.experts.safe import SafeExpertConfig
-from toolkit.io import atomic_write_text, json_text
+from toolkit.io import atomic_write_text, confined, json_text
 from toolkit.record.mode_frames import load_mode_examples
 from toolkit.rl.imitation import augment_batch, cross_entropy_step, evaluate
 from toolkit.rl.modes import MODE_ACTIONS
@@ -51,7 +51,7 @@ class Imitator:
             except ValidationError as e:
                 what = "; ".join(f"{'.'.join(map(str, er['loc']))}: {er['msg']}" for er in e.errors())
                 raise ConfigError(f"phase '{phase.name}': imitation.expert.{what} (see docs/planning.md)") from e
-        self.out = Path(cfg.runs_dir) / cfg.name
+        self.out = confined(cfg.runs_dir, cfg.name)
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.policy_cfg, self.nets = initial_networks(cfg.model_copy(update={"phases": phases}))
@@ -158,7 +158,7 @@ class Imitator:
             episodes = [e for e in episodes if e.info.geodesic_distance <= self.cfg.max_geodesic]
         rng = np.random.default_rng([self.cfg.seed, r, 7])
         pick = rng.permutation(len(episodes))[: phase.imitation.episodes_per_round]
-        out = self.out / "dagger" / f"{phase.name}-{r}"
+        out = confined(self.out / "dagger", f"{phase.name}-{r}")
         rec = RecordConfig(
             name=f"{self.cfg.name}-{phase.name}-{r}",
             dataset=self.cfg.dataset,
@@ -213,7 +213,7 @@ def train(cfg: TrainConfig) -> dict:
     first_ppo = next((i for i, k in enumerate(kinds) if k == "ppo"), len(kinds))
     if any(k != "ppo" for k in kinds[first_ppo:]):
         raise ConfigError("imitation and dagger phases must come before the PPO phases in 'phases'")
-    out = Path(cfg.runs_dir) / cfg.name
+    out = confined(cfg.runs_dir, cfg.name)
     if int(os.environ.get("RANK", 0)) != 0:  # DD-PPO: rank 0 owns the run folder
         return _train(cfg, out, first_ppo, len(kinds))
     with run_lock(out, "train") as workers_lock:

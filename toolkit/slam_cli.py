@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from toolkit.errors import ConfigError
+from toolkit.io import json_text
 
 
 def add_parser(sub) -> None:
@@ -84,11 +84,11 @@ def run(args: argparse.Namespace) -> None:
 
         cam = load_camera(Path(args.target), args.camera)
         metrics = run_orbslam3(args.target, args.out, cam, args.vocabulary, _config(args).orb, args.max_frames)
-        print(json.dumps(metrics, sort_keys=True))
+        print(json_text(metrics, sort_keys=True))
         print(f"wrote ORB-SLAM3 outputs to {args.out}")
         return
     from toolkit.slam.run import run_slam
 
     metrics = run_slam(args.target, args.out, _config(args), camera=args.camera, max_frames=args.max_frames)
-    print(json.dumps(metrics, sort_keys=True))
+    print(json_text(metrics, sort_keys=True))
     print(f"wrote SLAM outputs to {args.out}")

@@ -26,7 +26,7 @@ from toolkit.episodes.episode import PointNavEpisode, group_by_scene
 from toolkit.errors import DataError
 from toolkit.evaluation.config import EvalConfig, MethodConfig
 from toolkit.geometry import yaw_to_quat_xyzw
-from toolkit.io import atomic_write_text, json_text, sha256_file
+from toolkit.io import atomic_write_text, confined, json_text, sha256_file
 from toolkit.parallel import run_jobs
 from toolkit.progress import progress
 from toolkit.runlock import run_lock
@@ -123,7 +123,7 @@ def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -
 
 
 def _part_path(out: Path, method: str, scene: str, trial: int) -> Path:
-    return Path(out) / "parts" / method / f"{scene}_t{trial}.json"
+    return confined(Path(out) / "parts", method, f"{scene}_t{trial}.json")
 
 
 def _read_part(path: Path, key: str) -> list[dict] | None:
@@ -209,7 +209,7 @@ def eval_job(
 def evaluate(cfg: EvalConfig) -> dict:
     """Run (or finish) the evaluation and write results.json, results.md, episodes.csv and figures."""
     digests = check_methods(cfg)
-    out = Path(cfg.results_dir) / cfg.name
+    out = confined(cfg.results_dir, cfg.name)
     with run_lock(out, "eval") as workers_lock:
         return _evaluate(cfg, digests, out, workers_lock)
 

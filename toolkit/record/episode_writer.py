@@ -29,7 +29,7 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from toolkit.geometry import se2_to_matrix
-from toolkit.io import atomic_write, atomic_write_text, json_text
+from toolkit.io import atomic_write, atomic_write_text, confined, json_text
 from toolkit.metrics.trajectory import ate
 from toolkit.planning.loop import EpisodeOutcome, StepRecord
 from toolkit.record.frames import frame_row, to_table
@@ -38,7 +38,7 @@ from toolkit.slam.tum import SequenceWriter, write_trajectory
 
 
 def temporary_folder(episodes_dir: Path, episode_id: str) -> Path:
-    return episodes_dir / f".partial-{episode_id}"
+    return confined(episodes_dir, f".partial-{episode_id}")
 
 
 class EpisodeWriter:
@@ -54,7 +54,7 @@ class EpisodeWriter:
         rerun: bool,
         labeler=None,
     ):
-        self.final = episodes_dir / episode.episode_id
+        self.final = confined(episodes_dir, episode.episode_id)
         self.tmp = temporary_folder(episodes_dir, episode.episode_id)
         if self.tmp.exists():
             shutil.rmtree(self.tmp)

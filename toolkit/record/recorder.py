@@ -25,6 +25,7 @@ from toolkit.config import SafeName, StrictModel
 from toolkit.episodes.dataset import check_scenes, load_split
 from toolkit.episodes.near_starts import NearStartsConfig
 from toolkit.errors import ConfigError
+from toolkit.io import confined
 from toolkit.parallel import run_jobs
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.stack import StackConfig
@@ -179,7 +180,7 @@ def _jobs(cfg: RecordConfig, out: Path) -> tuple[list[tuple[str, list]], int]:
     for scene_id, eps in group_by_scene(episodes).items():
         todo = []
         for e in eps:
-            if (ep_dir / e.episode_id / "episode.json").is_file():
+            if (confined(ep_dir, e.episode_id) / "episode.json").is_file():
                 done += 1
                 continue
             tmp = temporary_folder(ep_dir, e.episode_id)

@@ -241,6 +241,32 @@ def checkpoint_digest(ck: dict) -> str:
     return h.hexdigest()
 
 
+def state_digest(obj) -> str:
+    """SHA-256 of a nested training state (dicts, lists, tensors, numbers, strings): every tensor's path, dtype,
+    shape and bytes and every other leaf's path and repr, in key order (a flipped byte anywhere changes it)."""
+    import hashlib
+
+    h = hashlib.sha256()
+
+    def walk(path: str, x) -> None:
+        if isinstance(x, dict):
+            for k in sorted(x, key=str):
+                walk(f"{path}/{k}", x[k])
+        elif isinstance(x, (list, tuple)):
+            for i, v in enumerate(x):
+                walk(f"{path}[{i}]", v)
+        elif isinstance(x, (torch.Tensor, np.ndarray)):
+            t = torch.from_numpy(np.ascontiguousarray(x)) if isinstance(x, np.ndarray) else x.detach().cpu()
+            t = t.contiguous()
+            h.update(f"{path}:{t.dtype}:{tuple(t.shape)}".encode())
+            h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+        else:
+            h.update(f"{path}={x!r}".encode())
+
+    walk("", obj)
+    return h.hexdigest()
+
+
 def with_digest(ck: dict) -> dict:
     """The checkpoint with its ``digest`` (call after the last change to its tensors)."""
     return {**ck, "digest": checkpoint_digest(ck)}

@@ -36,13 +36,13 @@ from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
 from toolkit.errors import ConfigError, DataError
-from toolkit.io import atomic_write_bytes, atomic_write_text, json_text
+from toolkit.io import atomic_write_bytes, atomic_write_text, confined, json_text
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
 from toolkit.rl.imitation import ImitationConfig
 from toolkit.rl.modes import Mode
 from toolkit.rl.networks import ModeNetwork
-from toolkit.rl.planner import PolicyConfig, networks_from_checkpoint, read_checkpoint
+from toolkit.rl.planner import PolicyConfig, networks_from_checkpoint, read_checkpoint, state_digest
 from toolkit.rl.ppo import PPOConfig, PPOLearner, RolloutBuffer
 from toolkit.rl.rollouts import RolloutWorkers, TaskRunner, TaskSource, TaskSpec, merge_buffers
 from toolkit.sim.env import EnvConfig
@@ -51,7 +51,7 @@ TRAIN_FORMAT = "safenav-train/1"
 
 
 class PhaseConfig(StrictModel):
-    name: str
+    name: SafeName = Field(description="phase name (DAgger rounds record into <run>/dagger/<name>-<round>/)")
     kind: str = Field(
         "ppo",
         pattern="^(ppo|imitation|dagger)$",
@@ -160,12 +160,38 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
     return cfg.policy.model_copy(update={"modes": all_modes}), networks
 
 
+def read_train_state(path: Path) -> dict:
+    """A run's ``last.pt``, checked: readable, a training state, matching its digest, finite weights; else a
+    DataError naming the file and the way out."""
+    try:
+        st = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:
+        msg = f"{path} is corrupt ({e}); copy the newest checkpoints/task_*.pt over it, or delete it to restart"
+        raise DataError(msg) from e
+    if not isinstance(st, dict) or st.get("format") != TRAIN_FORMAT:
+        raise DataError(f"{path} is not a Safe-Nav training checkpoint")
+    fix = "copy the newest checkpoints/task_*.pt over it to resume from there, or delete it to restart the run"
+    if "state_digest" not in st:
+        raise DataError(f"{path} carries no digest (written before digests existed): {fix}")
+    if state_digest({k: v for k, v in st.items() if k != "state_digest"}) != st["state_digest"]:
+        raise DataError(f"{path} is corrupt: its contents do not match their digest; {fix}")
+    bad = [
+        f"{name}/{k}"
+        for name, sd in st["policy"]["networks"].items()
+        for k, t in sd.items()
+        if t.is_floating_point() and not torch.isfinite(t).all()
+    ]
+    if bad:
+        raise DataError(f"{path}: non-finite weights ({', '.join(bad[:3])}); {fix}")
+    return st
+
+
 class Trainer:
     """One training run; :meth:`run` trains until every phase is done (resuming if a run exists)."""
 
     def __init__(self, cfg: TrainConfig, workers_lock: str | None = None):
         self.cfg, self.workers_lock = cfg, workers_lock
-        self.out = Path(cfg.runs_dir) / cfg.name
+        self.out = confined(cfg.runs_dir, cfg.name)
         self.source = TaskSource(cfg.dataset, cfg.split, cfg.max_geodesic, cfg.env)
         self.rank = int(os.environ.get("RANK", 0))
         self.world = int(os.environ.get("WORLD_SIZE", 1))
@@ -312,7 +338,7 @@ class Trainer:
 
     # ---- checkpoints -----------------------------------------------------------------------------
     def _state(self) -> dict:
-        return {
+        st = {
             "format": TRAIN_FORMAT,
             "task": self.task,
             "policy": self.planner.state_dict(self._meta()),
@@ -323,6 +349,7 @@ class Trainer:
             "buffers": {m.value: b.state() for m, b in self.buffers.items() if len(b)},
             "learner_rng": {m.value: json.dumps(lr.rng.bit_generator.state) for m, lr in self.learners.items()},
         }
+        return {**st, "state_digest": state_digest(st)}
 
     def _meta(self) -> dict:
         return {
@@ -352,12 +379,7 @@ class Trainer:
         path = self.out / "last.pt"
         if not path.exists():
             return False
-        try:
-            st = torch.load(path, map_location="cpu", weights_only=True)
-        except Exception as e:
-            raise DataError(f"{path} is corrupt ({e}); delete it to restart the run from its last checkpoint") from e
-        if st.get("format") != TRAIN_FORMAT:
-            raise DataError(f"{path} is not a Safe-Nav training checkpoint")
+        st = read_train_state(path)
         for name, sd in st["policy"]["networks"].items():
             self.planner.networks[Mode(name)].load_state_dict(sd)
         for name, sd in st["optimizers"].items():
