@@ -1,8 +1,12 @@
+from pathlib import Path
+
 import pytest
 
 from toolkit.config import load_yaml_model, parse_override
 from toolkit.episodes.dataset import DatasetConfig
 from toolkit.errors import ConfigError
+
+REPO = Path(__file__).parents[1]
 
 
 def write(tmp_path, text):
@@ -171,3 +175,52 @@ def test_an_eval_config_survives_a_dump_and_reload_as_its_workers_read_it():
         )
         again = EvalConfig.model_validate(cfg.model_dump(mode="json"))
         assert again.comparisons() == cfg.comparisons() == []
+
+
+DATASET = ("datasets/pointnav-safenav.yaml", "toolkit.episodes.dataset:DatasetConfig")
+EVAL = ("evaluation/safenav-budget.yaml", "toolkit.evaluation.config:EvalConfig")
+TRAIN = ("policies/safenav.yaml", "toolkit.rl.train:TrainConfig")
+
+
+@pytest.mark.parametrize(
+    "config, model_path, override",
+    [
+        (*DATASET, "robot.camera.height=200000"),
+        (
+            "datasets/pointnav-safenav.yaml",
+            "toolkit.episodes.dataset:DatasetConfig",
+            "scenes.apartment.size_x=[400, 400]",
+        ),
+        (*DATASET, "scenes.grid_resolution=0.0005"),
+        (
+            "datasets/pointnav-safenav.yaml",
+            "toolkit.episodes.dataset:DatasetConfig",
+            "splits.test.episodes_per_scene=100000",
+        ),
+        (*EVAL, "dwa.horizon=100000"),
+        (
+            "evaluation/safenav-budget.yaml",
+            "toolkit.evaluation.config:EvalConfig",
+            "stack.slam.navmap.resolution=0.0005",
+        ),
+        (*EVAL, "stack.slam.navmap.size_m=100000"),
+        (
+            "evaluation/safenav-budget.yaml",
+            "toolkit.evaluation.config:EvalConfig",
+            "stack.slam.orb.n_features=10000000",
+        ),
+        (*TRAIN, "policy.observations.size=[200000, 200000]"),
+        (*TRAIN, "policy.network.hidden=[100000000, 2]"),
+        (*TRAIN, "ppo.rollout_steps=1000000000"),
+        (*TRAIN, "tasks_per_scene=1000000000"),
+    ],
+)
+def test_settings_that_would_exhaust_the_machine_are_refused(config, model_path, override):
+    """The issue's own resource bombs (and their kin): each a ConfigError naming the key, before any work."""
+    import importlib
+
+    module, name = model_path.split(":")
+    model = getattr(importlib.import_module(module), name)
+    key, value = parse_override(override)
+    with pytest.raises(ConfigError, match=key.split(".")[-1]):
+        load_yaml_model(REPO / config, model, {key: value})

@@ -213,6 +213,17 @@ def test_verify_refuses_manifest_entries_outside_the_dataset_and_malformed_manif
     problems = verify(copy)
     assert "outside the dataset (refused, not read): ../secret" in problems
     assert any("episode name outside the dataset" in p for p in problems)
+    # an interrupted writer's leftovers are problems, not a clean dataset
+    clean = tmp_path / "clean"
+    shutil.copytree(recorded, clean)
+    assert verify(clean) == []
+    (clean / "episodes" / ".partial-x-0").mkdir()
+    (clean / "episodes" / ".partial-x-0" / "frames.parquet").write_bytes(b"half")
+    (clean / ".README.md.tmp-abc123").write_text("half")
+    problems = verify(clean)
+    assert "partial episode (an interrupted recording): episodes/.partial-x-0" in problems
+    assert "temporary file of an interrupted write: .README.md.tmp-abc123" in problems
+    assert any("rerun the same `safenav record`" in p for p in problems)
     for bad in (b"\xff\xfe binary", b"[1, 2]", json.dumps({"format": m["format"]}).encode()):
         (copy / "manifest.json").write_bytes(bad)
         [problem] = verify(copy)

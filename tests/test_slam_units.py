@@ -413,3 +413,33 @@ def test_malformed_or_empty_associations_are_one_clear_error(tmp_path, content, 
     path.write_bytes(content if isinstance(content, bytes) else content.encode())
     with pytest.raises(DataError, match=says):
         read_sequence(tmp_path)
+
+
+@pytest.mark.parametrize(
+    "name, content, says",
+    [
+        ("camera.yaml", b"\xff\xfe\x00binary", "not a readable YAML text file"),
+        ("camera.yaml", b"[500, 500, 320, 240]", "is not a mapping"),
+        ("camera.yaml", b"fx: 500\nfy: 500\ncx: 320\n", "is not a mapping"),
+        ("camera.yaml", b"fx: 500\nfy: 500\ncx: 320\ncy: 240\nwidth: 640\nheight: 480\nfocal: 1\n", "unknown keys"),
+        ("camera.yaml", b"fx: big\nfy: 500\ncx: 320\ncy: 240\nwidth: 640\nheight: 480\n", "not a number"),
+        ("camera.yaml", b"fx: .nan\nfy: 500\ncx: 320\ncy: 240\nwidth: 640\nheight: 480\n", "positive finite"),
+        ("camera.yaml", b"fx: [1\n", "not a readable YAML"),
+        ("camera.txt", b"\xff\xfe\x00binary", "not a text file"),
+        ("camera.txt", b"500 500 320 240 -640 480\n", "6 numbers"),
+        ("camera.txt", b"500 500 320\n", "6 numbers"),
+    ],
+)
+def test_a_malformed_camera_file_is_one_clear_error(tmp_path, name, content, says):
+    """``--camera FILE`` of `safenav slam` and a sequence's camera.yaml: a DataError naming the file and what it
+    must hold, never a TypeError or UnicodeDecodeError traceback."""
+    from toolkit.errors import DataError
+
+    path = tmp_path / name
+    path.write_bytes(content)
+    with pytest.raises(DataError, match=says) as info:
+        PinholeCamera.from_file(path)
+    assert str(path) in str(info.value)
+    path.write_bytes(b"fx: 500\nfy: 500\ncx: 319.5\ncy: 239.5\nwidth: 640\nheight: 480\n")
+    if name.endswith(".yaml"):
+        assert PinholeCamera.from_file(path).width == 640

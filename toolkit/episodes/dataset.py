@@ -64,7 +64,7 @@ class FeaturelessRanges(StrictModel):
 
 class SplitConfig(StrictModel):
     scenes: int = Field(0, ge=0, le=10000, description="number of scenes in the split")
-    episodes_per_scene: int = Field(0, ge=0, le=100000)
+    episodes_per_scene: int = Field(0, ge=0, le=5000)
     featureless_schedule: str = Field(
         "random",
         pattern="^(random|linspace)$",

@@ -63,9 +63,9 @@ class LatticeConfig(StrictModel):
         "a turn past a near door jamb swaps the whole picture and loses the track with 1000 features in view",
     )
     epsilon: float = Field(1.5, ge=1, description="heuristic inflation (1: optimal A*)")
-    max_expansions: int = Field(40000, ge=100, description="search budget per plan")
+    max_expansions: int = Field(40000, ge=100, le=5_000_000, description="search budget per plan")
     verify_steps: int = Field(12, ge=0, description="views of each plan rendered before it is trusted (0: none)")
-    max_rounds: int = Field(10, ge=1, description="searches per plan while rendered views contradict it")
+    max_rounds: int = Field(10, ge=1, le=100, description="searches per plan while rendered views contradict it")
 
 
 @dataclass

@@ -19,6 +19,7 @@ import pyarrow.parquet as pq
 from toolkit import __version__
 from toolkit.io import atomic_write_bytes, atomic_write_text, json_text, sha256_file
 from toolkit.record.frames import COLUMNS, SCHEMA, read_episode_info, read_frames_table
+from toolkit.runlock import TEMP_GLOB
 
 MANIFEST_FORMAT = "safenav-recording/1"
 # config keys that change how a recording ran, never what it holds: left out so that the same data on
@@ -124,6 +125,24 @@ def write_card(root: Path, manifest: dict) -> None:
     atomic_write_text(root / "README.md", "\n".join(lines))
 
 
+def leftovers(root: Path) -> list[str]:
+    """What an interrupted writer leaves: ``episodes/.partial-<id>`` folders and ``.<name>.tmp-*`` files of
+    atomic writes (the next ``safenav record`` into the folder removes them)."""
+    found = []
+    ep = root / "episodes"
+    if ep.is_dir():
+        partial = sorted(ep.glob(".partial-*"))
+        found += [f"partial episode (an interrupted recording): episodes/{p.name}" for p in partial]
+    found += [
+        f"temporary file of an interrupted write: {p.relative_to(root).as_posix()}"
+        for p in sorted(root.rglob(TEMP_GLOB))
+        if p.is_file()
+    ]
+    if found:
+        found.append(f"rerun the same `safenav record` config into {root} to finish or clean the interrupted run")
+    return found
+
+
 def verify(root: str | Path) -> list[str]:
     """Problems of a recorded dataset: missing, changed or unlisted files, a wrong frames schema."""
     root = Path(root)
@@ -167,6 +186,7 @@ def verify(root: str | Path) -> list[str]:
                     f"frames schema differs: {fp.relative_to(root)} (missing {sorted(want - have)}, "
                     f"extra {sorted(have - want)})"
                 )
+    problems += leftovers(root)
     for name in episodes:
         if not isinstance(name, str) or not (root / "episodes" / name).resolve().is_relative_to(inside):
             problems.append(f"episode name outside the dataset (refused): {name!r}")

@@ -82,7 +82,7 @@ class RecordConfig(StrictModel):
     )
     slam: bool = Field(True, description="run Nav-SLAM (pose, tracking state); false: ground-truth pose + proxy")
     rerun: bool = Field(False, description="also write episode.rrd for `safenav view`")
-    workers: int = Field(2, ge=1, description="local worker processes")
+    workers: int = Field(2, ge=1, le=256, description="local worker processes")
     executor: str = Field("local", pattern="^(local|ray)$")
     ray_address: str | None = Field(None, description="executor ray: cluster address (None: start a local Ray)")
     episodes_per_job: int = Field(4, ge=1)

@@ -18,6 +18,8 @@ every channel count of the ResNet-18 (1.0 = the paper's 64-128-256-512; the CPU 
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import torch
 from pydantic import Field
 from torch import nn
@@ -25,12 +27,15 @@ from torch import nn
 from toolkit.config import StrictModel
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, SPATIAL_CHANNELS, Mode
 
+PoolCells = Annotated[int, Field(ge=1, le=16)]
+Units = Annotated[int, Field(ge=1, le=8192)]
+
 
 class NetworkConfig(StrictModel):
     width: float = Field(0.125, gt=0, le=2, description="ResNet-18 channel multiplier (paper: 1.0)")
-    pool: tuple[int, int] = Field((2, 2), description="adaptive average pooling grid of each trunk")
-    nonspatial_dim: int = Field(64, ge=2, description="FC embedding of (o_dis, o_angle)")
-    hidden: tuple[int, int] = Field((256, 128), description="the actor's and critic's hidden FC layers")
+    pool: tuple[PoolCells, PoolCells] = Field((2, 2), description="adaptive average pooling grid of each trunk")
+    nonspatial_dim: int = Field(64, ge=2, le=4096, description="FC embedding of (o_dis, o_angle)")
+    hidden: tuple[Units, Units] = Field((256, 128), description="the actor's and critic's hidden FC layers")
 
 
 def _norm(channels: int) -> nn.GroupNorm:

@@ -10,6 +10,8 @@ SLAM's extractor falls in it: max-pooling of the full-resolution image). The non
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import cv2
 import numpy as np
 import torch
@@ -18,9 +20,11 @@ from pydantic import Field
 from toolkit.config import StrictModel
 from toolkit.rl.modes import MODE_INPUTS, Mode
 
+Pixels = Annotated[int, Field(ge=16, le=1024)]  # a network input side: bounds the memory of a batch
+
 
 class ObservationConfig(StrictModel):
-    size: tuple[int, int] = Field((120, 160), description="(H, W) of the network inputs (paper: 480x640)")
+    size: tuple[Pixels, Pixels] = Field((120, 160), description="(H, W) of the network inputs (paper: 480x640)")
 
 
 def feature_point_image(uv: np.ndarray, frame_shape: tuple[int, int], size: tuple[int, int]) -> np.ndarray:

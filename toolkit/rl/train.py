@@ -58,7 +58,7 @@ class PhaseConfig(StrictModel):
         description="ppo: PointGoal tasks with PPO updates; imitation: behaviour cloning on recorded expert frames; "
         "dagger: rounds of learner-driven, expert-labelled recording + cloning (toolkit.imitate)",
     )
-    tasks: int = Field(0, ge=0, description="ppo: PointGoal tasks of this phase")
+    tasks: int = Field(0, ge=0, le=10_000_000, description="ppo: PointGoal tasks of this phase")
     act: tuple[Mode, ...] = Field(description="modes that act (the first is the default mode)")
     learn: tuple[Mode, ...] = Field(description="modes whose networks are updated (the others are frozen)")
     imitation: ImitationConfig = ImitationConfig()
@@ -95,13 +95,13 @@ class TrainConfig(StrictModel):
     ppo: PPOConfig = PPOConfig()
     env: EnvConfig = EnvConfig()
     stack: StackConfig = StackConfig()
-    tasks_per_scene: int = Field(10, ge=1, description="tasks run in one scene before drawing another")
+    tasks_per_scene: int = Field(10, ge=1, le=1_000_000, description="tasks run in one scene before drawing another")
     envs: int = Field(
         1, ge=1, le=64, description="tasks of a round, run with the same weights (updates come between rounds)"
     )
     workers: int = Field(1, ge=1, le=64, description="processes that run a round's tasks (results do not depend on it)")
-    checkpoint_every: int = Field(50, ge=1, description="tasks between checkpoints")
-    torch_threads: int = Field(2, ge=1)
+    checkpoint_every: int = Field(50, ge=1, le=10_000_000, description="tasks between checkpoints")
+    torch_threads: int = Field(2, ge=1, le=256)
 
 
 def _curves(rows: list[dict], path: Path, window: int = 50) -> None:

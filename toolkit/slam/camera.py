@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,7 +77,24 @@ class PinholeCamera:
                 f"camera file {path} not found (a TUM folder written by the toolkit has camera.yaml; "
                 f"for a real TUM sequence pass --camera {'|'.join(TUM_PRESETS)})"
             )
-        return cls(**yaml.safe_load(path.read_text()))
+        need = "a mapping with fx, fy, cx, cy, width, height (numbers; optional baseline, depth_scale)"
+        try:
+            values = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (UnicodeDecodeError, yaml.YAMLError) as e:
+            raise DataError(f"camera file {path} is not a readable YAML text file ({type(e).__name__}): {need}") from e
+        fields = set(cls.__dataclass_fields__)
+        if not isinstance(values, dict) or not {"fx", "fy", "cx", "cy", "width", "height"} <= set(values):
+            raise DataError(f"camera file {path} is not {need}")
+        unknown = sorted(set(map(str, values)) - fields)
+        if unknown:
+            raise DataError(f"camera file {path} has unknown keys {unknown}: it needs {need}")
+        try:
+            cam = {k: (int(v) if k in ("width", "height") else float(v)) for k, v in values.items()}
+        except (TypeError, ValueError) as e:
+            raise DataError(f"camera file {path}: a value is not a number ({e}); it needs {need}") from e
+        if not all(math.isfinite(v) and v > 0 for k, v in cam.items() if k in ("fx", "fy", "width", "height")):
+            raise DataError(f"camera file {path}: fx, fy, width and height must be positive finite numbers")
+        return cls(**cam)
 
     @classmethod
     def from_file(cls, path: str | Path) -> PinholeCamera:
@@ -85,11 +103,19 @@ class PinholeCamera:
         path = Path(path)
         if path.suffix.lower() in (".yaml", ".yml"):
             return cls.from_yaml(path)
-        rows = [ln.split("#")[0].split() for ln in path.read_text().splitlines()]
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError as e:
+            raise DataError(f"camera file {path} is not a text file: pass a camera.yaml or a camera.txt") from e
+        except OSError as e:
+            raise DataError(f"camera file {path} cannot be read ({e.strerror})") from e
+        rows = [ln.split("#")[0].split() for ln in text.splitlines()]
         rows = [r for r in rows if r]
         try:
             values = [float(v) for v in rows[0]] if len(rows) == 1 else []
         except ValueError:
+            values = []
+        if len(values) == 6 and not (all(map(math.isfinite, values)) and min(values[0], values[1], *values[4:]) > 0):
             values = []
         if len(values) != 6:
             raise DataError(

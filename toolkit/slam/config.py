@@ -8,9 +8,9 @@ from toolkit.config import StrictModel
 
 
 class ORBConfig(StrictModel):
-    n_features: int = Field(1000, ge=50, description="features per frame (ORB-SLAM2: 1000)")
+    n_features: int = Field(1000, ge=50, le=20000, description="features per frame (ORB-SLAM2: 1000)")
     scale_factor: float = Field(1.2, gt=1.0, description="pyramid scale between levels")
-    n_levels: int = Field(8, ge=1, description="pyramid levels")
+    n_levels: int = Field(8, ge=1, le=16, description="pyramid levels")
     ini_fast: int = Field(20, ge=1, description="FAST threshold (low_texture: frame only)")
     min_fast: int = Field(7, ge=1, description="FAST threshold where the first finds too little")
     cell_px: int = Field(40, ge=8, description="grid cell for spreading features evenly")
@@ -92,8 +92,8 @@ class KeyframeConfig(StrictModel):
 
 
 class BAConfig(StrictModel):
-    window: int = Field(6, ge=2, description="keyframes optimised by local bundle adjustment")
-    iterations: int = Field(5, ge=1, description="Levenberg-Marquardt iterations")
+    window: int = Field(6, ge=2, le=100, description="keyframes optimised by local bundle adjustment")
+    iterations: int = Field(5, ge=1, le=100, description="Levenberg-Marquardt iterations")
     pixel_sigma: float = Field(1.0, gt=0, description="px at octave 0 (scaled by 1.2^octave)")
     enabled: bool = True
 
@@ -108,18 +108,21 @@ class LoopConfig(StrictModel):
     )
     vocabulary: str | None = Field(None, description="DBoW2 text vocabulary; default: the shipped one")
     global_ba_iterations: int = Field(
-        10, ge=0, description="Levenberg-Marquardt iterations of the global bundle adjustment after a loop (0: off)"
+        10,
+        ge=0,
+        le=1000,
+        description="Levenberg-Marquardt iterations of the global bundle adjustment after a loop (0: off)",
     )
 
 
 class NavMapConfig(StrictModel):
     enabled: bool = True
-    resolution: float = Field(0.05, gt=0, description="m, octree and 2D grid")
+    resolution: float = Field(0.05, ge=0.01, le=1.0, description="m, octree and 2D grid")
     band: tuple[float, float] = Field((0.3, 1.2), description="obstacle heights, x camera height (paper: [0.3, 1.2])")
     camera_height: float = Field(0.45, gt=0, description="m above the floor")
     max_range: float = Field(4.0, gt=0, description="m, ray length inserted into the octree")
     pixel_stride: int = Field(4, ge=1, description="use every n-th depth pixel")
-    size_m: float = Field(40.0, gt=1, description="side of the 2D grid, centred on the start")
+    size_m: float = Field(40.0, gt=1, le=500, description="side of the 2D grid, centred on the start")
 
 
 class SlamConfig(StrictModel):
