@@ -332,3 +332,27 @@ def test_a_corrupt_training_state_is_refused_on_resume(tmp_path):
     with pytest.raises(DataError, match="bytes.pt"):
         read_train_state(tmp_path / "bytes.pt")
     assert state_digest(st) != state_digest(damaged)
+
+
+def test_an_evaluation_can_act_with_only_some_of_a_checkpoints_modes():
+    """``methods[].modes: [normal]`` ablates the switching of a Safe-Nav checkpoint (the paper's Baseline
+    with the same weights): the planner switches among the named modes only; a mode without a network is a
+    clear error."""
+    from pathlib import Path
+
+    from toolkit.errors import DataError
+    from toolkit.rl.modes import Mode
+    from toolkit.rl.planner import load_policy_planner
+
+    shipped = Path(__file__).parents[1] / "policies" / "trained" / "bc-labels-more" / "policy.pt"
+    full = load_policy_planner(shipped)
+    assert Mode.COLLISION_AVOIDANCE in full.cfg.modes
+    normal = load_policy_planner(shipped, modes=(Mode.NORMAL,))
+    assert normal.cfg.modes == (Mode.NORMAL,) and normal.switch.enabled == (Mode.NORMAL,)
+    near = [
+        (planner.switch.update(0.05, 1000, False), planner.switch.update(0.05, 1000, False))[1]
+        for planner in (full, normal)
+    ]
+    assert near == [Mode.COLLISION_AVOIDANCE, Mode.NORMAL]  # 2 steps near an obstacle (D_depth): only one switches
+    with pytest.raises(DataError, match="end_to_end"):
+        load_policy_planner(shipped, modes=(Mode.END_TO_END,))

@@ -52,7 +52,12 @@ def make_planner(cfg, env) -> LocalPlanner:
     if cfg.checkpoint is None:
         raise ConfigError("planner 'policy' needs checkpoint: <file.pt> (train one with: safenav train CONFIG)")
     return load_policy_planner(
-        cfg.checkpoint, cfg.deterministic, cfg.seed, getattr(cfg, "shield", None), robot=cfg.env.robot
+        cfg.checkpoint,
+        cfg.deterministic,
+        cfg.seed,
+        getattr(cfg, "shield", None),
+        robot=cfg.env.robot,
+        modes=getattr(cfg, "modes", None),
     )
 
 

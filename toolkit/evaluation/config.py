@@ -11,6 +11,7 @@ from toolkit.experts.safe import SafeExpertConfig
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
+from toolkit.rl.modes import Mode
 from toolkit.sim.env import EnvConfig
 
 
@@ -25,6 +26,11 @@ class MethodConfig(StrictModel):
     expert: SafeExpertConfig = SafeExpertConfig()
     shield: ShieldConfig = Field(
         ShieldConfig(), description="planner policy: replace actions that would hit the nav map's obstacles"
+    )
+    modes: tuple[Mode, ...] | None = Field(
+        None,
+        description="planner policy: act with only these of the checkpoint's modes (the first is the default; "
+        "[normal]: the Safe-Nav switching ablated, the paper's Baseline)",
     )
 
 

@@ -61,7 +61,10 @@ def check_methods(cfg: EvalConfig) -> dict[str, str]:
         if not Path(m.checkpoint).is_file():
             how = f"safenav train {m.train_config}" if m.train_config else "safenav train policies/<name>.yaml"
             raise DataError(f"method '{m.name}': checkpoint {m.checkpoint} does not exist; train it with `{how}`")
-        read_checkpoint(m.checkpoint)
+        ck = read_checkpoint(m.checkpoint)
+        missing = [mode.value for mode in m.modes or () if mode.value not in ck["networks"]]
+        if missing:
+            raise DataError(f"method '{m.name}': modes {missing} have no network in {m.checkpoint}")
         digests[m.name] = sha256_file(Path(m.checkpoint))[:16]
     return digests
 

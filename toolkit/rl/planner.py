@@ -351,10 +351,18 @@ def load_policy_planner(
     seed: int = 0,
     shield: ShieldConfig | None = None,
     robot: RobotConfig | None = None,
+    modes: tuple[Mode, ...] | None = None,
 ) -> PolicyPlanner:
     """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``); with an enabled
-    ``shield``, its actions are checked against the nav map (:mod:`toolkit.planning.shield`)."""
+    ``shield``, its actions are checked against the nav map (:mod:`toolkit.planning.shield`); ``modes``
+    restricts the acting modes to some of the checkpoint's (e.g. ``[normal]``: the switching ablated)."""
     ck = read_checkpoint(path)
     cfg = PolicyConfig.model_validate(ck["config"])
+    if modes is not None:
+        missing = [m.value for m in modes if m not in cfg.modes or m.value not in ck["networks"]]
+        if missing:
+            have = [m.value for m in cfg.modes]
+            raise DataError(f"{path} has no network for modes {missing}: it acts with {have}")
+        cfg = cfg.model_copy(update={"modes": tuple(modes)})
     guard = ActionShield(robot or RobotConfig(), shield) if shield is not None and shield.enabled else None
     return PolicyPlanner(cfg, networks_from_checkpoint(ck, cfg), deterministic=deterministic, seed=seed, shield=guard)
