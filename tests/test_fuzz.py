@@ -131,3 +131,43 @@ def test_adversarial_frames_into_the_tracking_api_are_taken_or_refused_with_a_sl
         except SlamInputError:
             continue
         assert isinstance(res.state, TrackingState)
+
+
+def _segfault():
+    import ctypes
+
+    ctypes.string_at(0)  # reads address 0: SIGSEGV
+
+
+def _native_hang():
+    import re
+
+    re.match(r"(a+)+$", "a" * 64 + "b")  # exponential backtracking inside C, holding the GIL
+
+
+def test_the_reliability_probes_tell_crashes_hangs_silent_acceptance_and_clear_errors_apart():
+    """Each probe runs in a forked child: a SIGSEGV is a crash (the bench survives it), native code that no
+    alarm interrupts is killed as a hang, a typed error or a list of problems is clear."""
+    from toolkit.bench.reliability import classify_isolated
+
+    def typed():
+        raise DataError("bad file")
+
+    assert classify_isolated(_segfault, 5)[0] == "crash"
+    assert classify_isolated(_native_hang, 1)[0] == "hang"
+    assert classify_isolated(typed, 5) == ("clear", "bad file")
+    assert classify_isolated(lambda: ["missing: x"], 5) == ("clear", "missing: x")
+    assert classify_isolated(lambda: 1 / 0, 5)[0] == "traceback"
+    assert classify_isolated(lambda: None, 5) == ("ok", "")
+
+
+@pytest.mark.parametrize("kind", ["camera_files", "episode_files", "datasets", "checkpoints"])
+def test_damaged_camera_episode_dataset_and_checkpoint_files_are_refused_never_taken(tmp_path, kind):
+    """Seeded probes of the bench's damaged-file kinds: each a clear error, or ``ok`` only where the damage
+    missed everything the reader returns (zip or parquet metadata nobody reads: the content is the
+    undamaged file's); none silent, none a traceback."""
+    from toolkit.bench.reliability import PROBES, classify
+
+    outcomes = [classify(fn, 20) for _, fn in PROBES[kind](np.random.default_rng(7), 14, tmp_path)]
+    assert len(outcomes) == 14 and all(o in ("clear", "ok") for o, _ in outcomes), outcomes
+    assert sum(o == "clear" for o, _ in outcomes) >= (12 if kind != "checkpoints" else 7), outcomes

@@ -92,8 +92,9 @@ class PinholeCamera:
             cam = {k: (int(v) if k in ("width", "height") else float(v)) for k, v in values.items()}
         except (TypeError, ValueError) as e:
             raise DataError(f"camera file {path}: a value is not a number ({e}); it needs {need}") from e
-        if not all(math.isfinite(v) and v > 0 for k, v in cam.items() if k in ("fx", "fy", "width", "height")):
-            raise DataError(f"camera file {path}: fx, fy, width and height must be positive finite numbers")
+        positive = (cam["fx"], cam["fy"], cam["width"], cam["height"])
+        if not all(math.isfinite(v) for v in cam.values()) or min(positive) <= 0:
+            raise DataError(f"camera file {path}: values must be finite, and fx, fy, width and height positive")
         return cls(**cam)
 
     @classmethod
