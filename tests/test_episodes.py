@@ -125,3 +125,28 @@ def test_duplicate_episode_ids_are_refused(tmp_path, scene_and_grid):
     path = _edited_episode_file(tmp_path, scene_and_grid[1], lambda eps: eps[1].update(episode_id=eps[0]["episode_id"]))
     with pytest.raises(DataError, match="more than once"):
         read_episodes(path)
+
+
+def test_a_generated_split_is_in_habitats_layout_and_each_episode_is_read_once(tmp_path):
+    """The top-level ``<split>.json.gz`` holds no episode when ``content/`` holds them (habitat-lab's loader
+    reads both), but names its scenes; loading reads each content file once, in that order. A dataset in the
+    earlier layout (every episode in the top-level file too, no ``content_scenes``) still loads the same."""
+    from test_cli import tiny
+
+    from toolkit.config import load_yaml_model
+    from toolkit.episodes.dataset import DatasetConfig, load_split
+    from toolkit.generate import generate_dataset
+
+    root = generate_dataset(load_yaml_model(tiny(tmp_path), DatasetConfig), tmp_path / "d")
+    split = root / "episodes" / "train"
+    top = json.loads(gzip.decompress((split / "train.json.gz").read_bytes()))
+    assert top["episodes"] == [] and top["content_scenes"] == ["train_000", "train_001"]
+    episodes, scenes = load_split(root, "train")
+    per_scene = [e for s in top["content_scenes"] for e in read_episodes(split / "content" / f"{s}.json.gz")]
+    assert [e.episode_id for e in episodes] == [e.episode_id for e in per_scene]
+    assert len({e.episode_id for e in episodes}) == len(episodes) > 0 and set(scenes) == {"train_000", "train_001"}
+    write_episodes(split / "train.json.gz", per_scene)  # the earlier layout
+    assert load_split(root, "train")[0] == episodes
+    write_episodes(split / "train.json.gz", [], content_scenes=["../../x"])
+    with pytest.raises(DataError, match="rename it"):
+        load_split(root, "train")

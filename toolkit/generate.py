@@ -148,7 +148,10 @@ def _generate(cfg: DatasetConfig, out: Path, workers_lock: Path) -> Path:
         rows = [results[k] for k in sorted(results) if k[0] == split]
         episodes = [PointNavEpisode.model_validate(e) for r in rows for e in r["episodes"]]
         levels = [r["featureless"] for r in rows]
-        write_episodes(out / "episodes" / split / f"{split}.json.gz", episodes)
+        # habitat-lab's layout: the episodes live in content/<scene>.json.gz; the top-level file lists no
+        # episode (habitat's loader reads both, so every episode would appear twice) but names the scenes
+        scene_ids = [f"{split}_{r['index']:03d}" for r in rows]
+        write_episodes(out / "episodes" / split / f"{split}.json.gz", [], content_scenes=scene_ids)
         geo = [e.info.geodesic_distance for e in episodes]
         summary[split] = {
             "scenes": cfg.splits[split].scenes,

@@ -24,10 +24,11 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
-from toolkit.episodes.episode import PointNavEpisode, read_episodes
+from toolkit.episodes.episode import PointNavEpisode, read_episode_file, read_episodes
 from toolkit.episodes.geodesic import GridGraph, shortest_path
 from toolkit.episodes.sampler import EpisodeSamplerConfig
 from toolkit.errors import ConfigError, DataError
+from toolkit.io import confined
 from toolkit.robot import RobotConfig
 from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig
 from toolkit.scenes.occupancy import OccupancyGrid
@@ -187,9 +188,30 @@ def check_scenes(wanted: list[str], available, split: str, dataset) -> None:
         )
 
 
+def read_split_episodes(dataset_dir: str | Path, split: str) -> list[PointNavEpisode]:
+    """A split's episodes in habitat-lab's layout: where the top-level ``<split>.json.gz`` lists
+    ``content_scenes`` (and holds no episodes itself), those scenes' ``content/<scene>.json.gz`` in that order;
+    else the top-level file's own episodes (datasets written before 2026-12-17 hold them there)."""
+    folder = Path(dataset_dir) / "episodes" / split
+    episodes, meta = read_episode_file(folder / f"{split}.json.gz")
+    listed = meta.get("content_scenes")
+    if listed is None:
+        return episodes
+    if episodes or not isinstance(listed, list) or not all(isinstance(s, str) for s in listed):
+        raise DataError(f"{folder / f'{split}.json.gz'}: content_scenes must be a list of scene ids beside no episodes")
+    out: list[PointNavEpisode] = []
+    for scene in listed:
+        out += read_episodes(confined(folder / "content", f"{scene}.json.gz"))
+    seen: set[str] = set()
+    dup = next((e.episode_id for e in out if e.episode_id in seen or seen.add(e.episode_id)), None)
+    if dup is not None:
+        raise DataError(f"{folder}: episode_id {dup!r} appears in more than one content file")
+    return out
+
+
 def load_split(dataset_dir: str | Path, split: str) -> tuple[list[PointNavEpisode], dict[str, Path]]:
     """Episodes of a split and the scene file of each scene they use."""
     dataset_dir = Path(dataset_dir)
-    episodes = read_episodes(dataset_dir / "episodes" / split / f"{split}.json.gz")
+    episodes = read_split_episodes(dataset_dir, split)
     scenes = {e.scene_id: scene_dir(dataset_dir, e.scene_id) / "scene.json" for e in episodes}
     return episodes, scenes

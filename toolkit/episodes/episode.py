@@ -83,6 +83,11 @@ def write_episodes(path: str | Path, episodes: list[PointNavEpisode], **extra) -
 
 def read_episodes(path: str | Path) -> list[PointNavEpisode]:
     """Load and validate a PointNav-v1 file written by :func:`write_episodes`."""
+    return read_episode_file(path)[0]
+
+
+def read_episode_file(path: str | Path) -> tuple[list[PointNavEpisode], dict]:
+    """The episodes of a PointNav-v1 file and its other top-level keys (e.g. ``content_scenes``)."""
     path = Path(path)
     if not path.is_file():
         raise DataError(f"episode file not found: {path} (generate it with `safenav generate CONFIG`)")
@@ -105,7 +110,7 @@ def read_episodes(path: str | Path) -> list[PointNavEpisode]:
     dup = next((e.episode_id for e in episodes if e.episode_id in seen or seen.add(e.episode_id)), None)
     if dup is not None:
         raise DataError(f"{path}: episode_id {dup!r} appears more than once; ids must be unique in a split")
-    return episodes
+    return episodes, {k: v for k, v in doc.items() if k != "episodes"}
 
 
 def group_by_scene(episodes: list[PointNavEpisode]) -> dict[str, list[PointNavEpisode]]:
