@@ -7,9 +7,9 @@
 # - DWA: the classic local planner on the same SLAM map.
 # - Baseline-IL: the same checkpoint acting with its normal mode only (`modes: [normal]`): the paper's
 #   Baseline (normal mode alone, same training budget), i.e. Safe-Nav-IL with its switching ablated.
-# - Safe-Nav-PPO / Baseline-PPO / PPO: the paper's PPO from scratch, normal mode only, end-to-end
-#   (policies/safenav.yaml, baseline.yaml, ppo_e2e.yaml; ~13k frames on 2 cores).
 # - Safe expert, Oracle: privileged (ground-truth map and trackability), the ceilings.
+# - Safe-Nav-PPO / Baseline-PPO / PPO: the paper's PPO from scratch with its three modes, normal mode only,
+#   and end-to-end (policies/safenav.yaml, baseline.yaml, ppo_e2e.yaml; ~13k frames on 2 cores).
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
@@ -19,11 +19,11 @@ methods:
   - {name: Safe-Nav-IL, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true}
   - {name: DWA, planner: dwa}
   - {name: Baseline-IL, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, modes: [normal]}
+  - {name: Safe expert, planner: expert}
+  - {name: Oracle, planner: oracle}
   - {name: Safe-Nav-PPO, planner: policy, checkpoint: policies/trained/safenav/policy.pt, train_config: policies/safenav.yaml, learning: true}
   - {name: Baseline-PPO, planner: policy, checkpoint: policies/trained/baseline/policy.pt, train_config: policies/baseline.yaml, learning: true}
   - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
-  - {name: Safe expert, planner: expert}
-  - {name: Oracle, planner: oracle}
 compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
