@@ -37,6 +37,12 @@ def test_observation_spaces_and_dtypes(env):
     assert obs["pointgoal"] == pytest.approx([1.0, 0.0], abs=1e-5)
     assert info["T_world_camera"].shape == (4, 4) and info["T_world_camera"][2, 3] == pytest.approx(0.45)
     assert env.observation_space["rgb"].shape == (480, 640, 3)
+    # bounded spaces that hold what the env returns (ManiSkill's derived ones are (-inf, inf))
+    space = env.observation_space
+    assert space.contains(obs), {k: (obs[k].dtype, obs[k].shape) for k in obs}
+    assert np.isfinite(space["depth"].high).all() and space["depth"].high.max() == pytest.approx(10.0)
+    assert space["rgb"].high.max() == 255 and space["pointgoal"].high[1] == pytest.approx(math.pi)
+    assert np.isfinite(space["pointgoal"].high).all()
 
 
 def test_rgb_is_textured_and_depth_hits_the_known_wall(env):
@@ -105,7 +111,10 @@ def test_gymnasium_make_and_velocity_mode():
         obs_mode="none",
         config=EnvConfig(action_mode="velocity"),
     )
-    raw.reset(seed=0)
+    first, _ = raw.reset(seed=0)
+    # gymnasium.make gives the batched torch interface (num_envs = 1); make_env unbatches it to numpy
+    assert tuple(first["pointgoal"].shape) == (1, 2) and raw.observation_space["pointgoal"].shape == (1, 2)
+    assert raw.observation_space.contains({"pointgoal": first["pointgoal"].numpy()})
     _, _, _, _, info = raw.step(np.array([0.2, 0.0], np.float32))
     assert float(info["T_world_base"][0, 0, 3]) == pytest.approx(2.1, abs=1e-6)
     raw.close()

@@ -23,6 +23,7 @@ y down, z forward), ``collision``, ``distance_to_goal``, ``geodesic_to_goal``, `
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -146,6 +147,23 @@ class PointNavEnv(BaseEnv):
             self.single_action_space = gym.spaces.Box(-hi, hi, dtype=np.float32)
         self.action_space = self.single_action_space
         self._orig_single_action_space = self.single_action_space
+
+    @cached_property
+    def single_observation_space(self) -> gym.spaces.Dict:
+        """Bounded spaces of one observation (ManiSkill derives unbounded ones from a sample): pointgoal
+        distance up to the scene's diagonal and angle in [-pi, pi]; RGB 0-255; depth 0 (nothing within
+        ``far``) to ``far`` m."""
+        diagonal = math.hypot(*self.gt_map.shape) * self.gt_map.resolution
+        spaces = {
+            "pointgoal": gym.spaces.Box(
+                np.array([0.0, -math.pi], np.float32), np.array([diagonal, math.pi], np.float32), dtype=np.float32
+            )
+        }
+        if self._obs_mode == "rgbd":
+            cam = self.cfg.robot.camera
+            spaces["rgb"] = gym.spaces.Box(0, 255, (cam.height, cam.width, 3), np.uint8)
+            spaces["depth"] = gym.spaces.Box(0.0, cam.far, (cam.height, cam.width), np.float32)
+        return gym.spaces.Dict(spaces)
 
     # ---- scene -----------------------------------------------------------------------------------
     def _load_spec(self, scene: SceneSpec | str | Path) -> None:
