@@ -36,8 +36,11 @@ def test_sequences_are_tum_folders_with_camera_and_groundtruth(sequences):
     assert np.ptp(T[:, :3, 3], axis=0).max() < 1e-6
 
 
-def test_pure_rotation_tracks_without_loss(sequences, tmp_path):
+def test_pure_rotation_tracks_without_loss(sequences, tmp_path, capsys):
     m = run_slam(sequences["rotation"], tmp_path / "out", SlamConfig())
+    # not a terminal: plain progress lines (first and last at least), never a silent minute
+    progress = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("slam rotation:")]
+    assert progress[0].startswith("slam rotation: 0/") and f"{m['frames']}/{m['frames']} (100 %)" in progress[-1]
     assert m["lost_frames"] == 0 and m["states"]["OK"] == m["frames"]
     assert m["ate_rmse_m"] < 0.03
     for name in (

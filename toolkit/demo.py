@@ -11,6 +11,7 @@ from toolkit.errors import DataError
 from toolkit.images import depth_to_color, write_png
 from toolkit.io import atomic_write_text, json_text
 from toolkit.planning.oracle import Oracle
+from toolkit.progress import progress
 from toolkit.scenes.spec import SceneSpec
 from toolkit.scenes.topdown import TopDown
 from toolkit.sim.env import make_env
@@ -30,17 +31,21 @@ def run_demo(dataset: Path, out: Path, steps: int = 150, split: str = "test") ->
     out.mkdir(parents=True, exist_ok=True)
     trajectory = [(base.pose.x, base.pose.y)]
     frames = []
-    for t in range(steps + 1):
-        if t % 10 == 0:
-            write_png(out / f"rgb_{t:03d}.png", obs["rgb"])
-            write_png(out / f"depth_{t:03d}.png", depth_to_color(obs["depth"]))
-            frames.append(np.concatenate([obs["rgb"], depth_to_color(obs["depth"])], axis=1))
-        if t == steps:
-            break
-        obs, _, terminated, truncated, info = env.step(int(oracle.act(base.pose.x, base.pose.y, base.pose.yaw)))
-        trajectory.append((base.pose.x, base.pose.y))
-        if terminated or truncated:
-            break
+    with progress() as bar:
+        task = bar.add_task(f"demo {episode.episode_id}", total=steps + 1)
+        for t in range(steps + 1):
+            bar.advance(task)
+            if t % 10 == 0:
+                write_png(out / f"rgb_{t:03d}.png", obs["rgb"])
+                write_png(out / f"depth_{t:03d}.png", depth_to_color(obs["depth"]))
+                frames.append(np.concatenate([obs["rgb"], depth_to_color(obs["depth"])], axis=1))
+            if t == steps:
+                break
+            action = int(oracle.act(base.pose.x, base.pose.y, base.pose.yaw))
+            obs, _, terminated, truncated, info = env.step(action)
+            trajectory.append((base.pose.x, base.pose.y))
+            if terminated or truncated:
+                break
     write_png(out / "frames.png", np.concatenate(frames[:4], axis=0))
     view = TopDown(spec, base.gt_map, base.cfg.robot.height)
     view.polyline(oracle.path(*episode.start_position[:2]), (200, 80, 30))

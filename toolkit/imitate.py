@@ -32,9 +32,10 @@ from pydantic import ValidationError
 from toolkit.errors import ConfigError
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.io import atomic_write_text, confined, json_text
+from toolkit.progress import progress
 from toolkit.record.mode_frames import load_mode_examples
 from toolkit.rl.imitation import augment_batch, cross_entropy_step, evaluate
-from toolkit.rl.modes import MODE_ACTIONS
+from toolkit.rl.modes import MODE_ACTIONS, Mode
 from toolkit.rl.planner import PolicyPlanner, networks_from_checkpoint, read_checkpoint
 from toolkit.rl.train import PhaseConfig, TrainConfig, Trainer, check_phases, initial_networks
 from toolkit.runlock import run_lock
@@ -99,52 +100,68 @@ class Imitator:
             workers=ic.workers,
             workers_lock=self.workers_lock,
         )
-        rows = []
-        for mode in phase.learn:
-            train, val = examples["train"][mode], examples["val"][mode]
-            if len(train) == 0:
-                raise ConfigError(
-                    f"phase '{phase.name}': no labelled frames where the switching picks {mode.value} in {datasets}; "
-                    "record more episodes (safenav record with labels: expert) or drop the mode from 'learn'"
-                )
-            net, n_actions = self.nets[mode], len(MODE_ACTIONS[mode])
-            opt = torch.optim.Adam(net.parameters(), lr=ic.lr, weight_decay=ic.weight_decay)
-            best: tuple[float, int, dict] | None = None  # (val loss, epoch, weights) for keep: best_val
-            for epoch in range(ic.epochs):
-                rng = np.random.default_rng([ic.seed, epoch, len(rows)])
-                batches = train.batches(ic.batch_size, rng)
-                if ic.augment.enabled:
-                    actions = MODE_ACTIONS[mode]
-                    batches = (augment_batch(b, y, actions, ic.augment, rng) for b, y in batches)
-                losses = [cross_entropy_step(net, opt, b, y) for b, y in batches]
-                tr = evaluate(net, train.batches(256), n_actions)
-                va = evaluate(net, val.batches(256), n_actions) if len(val) else {}
-                row = {
-                    "step": step,
-                    "phase": phase.name,
-                    "mode": mode.value,
-                    "epoch": epoch + 1,
-                    "train_loss": round(float(np.mean(losses)), 5),
-                    "train_eval_loss": round(tr["loss"], 5),
-                    "train_accuracy": round(tr["accuracy"], 4),
-                    "frames_train": len(train),
-                    "val_loss": round(va.get("loss", float("nan")), 5),
-                    "val_accuracy": round(va.get("accuracy", float("nan")), 4),
-                    "frames_val": len(val),
-                    "val_confusion": va.get("confusion"),
-                    "seconds": round(time.perf_counter() - t0, 1),
-                }
-                if ic.keep == "best_val" and len(val) and (best is None or va["loss"] < best[0]):
-                    best = (va["loss"], epoch + 1, {k: v.detach().clone() for k, v in net.state_dict().items()})
-                rows.append(row)
-                with open(self.log_path, "a") as f:
-                    f.write(json_text(row) + "\n")
-            if best is not None:
-                net.load_state_dict(best[2])
-                with open(self.log_path, "a") as f:  # which epoch's weights the mode keeps
-                    f.write(
-                        json_text({"step": step, "phase": phase.name, "mode": mode.value, "kept_epoch": best[1]}) + "\n"
+        rows: list[dict] = []
+        with progress() as bar:
+            for mode in phase.learn:
+                train, val = examples["train"][mode], examples["val"][mode]
+                if len(train) == 0:
+                    raise ConfigError(
+                        f"phase '{phase.name}': no labelled frames where the switching picks {mode.value} in "
+                        f"{datasets}; record more episodes (safenav record with labels: expert) or drop the mode "
+                        "from 'learn'"
                     )
+                rows += self._clone_mode(phase, mode, train, val, step, bar, t0, len(rows))
+        return rows
+
+    def _clone_mode(
+        self, phase: PhaseConfig, mode: Mode, train, val, step: str, bar, t0: float, rows_before: int
+    ) -> list[dict]:
+        """The epochs of one mode (logged per epoch; with ``keep: best_val`` the best epoch's weights kept);
+        ``rows_before`` (epochs logged before this mode) seeds its shuffling as it always has."""
+        ic = phase.imitation
+        net, n_actions = self.nets[mode], len(MODE_ACTIONS[mode])
+        opt = torch.optim.Adam(net.parameters(), lr=ic.lr, weight_decay=ic.weight_decay)
+        best: tuple[float, int, dict] | None = None  # (val loss, epoch, weights) for keep: best_val
+        task = bar.add_task(
+            f"cloning {mode.value} ({len(train)} frames)", total=ic.epochs * -(-len(train) // ic.batch_size)
+        )
+        rows = []
+        for epoch in range(ic.epochs):
+            rng = np.random.default_rng([ic.seed, epoch, rows_before + len(rows)])
+            batches = train.batches(ic.batch_size, rng)
+            if ic.augment.enabled:
+                batches = (augment_batch(b, y, MODE_ACTIONS[mode], ic.augment, rng) for b, y in batches)
+            losses = []
+            for b, y in batches:
+                losses.append(cross_entropy_step(net, opt, b, y))
+                bar.advance(task)
+            tr = evaluate(net, train.batches(256), n_actions)
+            va = evaluate(net, val.batches(256), n_actions) if len(val) else {}
+            row = {
+                "step": step,
+                "phase": phase.name,
+                "mode": mode.value,
+                "epoch": epoch + 1,
+                "train_loss": round(float(np.mean(losses)), 5),
+                "train_eval_loss": round(tr["loss"], 5),
+                "train_accuracy": round(tr["accuracy"], 4),
+                "frames_train": len(train),
+                "val_loss": round(va.get("loss", float("nan")), 5),
+                "val_accuracy": round(va.get("accuracy", float("nan")), 4),
+                "frames_val": len(val),
+                "val_confusion": va.get("confusion"),
+                "seconds": round(time.perf_counter() - t0, 1),
+            }
+            if ic.keep == "best_val" and len(val) and (best is None or va["loss"] < best[0]):
+                best = (va["loss"], epoch + 1, {k: v.detach().clone() for k, v in net.state_dict().items()})
+            rows.append(row)
+            with open(self.log_path, "a") as f:
+                f.write(json_text(row) + "\n")
+        if best is not None:
+            net.load_state_dict(best[2])
+            kept = {"step": step, "phase": phase.name, "mode": mode.value, "kept_epoch": best[1]}
+            with open(self.log_path, "a") as f:  # which epoch's weights the mode keeps
+                f.write(json_text(kept) + "\n")
         return rows
 
     # ---- DAgger ------------------------------------------------------------------------------------

@@ -192,6 +192,7 @@ def _decode(frames: list, settings: tuple, workers: int, workers_lock: str | Non
     """Decode into the process cache the (episode, frame, mode) inputs it does not hold yet; ``settings`` is
     (observation config JSON, far plane, ORB config JSON)."""
     from toolkit.parallel import run_jobs
+    from toolkit.progress import progress
 
     todo: dict[str, list[tuple[int, str]]] = {}
     for ep, i, mode in frames:
@@ -211,12 +212,16 @@ def _decode(frames: list, settings: tuple, workers: int, workers_lock: str | Non
     workers = max(1, min(workers, -(-n // _FRAMES_PER_JOB)))
     args = [(job, *settings) for job in jobs]
 
-    def done(result: list[tuple[str, list[tuple[int, str]], list]]) -> None:
-        for folder, fr, inputs in result:
-            for (i, mode_name), x in zip(fr, inputs, strict=True):
-                _INPUTS[(folder, i, mode_name, settings)] = x
+    with progress() as bar:
+        task = bar.add_task("decoding recorded frames", total=n)
 
-    run_jobs(decode_job, args, done, workers=workers, workers_lock=workers_lock)
+        def done(result: list[tuple[str, list[tuple[int, str]], list]]) -> None:
+            for folder, fr, inputs in result:
+                for (i, mode_name), x in zip(fr, inputs, strict=True):
+                    _INPUTS[(folder, i, mode_name, settings)] = x
+                bar.advance(task, len(fr))
+
+        run_jobs(decode_job, args, done, workers=workers, workers_lock=workers_lock)
 
 
 def decode_job(job: list[tuple[str, list[tuple[int, str]]]], obs_json: str, far: float, orb_json: str) -> list:

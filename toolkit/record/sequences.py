@@ -25,6 +25,7 @@ import numpy as np
 
 from toolkit.episodes.episode import EpisodeInfo, Goal, PointNavEpisode
 from toolkit.geometry import wrap_angle, yaw_to_quat_xyzw
+from toolkit.progress import progress
 from toolkit.scenes.generator import FeaturelessLevels, SceneGenConfig, generate_scene
 from toolkit.scenes.rooms import box_room
 from toolkit.scenes.spec import SceneSpec
@@ -80,14 +81,17 @@ def _drive(
     obs, info = env.reset(options={"episode_index": 0})
     cam = cfg.robot.camera
     writer = SequenceWriter(out, PinholeCamera.from_config(cam))
-    for step in range(max_steps + 1):
-        writer.add(step * cfg.robot.action_duration, obs["rgb"], obs["depth"], info["T_world_camera"])
-        cmd = controller(base.pose.x, base.pose.y, base.pose.yaw)
-        if cmd is None or step == max_steps:
-            break
-        obs, _, terminated, _, info = env.step(np.array(cmd, np.float32))
-        if terminated and info["collision"]:
-            break
+    with progress() as bar:  # the step budget: most sequences end before it
+        task = bar.add_task(f"rendering {out.name}", total=max_steps + 1)
+        for step in range(max_steps + 1):
+            writer.add(step * cfg.robot.action_duration, obs["rgb"], obs["depth"], info["T_world_camera"])
+            bar.advance(task)
+            cmd = controller(base.pose.x, base.pose.y, base.pose.yaw)
+            if cmd is None or step == max_steps:
+                break
+            obs, _, terminated, _, info = env.step(np.array(cmd, np.float32))
+            if terminated and info["collision"]:
+                break
     env.close()
     return writer.close()
 

@@ -101,6 +101,7 @@ class TrainConfig(StrictModel):
     )
     workers: int = Field(1, ge=1, le=64, description="processes that run a round's tasks (results do not depend on it)")
     checkpoint_every: int = Field(50, ge=1, le=10_000_000, description="tasks between checkpoints")
+    curves_every: int = Field(10, ge=1, le=10_000_000, description="tasks between refreshes of curves.png")
     torch_threads: int = Field(2, ge=1, le=256)
 
 
@@ -365,14 +366,17 @@ class Trainer:
     def save(self, before: int) -> None:
         """``last.pt`` after every round (``before``: the task count at its start); each time the task count
         passes a multiple of ``checkpoint_every`` and at the end (the last task, or DD-PPO's agreed stop) also
-        a numbered checkpoint, ``policy.pt`` and the learning curves."""
+        a numbered checkpoint and ``policy.pt``; ``curves.png`` every ``curves_every`` tasks and at those."""
         buf = io.BytesIO()
         torch.save(self._state(), buf)
         atomic_write_bytes(self.out / "last.pt", buf.getvalue())
-        every = self.cfg.checkpoint_every
-        if self.task // every > before // every or self.task >= self.total_tasks or self.stopped:
+        def passed(every: int) -> bool:
+            return self.task // every > before // every or self.task >= self.total_tasks or self.stopped
+
+        if passed(self.cfg.checkpoint_every):
             atomic_write_bytes(self.out / "checkpoints" / f"task_{self.task:05d}.pt", buf.getvalue())
             self.planner.save(self.out / "policy.pt", self._meta())
+        if self.rank == 0 and (passed(self.cfg.curves_every) or passed(self.cfg.checkpoint_every)):
             _curves(self._rows(), self.out / "curves.png")
 
     def resume(self) -> bool:

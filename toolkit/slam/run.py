@@ -16,6 +16,7 @@ import numpy as np
 
 from toolkit.io import atomic_write_text, json_text
 from toolkit.metrics.trajectory import associate, ate, rpe
+from toolkit.progress import progress
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.system import NavSLAM, TrackingState
@@ -50,11 +51,14 @@ def run_slam(
         gt_at = {int(i): T_gt[j] for i, j in zip(i_est, i_gt, strict=True)}
     slam = NavSLAM(cam, config or SlamConfig(), T_world_camera0=gt_at.get(0))
     t0 = time.perf_counter()
-    for k, f in enumerate(frames):
-        rgb, depth = f.load(cam.depth_scale)
-        if slam.state == TrackingState.NOT_INITIALIZED and k in gt_at:
-            slam.T0 = gt_at[k]  # the map is anchored at the frame that initialises it
-        slam.track(rgb, depth, f.timestamp)
+    with progress() as bar:
+        task = bar.add_task(f"slam {sequence.name}", total=len(frames))
+        for k, f in enumerate(frames):
+            rgb, depth = f.load(cam.depth_scale)
+            if slam.state == TrackingState.NOT_INITIALIZED and k in gt_at:
+                slam.T0 = gt_at[k]  # the map is anchored at the frame that initialises it
+            slam.track(rgb, depth, f.timestamp)
+            bar.advance(task)
     elapsed = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     t, T, states = slam.trajectory()
