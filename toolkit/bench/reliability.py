@@ -245,6 +245,7 @@ def artifact_probes(rng: np.random.Generator, n: int, tmp: Path) -> Iterator[tup
     from toolkit.rl.planner import load_policy_planner
 
     shipped = sorted((ROOT / "policies" / "trained").glob("*/policy.pt"))
+    references: dict[Path, str] = {}  # the undamaged weights of each shipped checkpoint
     for i in range(n if shipped else 0):
         data = bytearray(shipped[i % len(shipped)].read_bytes())
         if i % 2 == 0:
@@ -257,7 +258,10 @@ def artifact_probes(rng: np.random.Generator, n: int, tmp: Path) -> Iterator[tup
             what = f"4 KB overwritten at {at}"
         out = tmp / f"policy{i}.pt"
         out.write_bytes(bytes(data))
-        reference = _weights_sha(load_policy_planner(shipped[i % len(shipped)]))
+        src = shipped[i % len(shipped)]
+        if src not in references:
+            references[src] = _weights_sha(load_policy_planner(src))
+        reference = references[src]
 
         def probe(out=out, reference=reference):
             if _weights_sha(load_policy_planner(out)) == reference:
@@ -446,13 +450,22 @@ def add_parser(sub) -> None:
     p.add_argument("--probes", type=int, default=100, help="probes of each kind (configs: 4x)")
     p.add_argument("--timeout", type=float, default=20.0, help="seconds before a probe counts as a hang")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--kinds", default=",".join(PROBES), help=f"comma-separated probe kinds (default: all of {list(PROBES)})"
+    )
 
 
 def run(args: argparse.Namespace) -> dict:
+    from toolkit.errors import ConfigError
+
     result: dict = {"benchmark": "reliability", "seed": args.seed, "kinds": {}, "failures": []}
     totals = dict.fromkeys(OUTCOMES, 0)
     with tempfile.TemporaryDirectory() as tmp:
-        for kind, make in PROBES.items():
+        kinds = [k.strip() for k in args.kinds.split(",") if k.strip()]
+        unknown = sorted(set(kinds) - set(PROBES))
+        if unknown:
+            raise ConfigError(f"--kinds: unknown probe kinds {unknown}; use some of {list(PROBES)}")
+        for kind, make in ((k, PROBES[k]) for k in kinds):
             rng = np.random.default_rng([args.seed, len(kind)])
             counts = dict.fromkeys(totals, 0)
             root = Path(tmp) / kind

@@ -370,6 +370,7 @@ class Trainer:
         buf = io.BytesIO()
         torch.save(self._state(), buf)
         atomic_write_bytes(self.out / "last.pt", buf.getvalue())
+
         def passed(every: int) -> bool:
             return self.task // every > before // every or self.task >= self.total_tasks or self.stopped
 

@@ -90,8 +90,8 @@ class PinholeCamera:
             raise DataError(f"camera file {path} has unknown keys {unknown}: it needs {need}")
         try:
             cam = {k: (int(v) if k in ("width", "height") else float(v)) for k, v in values.items()}
-        except (TypeError, ValueError) as e:
-            raise DataError(f"camera file {path}: a value is not a number ({e}); it needs {need}") from e
+        except (TypeError, ValueError, OverflowError) as e:
+            raise DataError(f"camera file {path}: a value is not a finite number ({e}); it needs {need}") from e
         positive = (cam["fx"], cam["fy"], cam["width"], cam["height"])
         if not all(math.isfinite(v) for v in cam.values()) or min(positive) <= 0:
             raise DataError(f"camera file {path}: values must be finite, and fx, fy, width and height positive")
