@@ -38,6 +38,8 @@ def test_navigate_runs_episodes_and_writes_outcomes(dataset, tmp_path, planner, 
     assert summary["episodes"] == 1
     rows = [json.loads(ln) for ln in (tmp_path / "episodes.jsonl").read_text().splitlines()]
     assert rows[0]["outcome"] in {"success", "collision", "tracking_failure", "timeout"}
+    # the outcome agrees with the run: the step limit (40), and only it, makes a timeout
+    assert (rows[0]["outcome"] == "timeout") == (rows[0]["steps"] == 40), rows[0]
     assert (rows[0]["outcome"] == "success") == rows[0]["success"]
     assert 0.0 <= rows[0]["spl"] <= 1.0 and (rows[0]["spl"] == 0.0) == (not rows[0]["success"])
     assert rows[0]["steps"] >= 1 and json.loads((tmp_path / "summary.json").read_text()) == summary

@@ -356,3 +356,38 @@ def test_an_evaluation_can_act_with_only_some_of_a_checkpoints_modes():
     assert near == [Mode.COLLISION_AVOIDANCE, Mode.NORMAL]  # 2 steps near an obstacle (D_depth): only one switches
     with pytest.raises(DataError, match="end_to_end"):
         load_policy_planner(shipped, modes=(Mode.END_TO_END,))
+
+
+def test_collision_avoidance_can_be_given_the_backward_action_and_widened_from_a_three_action_clone():
+    """``policy.collision_avoidance_backward`` (not in the paper) gives collision avoidance a fourth action;
+    a three-action checkpoint initialises it with every trained weight kept and the old actions' logits
+    unchanged, the new action's output row fresh."""
+    from pathlib import Path
+
+    import torch
+
+    from toolkit.rl.modes import Mode
+    from toolkit.rl.planner import PolicyConfig, networks_from_checkpoint, read_checkpoint
+    from toolkit.robot import Action
+
+    paper = PolicyConfig()
+    wide = PolicyConfig(collision_avoidance_backward=True)
+    assert paper.actions(Mode.COLLISION_AVOIDANCE) == (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)
+    assert wide.actions(Mode.COLLISION_AVOIDANCE)[-1] == Action.BACKWARD
+    assert wide.actions(Mode.NORMAL) == paper.actions(Mode.NORMAL)
+    assert wide.make_network(Mode.COLLISION_AVOIDANCE).n_actions == 4
+
+    shipped = Path(__file__).parents[1] / "policies" / "trained" / "bc-labels-more" / "policy.pt"
+    ck = read_checkpoint(shipped)
+    cfg = PolicyConfig.model_validate(ck["config"]).model_copy(update={"collision_avoidance_backward": True})
+    with pytest.raises(RuntimeError, match="size mismatch"):
+        networks_from_checkpoint(ck, cfg)
+    old = networks_from_checkpoint(ck, PolicyConfig.model_validate(ck["config"]))[Mode.COLLISION_AVOIDANCE]
+    new = networks_from_checkpoint(ck, cfg, widen=True)[Mode.COLLISION_AVOIDANCE]
+    x = {
+        "depth": torch.rand(2, 1, *cfg.observation.size),
+        "nonspatial": torch.tensor([[0.5, 0.1], [0.3, -0.4]]),
+    }
+    with torch.no_grad():
+        (a, va), (b, vb) = old(x), new(x)
+    assert b.shape == (2, 4) and torch.allclose(a, b[:, :3], atol=1e-5) and torch.allclose(va, vb)

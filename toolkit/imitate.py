@@ -35,7 +35,7 @@ from toolkit.io import atomic_write_text, confined, json_text
 from toolkit.progress import progress
 from toolkit.record.mode_frames import load_mode_examples
 from toolkit.rl.imitation import augment_batch, cross_entropy_step, evaluate
-from toolkit.rl.modes import MODE_ACTIONS, Mode
+from toolkit.rl.modes import Mode
 from toolkit.rl.planner import PolicyPlanner, networks_from_checkpoint, read_checkpoint
 from toolkit.rl.train import PhaseConfig, TrainConfig, Trainer, check_phases, initial_networks
 from toolkit.runlock import run_lock
@@ -99,6 +99,7 @@ class Imitator:
             collision_frames_m=ic.collision_frames_m,
             workers=ic.workers,
             workers_lock=self.workers_lock,
+            actions={m: self.policy_cfg.actions(m) for m in phase.learn},
         )
         rows: list[dict] = []
         with progress() as bar:
@@ -119,7 +120,8 @@ class Imitator:
         """The epochs of one mode (logged per epoch; with ``keep: best_val`` the best epoch's weights kept);
         ``rows_before`` (epochs logged before this mode) seeds its shuffling as it always has."""
         ic = phase.imitation
-        net, n_actions = self.nets[mode], len(MODE_ACTIONS[mode])
+        actions = self.policy_cfg.actions(mode)
+        net, n_actions = self.nets[mode], len(actions)
         opt = torch.optim.Adam(net.parameters(), lr=ic.lr, weight_decay=ic.weight_decay)
         best: tuple[float, int, dict] | None = None  # (val loss, epoch, weights) for keep: best_val
         task = bar.add_task(
@@ -130,7 +132,7 @@ class Imitator:
             rng = np.random.default_rng([ic.seed, epoch, rows_before + len(rows)])
             batches = train.batches(ic.batch_size, rng)
             if ic.augment.enabled:
-                batches = (augment_batch(b, y, MODE_ACTIONS[mode], ic.augment, rng) for b, y in batches)
+                batches = (augment_batch(b, y, actions, ic.augment, rng) for b, y in batches)
             losses = []
             for b, y in batches:
                 losses.append(cross_entropy_step(net, opt, b, y))

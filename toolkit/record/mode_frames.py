@@ -107,6 +107,7 @@ def load_mode_examples(
     collision_frames_m: float | None = None,
     workers: int = 1,
     workers_lock: str | None = None,
+    actions: dict[Mode, tuple[Action, ...]] | None = None,
 ) -> dict[str, dict[Mode, ModeExamples]]:
     """{"train": {mode: examples}, "val": {...}} from some labelled recorded datasets.
 
@@ -119,7 +120,11 @@ def load_mode_examples(
     label); None: only from the frames where the switching picks it.
 
     ``workers``: processes that decode the recorded images (about 80 ms a frame), ``workers_lock`` the run's
-    lock they hold (:func:`toolkit.parallel.run_jobs`); the examples are the same for any number."""
+    lock they hold (:func:`toolkit.parallel.run_jobs`); the examples are the same for any number.
+
+    ``actions``: each mode's actions (default ``MODE_ACTIONS``); a label outside them is left out, and the
+    target is its index there."""
+    actions = {**MODE_ACTIONS, **(actions or {})}
     if targets not in ("mode_experts", "driver"):
         raise ValueError(f"targets must be 'mode_experts' or 'driver', got {targets!r}")
     o = orb or ORBConfig()
@@ -151,7 +156,7 @@ def load_mode_examples(
                 if targets == "driver" and row["mode"] == NOISE_MODE:
                     continue  # the injected noise's action, not the driver's
                 label = int(row["action"] if targets == "driver" else row[f"expert_{mode.value}"])
-                if label < 0 or Action(label) not in MODE_ACTIONS[mode]:
+                if label < 0 or Action(label) not in actions[mode]:
                     continue
                 if max_frames is not None and counts[split, mode] >= max_frames:
                     continue
@@ -160,7 +165,7 @@ def load_mode_examples(
     _decode([(ep, i, mode) for _, mode, ep, i, _ in wanted], settings, workers, workers_lock)
     for split, mode, ep, i, label in wanted:
         out[split][mode].add_compact(
-            _INPUTS[(str(ep.folder), i, mode.value, settings)], MODE_ACTIONS[mode].index(Action(label))
+            _INPUTS[(str(ep.folder), i, mode.value, settings)], actions[mode].index(Action(label))
         )
     return out
 

@@ -148,9 +148,10 @@ def _mlp(in_dim: int, hidden: tuple[int, int], out_dim: int) -> nn.Sequential:
 
 
 class ModeNetwork(nn.Module):
-    """Actor-critic of one mode: inputs as in ``MODE_INPUTS``, one logit per action of ``MODE_ACTIONS``."""
+    """Actor-critic of one mode: inputs as in ``MODE_INPUTS``, one logit per action (``n_actions``, by
+    default those of ``MODE_ACTIONS``; ``PolicyConfig.actions`` can add one)."""
 
-    def __init__(self, mode: Mode, cfg: NetworkConfig | None = None):
+    def __init__(self, mode: Mode, cfg: NetworkConfig | None = None, n_actions: int | None = None):
         super().__init__()
         cfg = cfg or NetworkConfig()
         self.mode = mode
@@ -159,7 +160,7 @@ class ModeNetwork(nn.Module):
         self.spatial = nn.ModuleDict({n: SpatialBranch(SPATIAL_CHANNELS[n], cfg) for n in spatial})
         self.nonspatial = NonSpatialBranch(2, cfg.nonspatial_dim) if nonspatial else None
         dim = sum(b.out_dim for b in self.spatial.values()) + (cfg.nonspatial_dim if nonspatial else 0)
-        self.n_actions = len(MODE_ACTIONS[mode])
+        self.n_actions = n_actions or len(MODE_ACTIONS[mode])
         self.actor = _mlp(dim, cfg.hidden, self.n_actions)
         self.critic = _mlp(dim, cfg.hidden, 1)
         for layer in (self.actor[-1], self.critic[-1]):  # CleanRL's small final layers

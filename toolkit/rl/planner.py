@@ -55,6 +55,22 @@ class PolicyConfig(StrictModel):
     rewards: RewardConfig = RewardConfig()
     k: int = Field(15, ge=1, description="steps of a local-planner episode (Table 1)")
     far: float = Field(10.0, gt=0, description="m: depth normalisation (the camera's far plane)")
+    collision_avoidance_backward: bool = Field(
+        False,
+        description="give collision avoidance the <move backwards> action too (not in the paper, which gives it "
+        "to tracking-failure avoidance only: a turn also moves 5 cm forward, so a mode without it cannot leave "
+        "a wall it faces; its expert asks for it in about a fifth of the near-obstacle frames)",
+    )
+
+    def actions(self, mode: Mode) -> tuple[Action, ...]:
+        """The actions of ``mode`` (``MODE_ACTIONS``, plus backward in collision avoidance when enabled)."""
+        if mode is Mode.COLLISION_AVOIDANCE and self.collision_avoidance_backward:
+            return (*MODE_ACTIONS[mode], Action.BACKWARD)
+        return MODE_ACTIONS[mode]
+
+    def make_network(self, mode: Mode) -> ModeNetwork:
+        """A fresh network of ``mode`` with this config's inputs and actions."""
+        return ModeNetwork(mode, self.network, len(self.actions(mode)))
 
 
 @dataclass
@@ -84,7 +100,7 @@ class PolicyPlanner(LocalPlanner):
         self.cfg = cfg
         self.shield = shield
         self.needs_navmap = shield is not None  # the loop then passes the nav map every step
-        self.networks = networks or {m: ModeNetwork(m, cfg.network) for m in cfg.modes}
+        self.networks = networks or {m: cfg.make_network(m) for m in cfg.modes}
         missing = [m.value for m in cfg.modes if m not in self.networks]
         if missing:
             raise DataError(f"the policy has no network for mode(s) {missing}")
@@ -166,11 +182,12 @@ class PolicyPlanner(LocalPlanner):
         a = int(probs.argmax()) if self.deterministic else int(torch.multinomial(probs, 1, generator=self.generator))
         if self.shield is not None:  # the policy's choice first, then the rest by probability
             order = [a] + [int(i) for i in torch.argsort(probs, descending=True) if int(i) != a]
-            chosen = self.shield.choose(inp.navmap, inp.pose, [MODE_ACTIONS[mode][i] for i in order])
-            a = MODE_ACTIONS[mode].index(chosen)
+            actions = self.cfg.actions(mode)
+            chosen = self.shield.choose(inp.navmap, inp.pose, [actions[i] for i in order])
+            a = actions.index(chosen)
         if buf is not None:
             buf.add(x, a, float(torch.log(probs[a] + 1e-12)), float(value[0]))
-        action = MODE_ACTIONS[mode][a]
+        action = self.cfg.actions(mode)[a]
         self._backward_run = self._backward_run + 1 if action == Action.BACKWARD else 0
         self._pending = _Pending(mode, sig, action)
         self._mode_steps[mode.value] += 1
@@ -304,14 +321,30 @@ def read_checkpoint(path: str | Path) -> dict:
     return ck
 
 
-def networks_from_checkpoint(ck: dict, cfg: PolicyConfig) -> dict[Mode, ModeNetwork]:
+def networks_from_checkpoint(ck: dict, cfg: PolicyConfig, widen: bool = False) -> dict[Mode, ModeNetwork]:
+    """The checkpoint's networks as ``cfg`` builds them. ``widen``: a mode that ``cfg`` gives more actions
+    than the checkpoint had (``collision_avoidance_backward``) keeps every trained weight and the logits of
+    the old actions; the new actions' output rows start as a fresh network's (a small logit: rarely chosen
+    until learnt)."""
     nets = {}
     for name, sd in ck["networks"].items():
         mode = Mode(name)
-        net = ModeNetwork(mode, cfg.network)
+        net = cfg.make_network(mode)
+        if widen:
+            sd = _widened(sd, net.state_dict())
         net.load_state_dict(sd)
         nets[mode] = net
     return nets
+
+
+def _widened(stored: dict, fresh: dict) -> dict:
+    """``stored`` with each actor tensor that has fewer output rows than ``fresh``'s filled up from ``fresh``."""
+    out = dict(stored)
+    for key, t in stored.items():
+        want = fresh.get(key)
+        if key.startswith("actor.") and want is not None and t.shape[1:] == want.shape[1:] and len(t) < len(want):
+            out[key] = torch.cat([t.to(want.dtype), want[len(t) :]])
+    return out
 
 
 def compact_checkpoint(src: str | Path, dst: str | Path) -> Path:

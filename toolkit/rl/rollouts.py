@@ -126,7 +126,6 @@ _RUNNER: TaskRunner | None = None
 
 def _init_worker(parent_pid: int, workers_lock: str | None, cfg_json: dict, policy_json: dict) -> None:
     from toolkit.parallel import exit_with_parent
-    from toolkit.rl.networks import ModeNetwork
     from toolkit.rl.train import TrainConfig
 
     exit_with_parent(parent_pid, workers_lock)
@@ -135,7 +134,7 @@ def _init_worker(parent_pid: int, workers_lock: str | None, cfg_json: dict, poli
     cfg = TrainConfig.model_validate(cfg_json)
     policy_cfg = PolicyConfig.model_validate(policy_json)
     source = TaskSource(cfg.dataset, cfg.split, cfg.max_geodesic, cfg.env)
-    nets = {m: ModeNetwork(m, policy_cfg.network) for m in policy_cfg.modes}
+    nets = {m: policy_cfg.make_network(m) for m in policy_cfg.modes}
     _RUNNER = TaskRunner(source, policy_cfg, nets, cfg.stack)
 
 

@@ -148,7 +148,7 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
                     f"{getattr(theirs, part).model_dump()}; set the same in this config"
                 )
         try:
-            networks = networks_from_checkpoint(ck, cfg.policy)
+            networks = networks_from_checkpoint(ck, cfg.policy, widen=True)
         except (RuntimeError, KeyError, ValueError) as e:
             raise ConfigError(
                 f"init_from {cfg.init_from} holds networks that do not fit this config's ({e}); "
@@ -157,7 +157,7 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
     all_modes = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.act))
     for m in all_modes:  # modes the initial checkpoint lacks start fresh
         if m not in networks:
-            networks[m] = ModeNetwork(m, cfg.policy.network)
+            networks[m] = cfg.policy.make_network(m)
     return cfg.policy.model_copy(update={"modes": all_modes}), networks
 
 
