@@ -62,6 +62,8 @@ def test_episode_folders_are_tum_and_frames_follow_the_schema(recorded):
         info = json.loads((ep / "episode.json").read_text())
         assert info["frames"] == table.num_rows == len(read_sequence(ep))
         assert info["outcome"]["outcome"] in {"success", "collision", "tracking_failure", "timeout"}
+        # and it agrees with the run: the step limit (12), and only it, makes a timeout
+        assert (info["outcome"]["outcome"] == "timeout") == (info["outcome"]["steps"] == 12), info["outcome"]
         gt = file_interface.read_tum_trajectory_file(str(ep / "groundtruth.txt"))
         est = file_interface.read_tum_trajectory_file(str(ep / "estimated.txt"))
         assert gt.num_poses == est.num_poses == table.num_rows

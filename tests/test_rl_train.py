@@ -108,6 +108,7 @@ def test_smoke_training_writes_the_run_and_resumes_where_it_stopped(trivial, tmp
     rows = [json.loads(ln) for ln in (run / "tasks.jsonl").read_text().splitlines()]
     assert [r["task"] for r in rows] == [1, 2] and not first["resumed"]
     assert all(r["outcome"] in {"success", "collision", "tracking_failure", "timeout"} for r in rows)
+    assert all((r["outcome"] == "timeout") == (r["steps"] == 20) for r in rows), rows  # the step limit, only it
     planner = load_policy_planner(run / "policy.pt")
     assert set(planner.networks) == {Mode.NORMAL}
     # more tasks in the same run: it resumes at task 2 with the same task sequence
