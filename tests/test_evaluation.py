@@ -324,7 +324,7 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
     import os
     import signal
 
-    from toolkit.ray_cluster import free_port, ray_node, stop_nodes
+    from toolkit.ray_cluster import free_port, loopback_token, ray_node, stop_nodes
 
     port = free_port()
     address = f"127.0.0.1:{port}"
@@ -332,6 +332,8 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
     path = tmp_path / "eval.yaml"
     path.write_text(yaml.safe_dump(cfg.model_dump(mode="json")))
     nodes = []
+    token = loopback_token()
+    token.__enter__()  # the nodes and the eval subprocess inherit RAY_AUTH_TOKEN_PATH
     try:
         ray_node("--head", f"--port={port}", "--num-cpus=0", "--include-dashboard=false")
         nodes.append(ray_node(f"--address={address}", "--num-cpus=1", block=True))
@@ -348,6 +350,7 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
             if n.poll() is None:
                 os.killpg(n.pid, signal.SIGKILL)
         stop_nodes()
+        token.__exit__(None, None, None)
     result = json.loads((tmp_path / "ray" / "tiny" / "results.json").read_text())
     result["config"].pop("results_dir")
     result["config"].pop("ray_address")

@@ -34,7 +34,36 @@ def ray_node(*args: str, block: bool = False) -> subprocess.Popen | subprocess.C
         return subprocess.Popen(
             [*cmd, "--block"], start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
         )
-    return subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    if done.returncode != 0:  # Ray's own message, not a bare CalledProcessError
+        tail = (done.stderr or done.stdout).strip().splitlines()[-3:]
+        raise RuntimeError(f"`ray start {' '.join(args)}` failed (exit {done.returncode}): {' '.join(tail)}")
+    return done
+
+
+@contextmanager
+def loopback_token() -> Iterator[None]:
+    """A fresh Ray authentication token shared by this process and the nodes it starts (Ray >= 2.5x turns
+    token authentication on by default: a head without a token refuses to start). The token lives in a
+    temporary file named by ``RAY_AUTH_TOKEN_PATH`` for as long as the context, never in ~/.ray; with a Ray
+    that has no token authentication this changes nothing."""
+    import os
+    import secrets
+    import tempfile
+
+    saved = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    with tempfile.TemporaryDirectory(prefix="safenav-ray-") as tmp:
+        path = Path(tmp) / "auth_token"
+        path.write_text(secrets.token_hex(32))  # what `ray get-auth-token --generate` makes: 256 random bits
+        path.chmod(0o600)
+        os.environ["RAY_AUTH_TOKEN_PATH"] = str(path)
+        try:
+            yield
+        finally:
+            if saved is None:
+                os.environ.pop("RAY_AUTH_TOKEN_PATH", None)
+            else:
+                os.environ["RAY_AUTH_TOKEN_PATH"] = saved
 
 
 def stop_nodes() -> None:
@@ -46,8 +75,9 @@ def stop_nodes() -> None:
 def loopback_head(cpus: int) -> Iterator[str]:
     """A Ray head on 127.0.0.1 offering ``cpus`` CPUs; yields its address, stops it on exit."""
     port = free_port()
-    try:
-        ray_node("--head", f"--port={port}", f"--num-cpus={cpus}", "--include-dashboard=false")
-        yield f"127.0.0.1:{port}"
-    finally:
-        stop_nodes()
+    with loopback_token():
+        try:
+            ray_node("--head", f"--port={port}", f"--num-cpus={cpus}", "--include-dashboard=false")
+            yield f"127.0.0.1:{port}"
+        finally:
+            stop_nodes()
