@@ -159,6 +159,12 @@ def test_the_reliability_probes_tell_crashes_hangs_silent_acceptance_and_clear_e
     assert classify_isolated(lambda: ["missing: x"], 5) == ("clear", "missing: x")
     assert classify_isolated(lambda: 1 / 0, 5)[0] == "traceback"
     assert classify_isolated(lambda: None, 5) == ("ok", "")
+    # torch's thread pool, started here, does not survive the fork: the child must not wait for it (a false hang)
+    import torch
+
+    big = torch.ones(600, 600)
+    assert float((big @ big)[0, 0]) == 600.0
+    assert classify_isolated(lambda: float((big @ big).sum()), 20) == ("ok", "")
 
 
 @pytest.mark.parametrize("kind", ["camera_files", "episode_files", "datasets", "checkpoints"])

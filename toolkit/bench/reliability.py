@@ -28,6 +28,7 @@ import math
 import os
 import select
 import signal
+import sys
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -135,6 +136,8 @@ def classify_isolated(fn: Callable[[], object], timeout: float) -> tuple[str, st
     if pid == 0:  # the child: report and leave without running the parent's exit handlers
         os.close(read_fd)
         faulthandler.disable()  # a crash is the outcome measured, not something to dump
+        if "torch" in sys.modules:  # the parent's OpenMP pool does not survive a fork: a parallel op would wait
+            sys.modules["torch"].set_num_threads(1)  # forever for its threads (a false "hang")
         try:
             outcome = classify(fn, timeout)
         except BaseException as e:  # noqa: BLE001
