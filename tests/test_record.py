@@ -1,5 +1,6 @@
 """Recorded datasets: TUM layout + frames.parquet, manifest and verify, resume after a kill, Ray, reading."""
 
+import contextlib
 import json
 import re
 import shutil
@@ -354,11 +355,12 @@ def test_view_serves_a_recording_in_the_web_viewer_and_never_writes_into_a_datas
 
 
 @pytest.mark.skipif(shutil.which("chromium") is None, reason="`make test` installs Debian's chromium")
-def test_headless_chromium_shows_a_served_episode_in_rerun_s_web_viewer(recorded):
+def test_headless_chromium_shows_a_served_episode_in_rerun_s_web_viewer(recorded, tmp_path):
     """`safenav view DATASET --web` as a user runs it, the printed page opened in headless Chromium: the
     viewer must connect to the served recording and paint its entities - the ORB keypoints over the RGB
     image (orange points) and the robot on the nav map (a blue dot). The viewer draws everything, text
-    included, into one WebGL canvas, so the entities are found by their colours in the screenshot."""
+    included, into one WebGL canvas, so the entities are found by their colours in the screenshot, and their
+    paths in what the served data port sends."""
     sys.path.insert(0, str(Path(__file__).parent / "helpers"))
     from chromium import screenshot_when
 
@@ -376,9 +378,20 @@ def test_headless_chromium_shows_a_served_episode_in_rerun_s_web_viewer(recorded
     try:
         assert web_url(port) in proc.stdout.readline()  # the page it prints is the page that shows the run
         image = screenshot_when(web_url(port), shows_the_episode, seconds=240)
+        # the entity paths of what the page's data server sends: a second client (Rerun's own `download`,
+        # which streams until stopped) saves the stream, and Rerun's CLI lists its entities
+        data_url = f"rerun+http://127.0.0.1:{port + 1}/proxy"
+        rerun_cli = str(Path(sys.executable).parent / "rerun")
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            subprocess.run([rerun_cli, "download", data_url, "-o", str(tmp_path)], capture_output=True, timeout=30)
     finally:
         stop_group(proc)
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 500  # a rendered viewer, not a blank page
+    [served] = tmp_path.glob("*.rrd")
+    printed = subprocess.run([rerun_cli, "rrd", "print", str(served)], capture_output=True, text=True, timeout=120)
+    entities = set(re.findall(r" - (/\S+) - ", printed.stdout))
+    for entity in ("/camera/rgb", "/camera/rgb/keypoints", "/map", "/map/robot", "/map/path", "/world/estimate"):
+        assert entity in entities, (entity, sorted(entities))
 
 
 def test_the_readmes_python_snippets_run_as_written(dataset, recorded):
