@@ -62,6 +62,9 @@ def test_episode_folders_are_tum_and_frames_follow_the_schema(recorded):
         assert table.schema.remove_metadata().equals(SCHEMA)
         info = json.loads((ep / "episode.json").read_text())
         assert info["frames"] == table.num_rows == len(read_sequence(ep))
+        points = np.load(ep / "map_points.npy")  # Nav-SLAM's map points, map frame
+        assert points.dtype == np.float32 and points.shape[1] == 3 and len(points) > 50
+        assert np.abs(points[:, 2]).max() < 5  # an apartment: metres, not pixels
         assert info["outcome"]["outcome"] in {"success", "collision", "tracking_failure", "timeout"}
         # and it agrees with the run: the step limit (12), and only it, makes a timeout
         assert (info["outcome"]["outcome"] == "timeout") == (info["outcome"]["steps"] == 12), info["outcome"]
@@ -193,6 +196,7 @@ def test_view_saves_a_rerun_recording(recorded, tmp_path):
     assert 2 <= rows["/map"] <= frames  # the nav map as it grows (every 5 frames, then the final map)
     assert rows["/map/path"] == rows["/map"]  # the A* path replanned on each of those maps
     assert rows["/world/ground_truth"] == 1  # static
+    assert rows["/world/map_points"] == 1  # Nav-SLAM's 3D map points at the end of the episode (static)
 
 
 def test_docs_list_every_frames_column():

@@ -82,6 +82,15 @@ class EpisodeWriter:
         self.est.append(s.T_map_camera(rec.perception))
         self.stack = s
 
+    def _map_points(self) -> np.ndarray | None:
+        """Nav-SLAM's 3D map points at the end of the episode, (n, 3) float32 in the map frame (that of
+        ``estimated.txt``); None without a Nav-SLAM map (ground-truth pose, ORB-SLAM3)."""
+        smap = getattr(getattr(self.stack, "slam", None), "map", None)
+        if smap is None or not hasattr(smap, "points"):
+            return None
+        good = [p.position for p in smap.points.values() if not p.bad]
+        return np.asarray(good, np.float32).reshape(-1, 3)
+
     def trajectory_error(self, world: list[np.ndarray]) -> dict:
         """ATE of the recorded trajectory (world frame) against ground truth, m."""
         est, gt, ok = np.array(world), np.array(self.gt), np.array(self.ok, bool)
@@ -115,6 +124,9 @@ class EpisodeWriter:
         atomic_write(self.tmp / "frames.parquet", lambda f: pq.write_table(table, f, compression="zstd"))
         if self.stack is not None and self.stack.navmap is not None:
             self.stack.navmap.save(self.tmp / "navmap")
+        points = self._map_points()
+        if points is not None:
+            atomic_write(self.tmp / "map_points.npy", lambda f: np.save(f, points))
         out = {k: v for k, v in asdict(outcome).items() if k != "seconds"}  # timing is not part of the data
         record = {
             "episode": self.episode.model_dump(mode="json"),

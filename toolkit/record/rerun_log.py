@@ -21,6 +21,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from toolkit.errors import DataError
 from toolkit.geometry import se2_to_matrix
 from toolkit.record.frames import read_episode_info, read_frames_table
 from toolkit.se3 import from_tum
@@ -68,6 +69,20 @@ def estimated_camera_poses(frames, T_map_world: np.ndarray) -> np.ndarray:
     return np.array(
         [from_tum(s) if np.isfinite(s).all() else T_map_world @ from_tum(g) for s, g in zip(slam, gt, strict=True)]
     )
+
+
+def _map_points(folder: Path) -> np.ndarray:
+    """An episode's ``map_points.npy`` ((n, 3) map frame; empty where the recording has none)."""
+    path = folder / "map_points.npy"
+    if not path.is_file():
+        return np.zeros((0, 3), np.float32)
+    try:
+        points = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        raise DataError(f"{path} is not a readable .npy file ({e}); record the episode again") from e
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise DataError(f"{path} holds an array of shape {points.shape}, not (n, 3) map points")
+    return points
 
 
 class MapView:
@@ -152,6 +167,10 @@ def log_episode(
     rec.log("world/ground_truth", rr.LineStrips3D([gt], colors=[[40, 200, 40]], radii=0.01), static=True)
     goal = ep["episode"]["goals"][0]["position"]
     rec.log("world/goal", rr.Points3D([[goal[0], goal[1], 0.05]], radii=0.1, colors=[[250, 200, 0]]), static=True)
+    points = _map_points(folder)
+    if len(points):  # Nav-SLAM's map at the end of the episode, map frame -> world
+        world_points = points @ T_world_map[:3, :3].T + T_world_map[:3, 3]
+        rec.log("world/map_points", rr.Points3D(world_points, radii=0.008, colors=[[170, 170, 255]]), static=True)
     est_world = [T_world_map @ T for T in T_map_cam]
     est_xyz = np.array([T[:3, 3] for T in est_world])
     view = None
