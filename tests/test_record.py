@@ -380,7 +380,10 @@ def test_headless_chromium_shows_a_served_episode_in_rerun_s_web_viewer(recorded
     cmd = [sys.executable, "-m", "toolkit.cli", "view", str(recorded), "--web", "--port", str(port)]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        assert web_url(port) in proc.stdout.readline()  # the page it prints is the page that shows the run
+        printed = []  # progress lines of building the recording come first, then the page
+        while len(printed) < 20 and not (printed and web_url(port) in printed[-1]):
+            printed.append(proc.stdout.readline())
+        assert web_url(port) in printed[-1], printed  # the page it prints is the page that shows the run
         image = screenshot_when(web_url(port), shows_the_episode, seconds=240)
         # the entity paths of what the page's data server sends: a second client (Rerun's own `download`,
         # which streams until stopped) saves the stream, and Rerun's CLI lists its entities

@@ -29,6 +29,7 @@ from toolkit.episodes.dataset import SPLITS, load_split
 from toolkit.episodes.episode import PointNavEpisode, group_by_scene
 from toolkit.errors import DataError
 from toolkit.io import atomic_write_bytes, gzip_bytes
+from toolkit.progress import progress
 from toolkit.scenes.spec import SceneSpec
 
 SCENE_PREFIX = "data/scene_datasets/"  # habitat-lab strips it and joins the rest to its scenes_dir
@@ -116,20 +117,23 @@ def export_habitat(dataset_dir: str | Path, out: str | Path, name: str | None = 
             ) from exc
     summary: dict[str, dict] = {}
     meshes: dict[str, Path] = {}
-    for split in SPLITS:
-        if not (dataset_dir / "episodes" / split / f"{split}.json.gz").is_file():
-            continue
-        episodes, scenes = load_split(dataset_dir, split)
-        root = out / "datasets" / "pointnav" / name / "v1" / split
-        for scene_id, eps in group_by_scene(episodes).items():
-            doc = {"episodes": [habitat_episode(e, name) for e in eps]}
-            atomic_write_bytes(root / "content" / f"{scene_id}.json.gz", _gz_json(doc))
-            if scene_id not in meshes:
-                glb = out / "scene_datasets" / name / f"{scene_id}.glb"
-                atomic_write_bytes(glb, scene_glb(SceneSpec.load(scenes[scene_id])))
-                meshes[scene_id] = glb
-        atomic_write_bytes(root / f"{split}.json.gz", _gz_json({"episodes": []}))
-        summary[split] = {"episodes": len(episodes), "scenes": len(group_by_scene(episodes))}
+    splits = [s for s in SPLITS if (dataset_dir / "episodes" / s / f"{s}.json.gz").is_file()]
+    loaded = {s: load_split(dataset_dir, s) for s in splits}
+    n_scenes = len({e.scene_id for episodes, _ in loaded.values() for e in episodes})
+    with progress() as bar:
+        task = bar.add_task(f"exporting {name} for habitat-lab (scenes)", total=n_scenes)
+        for split, (episodes, scenes) in loaded.items():
+            root = out / "datasets" / "pointnav" / name / "v1" / split
+            for scene_id, eps in group_by_scene(episodes).items():
+                doc = {"episodes": [habitat_episode(e, name) for e in eps]}
+                atomic_write_bytes(root / "content" / f"{scene_id}.json.gz", _gz_json(doc))
+                if scene_id not in meshes:  # about 13 s a scene
+                    glb = out / "scene_datasets" / name / f"{scene_id}.glb"
+                    atomic_write_bytes(glb, scene_glb(SceneSpec.load(scenes[scene_id])))
+                    meshes[scene_id] = glb
+                    bar.advance(task)
+            atomic_write_bytes(root / f"{split}.json.gz", _gz_json({"episodes": []}))
+            summary[split] = {"episodes": len(episodes), "scenes": len(group_by_scene(episodes))}
     if not summary:
         raise DataError(f"{dataset_dir} has no episode splits yet; run `safenav generate` to the end first")
     return {"out": str(out), "name": name, "splits": summary, "meshes": len(meshes)}

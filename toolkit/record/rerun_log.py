@@ -23,6 +23,7 @@ import rerun.blueprint as rrb
 
 from toolkit.errors import DataError
 from toolkit.geometry import se2_to_matrix
+from toolkit.progress import progress
 from toolkit.record.frames import read_episode_info, read_frames_table
 from toolkit.se3 import from_tum
 from toolkit.slam.camera import PinholeCamera
@@ -180,50 +181,53 @@ def log_episode(
     last = len(frames) - 1
     goal_map = (inv(T_world_map) @ np.array([goal[0], goal[1], 0.0, 1.0]))[:2]
     inflation = _inflation_m(folder)
-    for i, (_, row) in enumerate(frames.iterrows()):
-        rec.set_time("frame", sequence=int(row["frame"]))
-        rec.set_time("time", duration=float(row["timestamp"]))
-        name = f"{row['timestamp']:.6f}.png"
-        rgb = cv2.cvtColor(cv2.imread(str(folder / "rgb" / name)), cv2.COLOR_BGR2RGB)
-        depth = cv2.imread(str(folder / "depth" / name), cv2.IMREAD_UNCHANGED)
-        rec.log("camera/rgb", rr.Image(rgb))
-        feats = orb.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
-        rec.log("camera/rgb/keypoints", rr.Points2D(feats.uv, radii=2.0, colors=[[255, 80, 0]]))
-        rec.log("camera/depth", rr.DepthImage(depth, meter=camera.depth_scale))
-        rec.log("camera/fpm", rr.Image(orb.feature_point_image(feats, rgb.shape[:2]) * 255))
-        T = from_tum(row[[f"gt_{k}" for k in ("tx", "ty", "tz", "qx", "qy", "qz", "qw")]].to_numpy(float))
-        rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
-        rec.log("world/camera", rr.Pinhole(image_from_camera=camera.K, width=camera.width, height=camera.height))
-        E = est_world[i]
-        rec.log("world/estimate_camera", rr.Transform3D(translation=E[:3, 3], mat3x3=E[:3, :3]))
-        rec.log("world/estimate", rr.LineStrips3D([est_xyz[: i + 1]], colors=[[230, 60, 60]], radii=0.01))
-        depth_m = depth.astype(np.float32) / camera.depth_scale
-        cloud = camera.depth_cloud(depth_m, 8)
-        colours = rgb[::8, ::8][depth_m[::8, ::8] > 0]
-        rec.log("world/points", rr.Points3D(cloud @ E[:3, :3].T + E[:3, 3], colors=colours, radii=0.01))
-        rec.log("plots/features", rr.Scalars(float(row["n_features"])))
-        rec.log("plots/tracking", rr.Scalars(float(STATES.get(row["tracking_state"], -1))))
-        rec.log("plots/mode", rr.Scalars(float(MODES.get(row["mode"], -1))))
-        if np.isfinite(row["reward"]):
-            rec.log("plots/reward", rr.Scalars(float(row["reward"])))
-        if view is not None:
-            here = (float(row["est_base_x"]), float(row["est_base_y"]))
-            grid = None
-            if i == last or view.live is None:
-                if i == last or i == 0:  # the map the robot planned on
-                    grid = view.final
-            elif i % map_every == 0:
-                view.live.insert(DepthFrame(T_map_cam[i], camera.depth_cloud(depth_m, 4)))
-                grid = view.live.grid
-            if grid is not None:
-                rec.log("map", rr.Image(view.image(grid)))
-                path = view.path(grid, here, goal_map, inflation) if np.isfinite(here).all() else []
-                rec.log("map/path", rr.LineStrips2D([path] if path else [], colors=[[0, 190, 190]]))
-            trail.append(view.px(*here))
-            rec.log("map/trail", rr.LineStrips2D([trail], colors=[[230, 60, 60]]))
-            rec.log("map/robot", rr.Points2D([trail[-1]], radii=4.0, colors=[[0, 120, 255]]))
-            if np.isfinite(row["waypoint_x"]):
-                rec.log("map/waypoint", rr.Points2D([view.px(row["waypoint_x"], row["waypoint_y"])], radii=3.0))
+    with progress() as bar:
+        task = bar.add_task(f"recording {folder.name} for Rerun", total=len(frames))
+        for i, (_, row) in enumerate(frames.iterrows()):
+            bar.advance(task)
+            rec.set_time("frame", sequence=int(row["frame"]))
+            rec.set_time("time", duration=float(row["timestamp"]))
+            name = f"{row['timestamp']:.6f}.png"
+            rgb = cv2.cvtColor(cv2.imread(str(folder / "rgb" / name)), cv2.COLOR_BGR2RGB)
+            depth = cv2.imread(str(folder / "depth" / name), cv2.IMREAD_UNCHANGED)
+            rec.log("camera/rgb", rr.Image(rgb))
+            feats = orb.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+            rec.log("camera/rgb/keypoints", rr.Points2D(feats.uv, radii=2.0, colors=[[255, 80, 0]]))
+            rec.log("camera/depth", rr.DepthImage(depth, meter=camera.depth_scale))
+            rec.log("camera/fpm", rr.Image(orb.feature_point_image(feats, rgb.shape[:2]) * 255))
+            T = from_tum(row[[f"gt_{k}" for k in ("tx", "ty", "tz", "qx", "qy", "qz", "qw")]].to_numpy(float))
+            rec.log("world/camera", rr.Transform3D(translation=T[:3, 3], mat3x3=T[:3, :3]))
+            rec.log("world/camera", rr.Pinhole(image_from_camera=camera.K, width=camera.width, height=camera.height))
+            E = est_world[i]
+            rec.log("world/estimate_camera", rr.Transform3D(translation=E[:3, 3], mat3x3=E[:3, :3]))
+            rec.log("world/estimate", rr.LineStrips3D([est_xyz[: i + 1]], colors=[[230, 60, 60]], radii=0.01))
+            depth_m = depth.astype(np.float32) / camera.depth_scale
+            cloud = camera.depth_cloud(depth_m, 8)
+            colours = rgb[::8, ::8][depth_m[::8, ::8] > 0]
+            rec.log("world/points", rr.Points3D(cloud @ E[:3, :3].T + E[:3, 3], colors=colours, radii=0.01))
+            rec.log("plots/features", rr.Scalars(float(row["n_features"])))
+            rec.log("plots/tracking", rr.Scalars(float(STATES.get(row["tracking_state"], -1))))
+            rec.log("plots/mode", rr.Scalars(float(MODES.get(row["mode"], -1))))
+            if np.isfinite(row["reward"]):
+                rec.log("plots/reward", rr.Scalars(float(row["reward"])))
+            if view is not None:
+                here = (float(row["est_base_x"]), float(row["est_base_y"]))
+                grid = None
+                if i == last or view.live is None:
+                    if i == last or i == 0:  # the map the robot planned on
+                        grid = view.final
+                elif i % map_every == 0:
+                    view.live.insert(DepthFrame(T_map_cam[i], camera.depth_cloud(depth_m, 4)))
+                    grid = view.live.grid
+                if grid is not None:
+                    rec.log("map", rr.Image(view.image(grid)))
+                    path = view.path(grid, here, goal_map, inflation) if np.isfinite(here).all() else []
+                    rec.log("map/path", rr.LineStrips2D([path] if path else [], colors=[[0, 190, 190]]))
+                trail.append(view.px(*here))
+                rec.log("map/trail", rr.LineStrips2D([trail], colors=[[230, 60, 60]]))
+                rec.log("map/robot", rr.Points2D([trail[-1]], radii=4.0, colors=[[0, 120, 255]]))
+                if np.isfinite(row["waypoint_x"]):
+                    rec.log("map/waypoint", rr.Points2D([view.px(row["waypoint_x"], row["waypoint_y"])], radii=3.0))
     rec.flush()
     return Path(save) if save is not None else None
 
