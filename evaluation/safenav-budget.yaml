@@ -1,7 +1,9 @@
 # The 100-run protocol (issue #15): all 20 test episodes of each of the 5 test apartments, 1 trial, Nav-SLAM
 # in the loop, 500 steps; evaluation/safenav.yaml stays the paper's (5 trials). The learned policies are
-# selected on the val split (docs/policies.md), never here. Rows, in the order they run (parts are kept,
-# so an interrupted run resumes where it stopped):
+# selected on the val split (docs/policies.md), never here.
+# Needs the test split of data/pointnav-safenav: the whole dataset, or only it (34 min on 2 cores):
+#   safenav generate datasets/pointnav-safenav.yaml --set 'splits={test: {scenes: 5, episodes_per_scene: 20, featureless_schedule: linspace}}'
+# Rows, in the order they run (parts are kept, so an interrupted run resumes where it stopped):
 # - Safe-Nav-IL: the three Safe-Nav modes cloned from the label driver (policies/bc-labels-more.yaml), the
 #   best of the val selections of sessions 12-13 (evaluation/bc-labels-val.yaml, ca-near-val.yaml).
 # - DWA: the classic local planner on the same SLAM map.
