@@ -80,22 +80,29 @@ def _cfg(dataset, runs, tasks: int, **kw) -> TrainConfig:
 
 @pytest.mark.slow
 def test_smoke_training_improves_the_return_on_a_trivial_scene(trivial, tmp_path):
-    """40 tasks (about 1200 steps) in one empty textured room: the normal mode's reward per step rises."""
-    cfg = _cfg(trivial, tmp_path, 40, tasks_per_scene=40, checkpoint_every=40).model_dump(mode="json")
+    """80 tasks (about 2,500 steps, 1.5 min) in one empty textured room: the normal mode's reward per step and
+    its successes rise between the first 16 and the last 16 tasks (the same 8 episodes twice each)."""
+    cfg = _cfg(trivial, tmp_path, 80, tasks_per_scene=80, checkpoint_every=80).model_dump(mode="json")
     cfg["policy"]["observation"]["size"] = [60, 80]
     cfg["ppo"] = {"rollout_steps": 64, "minibatches": 2, "epochs": 4, "lr": 1e-3}
     cfg["env"]["max_episode_steps"] = 40
-    # the camera at the base's centre, as when this budget (40 tasks, seed 0) was set: with the camera at
-    # the front (the default since) the same 40 tasks do not show the rise reliably
-    cfg["env"]["robot"] = {"camera": {"mount_forward": 0.0}}
+    # a small camera (the observation is 60 x 80 anyway) renders about 4 times faster than the default 640 x 480;
+    # at the base's centre, as when this budget was set. Measured on seeds 0-3 under simulator revision 2:
+    # per step -0.93 -> 4.39, 0.15 -> 5.00, -0.86 -> 4.29, -0.24 -> 4.89; successes 1 -> 9, 1 -> 13, 1 -> 9, 1 -> 11
+    cfg["env"]["robot"] = {"camera": {"width": 160, "height": 120, "mount_forward": 0.0}}
     train(validate_model(cfg, TrainConfig))
     rows = [json.loads(ln) for ln in (tmp_path / "smoke" / "tasks.jsonl").read_text().splitlines()]
+    assert [r["episode"] for r in rows[:16]] == [r["episode"] for r in rows[-16:]]  # like for like
 
     def per_step(chunk):
         return sum(r["mode_rewards"]["normal"] for r in chunk) / sum(r["steps"] for r in chunk)
 
-    first, last = per_step(rows[:10]), per_step(rows[-10:])
-    assert last > first + 0.5, (first, last)
+    def successes(chunk):
+        return sum(r["outcome"] == "success" for r in chunk)
+
+    first, last = rows[:16], rows[-16:]
+    assert per_step(last) > per_step(first) + 1.5, (per_step(first), per_step(last))
+    assert successes(last) >= successes(first) + 4, (successes(first), successes(last))
 
 
 @pytest.mark.slow
