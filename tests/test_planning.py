@@ -5,6 +5,7 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from toolkit.episodes.grid_search import STEPS, follow, search
 from toolkit.geometry import wrap_angle
 from toolkit.planning.astar import astar, costs_from_map, plan_on_map
 from toolkit.planning.dwa import DWA, rollout
@@ -13,25 +14,57 @@ from toolkit.planning.path import local_waypoint, point_along
 from toolkit.robot import Action, RobotConfig
 
 
-def dijkstra_cost(cost: np.ndarray, start, goal) -> float:
-    """The same metric as astar(): entering a cell costs cost x step length, no corner cutting."""
+def scipy_graph(cost: np.ndarray, factors: np.ndarray | None = None) -> csr_matrix:
+    """The metric of grid_search, built independently: entering a cell by step k costs cost x step length
+    (x factors[k] of that cell), no corner cutting."""
     rows, cols = cost.shape
     src, dst, w = [], [], []
     for r in range(rows):
         for c in range(cols):
             if not np.isfinite(cost[r, c]):
                 continue
-            for dr in (-1, 0, 1):
-                for dc in (-1, 0, 1):
-                    nr, nc = r + dr, c + dc
-                    if (dr or dc) and 0 <= nr < rows and 0 <= nc < cols and np.isfinite(cost[nr, nc]):
-                        if dr and dc and not (np.isfinite(cost[r, nc]) and np.isfinite(cost[nr, c])):
-                            continue
-                        src.append(r * cols + c)
-                        dst.append(nr * cols + nc)
-                        w.append((math.sqrt(2) if dr and dc else 1.0) * cost[nr, nc])
-    g = csr_matrix((w, (src, dst)), shape=(rows * cols, rows * cols))
-    return float(dijkstra(g, indices=start[0] * cols + start[1])[goal[0] * cols + goal[1]])
+            for k, (dr, dc) in enumerate(STEPS):
+                nr, nc = r + dr, c + dc
+                if 0 <= nr < rows and 0 <= nc < cols and np.isfinite(cost[nr, nc]):
+                    if dr and dc and not (np.isfinite(cost[r, nc]) and np.isfinite(cost[nr, c])):
+                        continue
+                    src.append(r * cols + c)
+                    dst.append(nr * cols + nc)
+                    f = 1.0 if factors is None else factors[k, nr, nc]
+                    w.append((math.sqrt(2) if dr and dc else 1.0) * cost[nr, nc] * f)
+    return csr_matrix((w, (src, dst)), shape=(rows * cols, rows * cols))
+
+
+def dijkstra_cost(cost: np.ndarray, start, goal) -> float:
+    cols = cost.shape[1]
+    return float(dijkstra(scipy_graph(cost), indices=start[0] * cols + start[1])[goal[0] * cols + goal[1]])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_one_search_matches_scipy_dijkstra_forward_and_reverse_with_direction_factors(seed):
+    """grid_search.search (behind the geodesics, A*, the oracle and the experts) against scipy's Dijkstra on
+    the same graph: costs from a source, costs to a target over direction-dependent steps, and links that
+    walk a path of exactly that cost."""
+    rng = np.random.default_rng(seed)
+    cost = rng.choice([1.0, 1.0, 1.0, 2.5, np.inf], size=(25, 30))
+    factors = rng.uniform(1.0, 3.0, size=(8, *cost.shape))
+    free = np.argwhere(np.isfinite(cost))
+    src = tuple(free[rng.integers(len(free))])
+    flat = src[0] * cost.shape[1] + src[1]
+    for f in (None, factors):
+        graph = scipy_graph(cost, f)
+        fwd, pred = search(cost, src, factors=f)
+        np.testing.assert_allclose(fwd.ravel(), dijkstra(graph, indices=flat), rtol=1e-12)
+        back, nxt = search(cost, src, factors=f, reverse=True)
+        np.testing.assert_allclose(back.ravel(), dijkstra(graph.T.tocsr(), indices=flat), rtol=1e-12)
+        far = tuple(np.unravel_index(np.nanargmax(np.where(np.isfinite(back), back, np.nan)), cost.shape))
+        walk = follow(nxt, cost.shape, far)
+        assert walk[0] == far and walk[-1] == src
+        flat_walk = [r * cost.shape[1] + c for r, c in walk]
+        steps = sum(graph[a, b] for a, b in zip(flat_walk, flat_walk[1:], strict=False))
+        assert steps == pytest.approx(back[far], rel=1e-12)
+        path = follow(pred, cost.shape, far)[::-1]
+        assert path[0] == src and path[-1] == far
 
 
 @pytest.mark.parametrize("seed", range(6))

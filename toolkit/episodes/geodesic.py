@@ -9,61 +9,41 @@ path tight with line-of-sight shortcuts on the navigable cells; its length is wh
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
-_NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+from toolkit.episodes.grid_search import follow, search
 
 
 @dataclass
 class GridGraph:
-    """The navigable cells of a boolean mask as a sparse 8-connected graph (edge weights in cells)."""
+    """The navigable cells of a boolean mask as an 8-connected graph (step lengths in cells), searched by
+    :func:`toolkit.episodes.grid_search.search`; ``factors`` (8, rows, cols), when given, multiplies the
+    length of each step ``grid_search.STEPS[k]`` into a cell (a direction-dependent cost)."""
 
     mask: np.ndarray
-    graph: csr_matrix
+    factors: np.ndarray | None = None
 
     @classmethod
-    def from_mask(
-        cls, mask: np.ndarray, edge_factor: Callable[[int, int, np.ndarray], np.ndarray] | None = None
-    ) -> GridGraph:
-        """The graph of ``mask``; ``edge_factor(dr, dc, dst)``, when given, multiplies the length of each edge
-        that steps by (dr, dc) into the flat cell indices ``dst`` (a direction-dependent cost: a directed graph)."""
-        rows, cols = mask.shape
-        idx = np.arange(rows * cols).reshape(rows, cols)
-        src, dst, w = [], [], []
-        for dr, dc in _NEIGHBOURS:
-            a = mask[max(0, -dr) : rows - max(0, dr), max(0, -dc) : cols - max(0, dc)]
-            b = mask[max(0, dr) : rows - max(0, -dr) or None, max(0, dc) : cols - max(0, -dc) or None]
-            ok = a & b
-            if dr and dc:  # no corner cutting past an obstacle
-                ok &= mask[max(0, -dr) : rows - max(0, dr), max(0, dc) : cols - max(0, -dc) or None]
-                ok &= mask[max(0, dr) : rows - max(0, -dr) or None, max(0, -dc) : cols - max(0, dc)]
-            ia = idx[max(0, -dr) : rows - max(0, dr), max(0, -dc) : cols - max(0, dc)][ok]
-            ib = ia + dr * cols + dc
-            src.append(ia)
-            dst.append(ib)
-            length = np.full(ia.shape, math.sqrt(2.0) if dr and dc else 1.0)
-            w.append(length if edge_factor is None else length * edge_factor(dr, dc, ib))
-        n = rows * cols
-        graph = csr_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(n, n))
-        return cls(mask, graph)
+    def from_mask(cls, mask: np.ndarray, factors: np.ndarray | None = None) -> GridGraph:
+        """The graph of ``mask`` (True = navigable), with optional per-direction step factors."""
+        mask = np.asarray(mask, bool)
+        return cls(mask, None if factors is None else np.asarray(factors, np.float64))
+
+    @property
+    def cost(self) -> np.ndarray:
+        return np.where(self.mask, 1.0, np.inf)
 
     def distances_from(self, cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """Octile distance (cells) from ``cell`` to every cell (inf where unreachable), and predecessors."""
-        rows, cols = self.mask.shape
-        dist, pred = dijkstra(self.graph, indices=cell[0] * cols + cell[1], return_predecessors=True)
-        return dist.reshape(rows, cols), pred
+        """Octile distance (cells) from ``cell`` to every cell (inf where unreachable), and predecessors
+        (flat indices, -1 for none)."""
+        return search(self.cost, cell, factors=self.factors)
 
     def costs_to(self, cell: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-        """Cost (cells) from every cell to ``cell`` over the directed edges, and each cell's next hop
-        towards it (flat index; -9999 where unreachable)."""
-        rows, cols = self.mask.shape
-        dist, nxt = dijkstra(self.graph.T.tocsr(), indices=cell[0] * cols + cell[1], return_predecessors=True)
-        return dist.reshape(rows, cols), nxt
+        """Cost (cells) from every cell to ``cell``, and each cell's next hop towards it (flat index; -1
+        where none)."""
+        return search(self.cost, cell, factors=self.factors, reverse=True)
 
 
 def line_of_sight(mask: np.ndarray, a: tuple[float, float], b: tuple[float, float]) -> bool:
@@ -76,14 +56,8 @@ def line_of_sight(mask: np.ndarray, a: tuple[float, float], b: tuple[float, floa
 
 
 def extract_cells(pred: np.ndarray, shape: tuple[int, int], goal: tuple[int, int]) -> list[tuple[int, int]]:
-    """Cells from the Dijkstra source to ``goal`` (inclusive) following predecessors."""
-    cols = shape[1]
-    node = goal[0] * cols + goal[1]
-    cells = []
-    while node >= 0:
-        cells.append((node // cols, node % cols))
-        node = pred[node]
-    return cells[::-1]
+    """Cells from the search's source to ``goal`` (inclusive) following predecessors."""
+    return follow(pred, shape, goal)[::-1]
 
 
 def string_pull(mask: np.ndarray, cells: list[tuple[int, int]]) -> list[tuple[int, int]]:

@@ -15,6 +15,7 @@ from pydantic import Field
 
 from toolkit.config import StrictModel
 from toolkit.episodes.geodesic import GridGraph
+from toolkit.episodes.grid_search import STEPS
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.trackability import TrackabilityMap
 
@@ -54,19 +55,15 @@ class CostField:
             mask = grid.navigable(radius + m)
             if grid.in_bounds(*cell):
                 mask[cell] = True
-            factor = None
+            factors = None
             if tmap is not None and cfg.weight > 0:
-                risks = {}
-                for dr in (-1, 0, 1):
-                    for dc in (-1, 0, 1):
-                        if dr or dc:
-                            theta = math.atan2(dr, dc)  # rows = +y, cols = +x
-                            risks[(dr, dc)] = 1.0 + cfg.weight * view_risk(tmap.at(xs, ys, theta), cfg).ravel()
-
-                def factor(dr: int, dc: int, dst: np.ndarray, risks=risks) -> np.ndarray:
-                    return risks[(dr, dc)][dst]
-
-            graph = GridGraph.from_mask(mask, factor)
+                factors = np.stack(
+                    [
+                        1.0 + cfg.weight * view_risk(tmap.at(xs, ys, math.atan2(dr, dc)), cfg)  # rows +y, cols +x
+                        for dr, dc in STEPS
+                    ]
+                )
+            graph = GridGraph.from_mask(mask, factors)
             cost, nxt = graph.costs_to(cell) if grid.in_bounds(*cell) else (np.full(mask.shape, np.inf), None)
             self.layers.append((mask, cost * grid.resolution, nxt))
 

@@ -2,59 +2,24 @@
 
 ``astar(cost, start, goal)`` finds the cheapest 8-connected path where entering a cell costs its
 ``cost`` (>= 1; ``inf`` = blocked) times the step length (1 or sqrt 2), with no corner cutting past a
-blocked cell. The octile distance is admissible for that metric, so the path is optimal.
+blocked cell. The octile distance is admissible for that metric, so the path is optimal. The search is
+the toolkit's one shortest-path search (:mod:`toolkit.episodes.grid_search`), shared with the geodesic
+distances, the oracle and the experts.
 ``plan_on_map`` builds the costs from a navigation map: occupied cells inflated by the robot radius
 plus a margin are blocked; unknown cells cost ``unknown_cost`` (optimistic: the space is unexplored).
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 from scipy import ndimage
 
-SQRT2 = math.sqrt(2.0)
+from toolkit.episodes.grid_search import follow, search
+
 UNKNOWN, FREE, OCCUPIED = -1, 0, 100
-
-
-@numba.njit(cache=True)
-def _astar(cost: np.ndarray, sr: int, sc: int, gr: int, gc: int):
-    rows, cols = cost.shape
-    g = np.full((rows, cols), np.inf)
-    parent = np.full((rows, cols), -1, np.int64)
-    closed = np.zeros((rows, cols), np.bool_)
-    g[sr, sc] = 0.0
-    heap = [(0.0, 0.0, sr * cols + sc)]  # (f, -g, node): among equal f, expand the deepest first
-    drs = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
-    dcs = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
-    while heap:
-        _, _, node = heapq.heappop(heap)
-        r, c = node // cols, node % cols
-        if closed[r, c]:
-            continue
-        closed[r, c] = True
-        if r == gr and c == gc:
-            break
-        for k in range(8):
-            nr, nc = r + drs[k], c + dcs[k]
-            if nr < 0 or nr >= rows or nc < 0 or nc >= cols or closed[nr, nc] or not np.isfinite(cost[nr, nc]):
-                continue
-            diagonal = drs[k] != 0 and dcs[k] != 0
-            if diagonal and (not np.isfinite(cost[r, nc]) or not np.isfinite(cost[nr, c])):
-                continue  # no corner cutting
-            step = SQRT2 if diagonal else 1.0
-            ng = g[r, c] + step * cost[nr, nc]
-            if ng < g[nr, nc]:
-                g[nr, nc] = ng
-                parent[nr, nc] = node
-                dr, dc = abs(nr - gr), abs(nc - gc)
-                h = (dr + dc) + (SQRT2 - 2.0) * min(dr, dc)  # octile distance
-                heapq.heappush(heap, (ng + h, -ng, nr * cols + nc))
-    return g[gr, gc], parent
 
 
 def astar(
@@ -64,15 +29,10 @@ def astar(
     cost = np.ascontiguousarray(cost, np.float64)
     if not (np.isfinite(cost[start]) and np.isfinite(cost[goal])):
         return math.inf, None
-    total, parent = _astar(cost, int(start[0]), int(start[1]), int(goal[0]), int(goal[1]))
-    if not np.isfinite(total):
+    dist, parent = search(cost, start, goal)
+    if not np.isfinite(dist[goal]):
         return math.inf, None
-    cols = cost.shape[1]
-    path, node = [], goal[0] * cols + goal[1]
-    while node >= 0:
-        path.append((node // cols, node % cols))
-        node = parent[node // cols, node % cols]
-    return float(total), path[::-1]
+    return float(dist[goal]), follow(parent, cost.shape, goal)[::-1]
 
 
 @dataclass
