@@ -355,3 +355,55 @@ def test_a_ray_cluster_on_loopback_that_loses_a_worker_gives_the_local_results(d
     result["config"].pop("results_dir")
     result["config"].pop("ray_address")
     assert result == {**reference, "config": {k: v for k, v in reference["config"].items() if k != "ray_address"}}
+
+
+@pytest.mark.slow
+def test_a_replay_renders_the_evaluated_runs_again_from_their_actions_or_their_positions(dataset, tmp_path):
+    """Nav-SLAM in the loop: each replayed run ends as its row did, the recorded base positions are the row's
+    trajectory, and rows without actions (before 2026-12-18) are replayed from their positions alone."""
+    from toolkit.evaluation.replay import replay
+    from toolkit.record.frames import read_frames_table
+
+    cfg = _cfg(dataset, tmp_path, trials=1, stack={"pose": "slam"}, compare=[])
+    evaluate(cfg)
+    parts = tmp_path / "tiny" / "parts"
+    rows = {p.parent.name: json.loads(p.read_text())["rows"] for p in parts.glob("*/*_t0.json")}
+    for method in ("DWA", "Oracle"):
+        ids = [r["episode_id"] for r in rows[method]]
+        s = replay(cfg, method, tmp_path / f"replay-{method}", episode_ids=ids)
+        assert all(r["reproduced"] for r in s["episodes"].values()), s["episodes"]
+        for r in rows[method]:
+            t = read_frames_table(tmp_path / f"replay-{method}" / "episodes" / r["episode_id"]).to_pandas()
+            xy = np.c_[t["gt_base_x"], t["gt_base_y"]]
+            assert np.allclose(xy, r["trajectory"], atol=6e-4) and len(t) == r["steps"] + 1
+    oracle = next(parts.glob("Oracle/*_t0.json"))
+    part = json.loads(oracle.read_text())
+    for r in part["rows"]:
+        r.pop("actions")
+    oracle.write_text(json.dumps(part))
+    s = replay(cfg, "Oracle", tmp_path / "replay-positions")
+    assert s["episodes"] == {} or all(r["reproduced"] for r in s["episodes"].values())
+    s = replay(cfg, "Oracle", tmp_path / "replay-positions", episode_ids=[r["episode_id"] for r in part["rows"]])
+    assert all(r["reproduced"] for r in s["episodes"].values()), s["episodes"]
+
+
+def test_replaying_a_trajectory_no_action_reaches_names_the_mismatch(dataset, tmp_path):
+    from toolkit.episodes.dataset import load_split
+    from toolkit.planning.replay import ReplayPlanner
+    from toolkit.scenes.spec import SceneSpec
+    from toolkit.sim.env import make_env
+
+    episodes, scenes = load_split(dataset, "test")
+    ep = episodes[0]
+    env = make_env(SceneSpec.load(scenes[ep.scene_id]), [ep])
+    try:
+        env.reset(options={"episode_index": 0})
+        x, y = ep.start_position[:2]
+        planner = ReplayPlanner(env, {ep.episode_id: {"episode_id": ep.episode_id, "trajectory": [[x, y], [x + 1, y]]}})
+        planner.reset()
+        with pytest.raises(DataError, match="no action reaches the recorded position"):
+            planner.act(None)
+        with pytest.raises(DataError, match="no recorded run of episode"):
+            ReplayPlanner(env, {}).reset()
+    finally:
+        env.close()

@@ -175,3 +175,34 @@ def test_late_initialisation_anchors_the_map_at_the_frame_that_initialises(seque
     late = m["states"]["NOT_INITIALIZED"]
     assert late >= 2 and m["ate_frames"] == m["frames"] - late
     assert m["ate_origin_rmse_m"] < 0.02 and m["ate_ok_frames"] >= m["frames"] - late - 1
+
+
+def _track_with_odometry(seq, indices: list[int], cfg: SlamConfig) -> list[str]:
+    """Nav-SLAM over the frames ``indices`` of a sequence with the ground-truth motion between them as the
+    motion prior (what the navigation loop gives it from the commanded actions); the tracking states."""
+    from toolkit.se3 import inv
+    from toolkit.slam.system import NavSLAM
+
+    frames, (_, T) = read_sequence(seq), read_trajectory(seq / "groundtruth.txt")
+    slam = NavSLAM(PinholeCamera.from_yaml(seq / "camera.yaml"), cfg, T_world_camera0=T[indices[0]])
+    states, prev = [], None
+    for k in indices:
+        rgb, depth = frames[k].load()
+        prior = None if prev is None else inv(T[prev]) @ T[k]
+        states.append(slam.track(rgb, depth, 0.5 * len(states), prior).state.value)
+        prev = k
+    return states
+
+
+def test_a_view_that_swaps_to_unmapped_surfaces_is_bridged_by_odometry(sequences):
+    """The rotation's frames 0-5, then a 60 deg jump to frame 10 (the 57 deg view shares nothing with frame
+    5's), then frames 11-14 (12 deg steps, nothing the map saw). With the motion prior, frame 10's keypoints
+    become VO points at its predicted pose and frame 11 tracks on them; without bridging (ORB-SLAM2) frames
+    11 and 12 find no mapped point and the track is LOST."""
+    indices = [0, 1, 2, 3, 4, 5, 10, 11, 12, 13, 14]
+    bridged = _track_with_odometry(sequences["rotation"], indices, SlamConfig())
+    plain = SlamConfig()
+    plain.tracking.bridge_with_prior = False
+    unbridged = _track_with_odometry(sequences["rotation"], indices, plain)
+    assert bridged[6] == "RECENTLY_LOST" and bridged[7:] == ["OK"] * 4, bridged
+    assert "LOST" in unbridged[6:], unbridged

@@ -125,6 +125,21 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     from toolkit.evaluation.run import evaluate
 
     cfg = load_yaml_model(args.config, EvalConfig, dict(parse_override(o) for o in args.set))
+    if args.replay is not None:
+        from toolkit.evaluation.replay import replay
+
+        out = Path(args.out or Path(cfg.results_dir) / cfg.name / "replays" / args.replay.replace(" ", "_"))
+        ids = [e for e in args.episodes.split(",") if e] if args.episodes else None
+        summary = replay(cfg, args.replay, out, ids, args.trial)
+        for episode_id, r in summary["episodes"].items():
+            ev, rp = r["evaluated"], r["replayed"]
+            same = "reproduced" if r["reproduced"] else "DIFFERS"
+            print(
+                f"{episode_id}: evaluated {ev['outcome']} at step {ev['steps']}, "
+                f"replayed {rp['outcome']} at step {rp['steps']} ({same})"
+            )
+        print(f"recorded dataset: {out} (replay.json, episodes/<id>/ in TUM layout)")
+        return
     evaluate(cfg)
     out = Path(cfg.results_dir) / cfg.name
     print((out / "results.md").read_text())
@@ -223,6 +238,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate methods against ground truth: SR, SPL, CR, TFR tables and figures")
     p.add_argument("config", help="evaluation YAML, e.g. evaluation/demo.yaml; a restarted run resumes")
     _add_set(p, "trials=1")
+    p.add_argument(
+        "--replay",
+        metavar="METHOD",
+        help="instead of evaluating, drive METHOD's evaluated runs again and record their frames (a dataset)",
+    )
+    p.add_argument("--episodes", help="with --replay: comma-separated episode ids (default: every failed run)")
+    p.add_argument("--trial", type=int, default=0, help="with --replay: which trial's runs (default 0)")
+    p.add_argument("--out", help="with --replay: the dataset folder (default <results>/<name>/replays/<METHOD>)")
     p.set_defaults(func=_cmd_eval)
 
     from toolkit.slam_cli import add_parser as add_slam_parser

@@ -125,7 +125,7 @@ def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def _part_path(out: Path, method: str, scene: str, trial: int) -> Path:
+def part_path(out: Path, method: str, scene: str, trial: int) -> Path:
     return confined(Path(out) / "parts", method, f"{scene}_t{trial}.json")
 
 
@@ -163,9 +163,13 @@ def eval_job(
     for i, (ep, seed) in enumerate(zip(episodes, seeds, strict=True)):
         spec = SimpleNamespace(**dict(method), env=env_cfg, seed=seed, dataset=cfg.dataset)  # what make_planner reads
         planner = make_planner(spec, env)
-        est, gt, xy, modes, features = [], [], [], [], []
+        est, gt, xy, modes, features, actions = [], [], [], [], [], []
 
-        def observe(rec, est=est, gt=gt, xy=xy, modes=modes, features=features):
+        def observe(rec, est=est, gt=gt, xy=xy, modes=modes, features=features, actions=actions):
+            if rec.action is not None:  # what `safenav eval --replay` drives again
+                a = rec.action
+                # velocities as the shortest text that gives back the same float32 (what the env was sent)
+                actions.append([float(str(np.float32(v))) for v in a] if np.ndim(a) else int(a))
             est.append(rec.stack.T_map_camera(rec.perception))
             gt.append(np.asarray(rec.info["T_world_camera"], float).reshape(4, 4))
             T = np.asarray(rec.info["T_world_base"], float).reshape(4, 4)
@@ -199,11 +203,12 @@ def eval_job(
                 "trajectory": xy,
                 "modes": modes,
                 "features": features,
+                "actions": actions,
                 "seconds": round(time.perf_counter() - t0, 2),
             }
         )
     env.close()
-    path = _part_path(Path(out), method.name, Path(scene_path).parent.name, trial)
+    path = part_path(Path(out), method.name, Path(scene_path).parent.name, trial)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, json_text({"key": key, "rows": rows}, sort_keys=True) + "\n")
     return rows
@@ -228,7 +233,7 @@ def _evaluate(cfg: EvalConfig, digests: dict, out: Path, workers_lock: Path) -> 
         for scene, eps in by_scene.items():
             for trial in range(cfg.trials):
                 total += len(eps)
-                if _read_part(_part_path(out, m.name, scene, trial), keys[m.name]) is not None:
+                if _read_part(part_path(out, m.name, scene, trial), keys[m.name]) is not None:
                     continue
                 ep_json = [e.model_dump(mode="json") for e in eps]
                 jobs.append(
@@ -249,7 +254,7 @@ def _evaluate(cfg: EvalConfig, digests: dict, out: Path, workers_lock: Path) -> 
     for m in cfg.methods:
         for scene in by_scene:
             for trial in range(cfg.trials):
-                path = _part_path(out, m.name, scene, trial)
+                path = part_path(out, m.name, scene, trial)
                 part = _read_part(path, keys[m.name])
                 if part is None:
                     raise DataError(f"{path} was not written; rerun the evaluation")

@@ -55,6 +55,12 @@ class TrackingConfig(StrictModel):
         description="also match the last frame's unmapped keypoints with depth (ORB-SLAM2's RGB-D 'visual "
         "odometry' points): tracking survives a turn into a part of the room no keyframe has mapped yet",
     )
+    bridge_with_prior: bool = Field(
+        True,
+        description="with a motion prior (odometry), a RECENTLY_LOST frame's keypoints become VO points at its "
+        "predicted pose, so a view that turns onto unmapped surfaces within one step is tracked from the next "
+        "frame on; false: only tracked frames give VO points (ORB-SLAM2)",
+    )
     max_jump_m: float = Field(0.15, gt=0, description="largest accepted deviation from the motion model, m")
     max_jump_deg: float = Field(20.0, gt=0, description="largest accepted deviation from the motion model, deg")
     pnp: str = Field(

@@ -199,6 +199,11 @@ class NavSLAM:
                     self._T_last = self.map.keyframes[kf.id].T_wc.copy()
             else:
                 T_wc = self._prediction()  # _odom keeps the motion since the last tracked pose
+                tc = self.cfg.tracking
+                if tc.bridge_with_prior and self._odom is not None and self.state == TrackingState.RECENTLY_LOST:
+                    # at 2 Hz a 12 deg turn can swap the view for surfaces no keyframe has mapped; with odometry
+                    # the prediction is good for a step or two, so the next frame can track on this one's points
+                    self._last_frame = (feats, T_wc.copy())
         ref = self._ref_kf if self._ref_kf is not None else -1
         T_ref_c = inv(self.map.keyframes[ref].T_wc) @ T_wc if ref >= 0 else np.eye(4)
         self.frames.append(FrameRecord(t, self.state, T_wc.copy(), len(feats), inliers, ref, T_ref_c))
