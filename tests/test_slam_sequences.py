@@ -177,9 +177,10 @@ def test_late_initialisation_anchors_the_map_at_the_frame_that_initialises(seque
     assert m["ate_origin_rmse_m"] < 0.02 and m["ate_ok_frames"] >= m["frames"] - late - 1
 
 
-def _track_with_odometry(seq, indices: list[int], cfg: SlamConfig) -> list[str]:
+def _track_with_odometry(seq, indices: list[int], cfg: SlamConfig, slam_out: list | None = None) -> list[str]:
     """Nav-SLAM over the frames ``indices`` of a sequence with the ground-truth motion between them as the
-    motion prior (what the navigation loop gives it from the commanded actions); the tracking states."""
+    motion prior (what the navigation loop gives it from the commanded actions); the tracking states (and the
+    NavSLAM appended to ``slam_out``)."""
     from toolkit.se3 import inv
     from toolkit.slam.system import NavSLAM
 
@@ -191,6 +192,8 @@ def _track_with_odometry(seq, indices: list[int], cfg: SlamConfig) -> list[str]:
         prior = None if prev is None else inv(T[prev]) @ T[k]
         states.append(slam.track(rgb, depth, 0.5 * len(states), prior).state.value)
         prev = k
+    if slam_out is not None:
+        slam_out.append(slam)
     return states
 
 
@@ -206,3 +209,28 @@ def test_a_view_that_swaps_to_unmapped_surfaces_is_bridged_by_odometry(sequences
     unbridged = _track_with_odometry(sequences["rotation"], indices, plain)
     assert bridged[6] == "RECENTLY_LOST" and bridged[7:] == ["OK"] * 4, bridged
     assert "LOST" in unbridged[6:], unbridged
+
+
+def test_keyframe_culling_keeps_the_map_of_a_room_revisited_the_size_of_one_visit(sequences):
+    """Four turns on the spot (the rotation's frames, four times): every view of the second to fourth
+    turns is one the map already has. With culling, keyframes whose points other keyframes all see are
+    removed and the map stops growing (37 keyframes after three turns and after four, 28 culled); without,
+    it keeps growing (49, then 65), and local BA and loop closing with it. The track is the same."""
+    from toolkit.metrics.trajectory import ate
+
+    seq = sequences["rotation"]
+    n = len(read_sequence(seq))
+    laps = list(range(n)) * 4
+    _, T = read_trajectory(seq / "groundtruth.txt")
+    runs = {}
+    for culling in (True, False):
+        cfg, got = SlamConfig(), []
+        cfg.keyframes.culling = culling
+        states = _track_with_odometry(seq, laps, cfg, got)
+        slam = got[0]
+        _, est, _ = slam.trajectory()
+        runs[culling] = (states, len(slam.map.keyframes), slam.culled_keyframes, ate(est, T[laps], "se3")["rmse"])
+    (states, kfs, culled, err), (states_off, kfs_off, _, err_off) = runs[True], runs[False]
+    assert states.count("OK") == states_off.count("OK") >= len(laps) - 3
+    assert culled > 0 and kfs < 0.7 * kfs_off, (kfs, culled, kfs_off)
+    assert err < 0.02 and err_off < 0.02

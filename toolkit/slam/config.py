@@ -95,6 +95,14 @@ class KeyframeConfig(StrictModel):
     )
     max_point_depth: float = Field(10.0, gt=0, description="m; farther keypoints create no map point")
     close_depth: float = Field(3.2, gt=0, description="m; ORB-SLAM's 'close' points (40 x the 0.08 m baseline)")
+    culling: bool = Field(
+        True,
+        description="ORB-SLAM's keyframe culling: after local BA, a covisible keyframe whose map points are "
+        "nearly all seen by other keyframes is removed, so a robot that keeps revisiting a room keeps a map the "
+        "size of the room, not of its time there (local BA and loop closing stay bounded)",
+    )
+    culling_redundancy: float = Field(0.9, gt=0, le=1, description="share of its points that make a keyframe redundant")
+    culling_observers: int = Field(3, ge=1, le=20, description="other keyframes that make a point redundant")
 
 
 class BAConfig(StrictModel):

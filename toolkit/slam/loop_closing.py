@@ -51,6 +51,11 @@ class LoopCloser:
         cands = {k for w in bow for k in self.inverted.get(w, ())}
         return {k: Vocabulary.score(bow, kfs[k].bow) for k in cands if k in kfs}
 
+    def forget(self, kf: KeyFrame) -> None:
+        """Drop a culled keyframe from the inverted index."""
+        for w in kf.bow:
+            self.inverted[w].discard(kf.id)
+
     def candidates(self, descriptors: np.ndarray, exclude=(), top: int = 5) -> list[int]:
         """Keyframes most similar to a set of descriptors (relocalisation)."""
         scores = self._scores(self.voc.transform(descriptors))

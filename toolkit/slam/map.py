@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from toolkit.se3 import inv
 from toolkit.slam.features import Features
 from toolkit.slam.matching import hamming_matrix
 
@@ -44,6 +45,9 @@ class Map:
     def __init__(self):
         self.points: dict[int, MapPoint] = {}
         self.keyframes: dict[int, KeyFrame] = {}
+        # culled keyframe -> (anchor keyframe, pose relative to it, the keyframe): frames tracked against it and
+        # its depth cloud (the nav map) follow the anchor's corrections
+        self.culled: dict[int, tuple[int, np.ndarray, KeyFrame]] = {}
         self._next_point = 0
 
     def new_point(self, position: np.ndarray, descriptor: np.ndarray, kf: KeyFrame, kp: int) -> MapPoint:
@@ -79,6 +83,40 @@ class Map:
             kf = self.keyframes.get(k)
             if kf is not None and kf.point_ids[i] == point_id:
                 kf.point_ids[i] = -1
+
+    def cull_keyframe(self, kf_id: int, anchor_id: int) -> None:
+        """Remove a redundant keyframe; its observations leave its points (a point it created is handed to
+        another observer), and its pose stays known relative to ``anchor_id``."""
+        kf = self.keyframes.pop(kf_id)
+        self.culled[kf_id] = (anchor_id, inv(self.keyframes[anchor_id].T_wc) @ kf.T_wc, kf)
+        for pid in kf.point_ids:
+            p = self.points.get(int(pid)) if pid >= 0 else None
+            if p is None or p.observations.pop(kf_id, None) is None:
+                continue
+            if not p.observations:
+                self.points.pop(p.id)
+                continue
+            if p.ref_kf == kf_id:
+                p.ref_kf = anchor_id if anchor_id in p.observations else next(iter(p.observations))
+            self.update_descriptor(p)
+
+    def keyframe_pose(self, kf_id: int) -> np.ndarray | None:
+        """A keyframe's current pose, culled ones through their anchors; None for an unknown id."""
+        if kf_id in self.keyframes:
+            return self.keyframes[kf_id].T_wc
+        if kf_id not in self.culled:
+            return None
+        anchor, T_anchor_kf, _ = self.culled[kf_id]
+        T = self.keyframe_pose(anchor)
+        return None if T is None else T @ T_anchor_kf
+
+    def culled_keyframes(self) -> list[KeyFrame]:
+        """The culled keyframes at their current poses (for rebuilding the navigation map)."""
+        out = []
+        for kid, (_, _, kf) in self.culled.items():
+            kf.T_wc = self.keyframe_pose(kid)
+            out.append(kf)
+        return out
 
     def covisible(self, kf_id: int) -> Counter:
         """Other keyframes sharing map points with ``kf_id``, with the number shared."""

@@ -79,6 +79,7 @@ def run_slam(
         "frames": len(frames),
         "fps": round(len(frames) / max(elapsed, 1e-9), 2),
         "keyframes": len(slam.map.keyframes),
+        "culled_keyframes": slam.culled_keyframes,
         "map_points": len(slam.map.points),
         "loop_closures": slam.loop_closures,
         "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled},

@@ -96,6 +96,7 @@ class NavSLAM:
         self.frames: list[FrameRecord] = []
         self.timings: dict[str, float] = defaultdict(float)
         self.loop_closures = 0
+        self.culled_keyframes = 0
         self.ba_runs, self.ba_stalled = 0, 0  # local BAs, and those that left the window unchanged
         self._T_last = self.T0.copy()
         self._velocity: np.ndarray | None = None
@@ -457,6 +458,28 @@ class NavSLAM:
             if (p.n_visible > 4 and p.found_ratio < 0.25) or (age >= 3 and len(p.observations) < 2):
                 self.map.erase_point(pid)
 
+    def _cull_keyframes(self, kf: KeyFrame) -> None:
+        """ORB-SLAM's KeyFrameCulling: a keyframe covisible with the new one whose map points are nearly all
+        (``culling_redundancy``) seen by ``culling_observers`` other keyframes adds nothing the map needs.
+        The first keyframe (the map frame) and the new one stay."""
+        kc = self.cfg.keyframes
+        for c in [k for k, _ in self.map.covisible(kf.id).most_common()]:
+            if c == 0 or c == kf.id or c not in self.map.keyframes:
+                continue
+            pts = [self.map.points[int(p)] for p in self.map.keyframes[c].point_ids if p >= 0 and p in self.map.points]
+            if not pts:
+                continue
+            redundant = sum(len(p.observations) - 1 >= kc.culling_observers for p in pts)
+            if redundant < kc.culling_redundancy * len(pts):
+                continue
+            anchor = next((k for k, _ in self.map.covisible(c).most_common() if k in self.map.keyframes), None)
+            if anchor is None:
+                continue
+            self.map.cull_keyframe(c, anchor)
+            if self.loop_closer is not None:
+                self.loop_closer.forget(self.map.culled[c][2])
+            self.culled_keyframes += 1
+
     def _after_keyframe(self, kf: KeyFrame) -> bool:
         """Local mapping, loop closing and the navigation map, run when a keyframe is inserted."""
         t0 = time.perf_counter()
@@ -474,6 +497,8 @@ class NavSLAM:
             if stats["keyframes"] or stats.get("failed") or stats.get("rejected"):
                 self.ba_runs += 1
                 self.ba_stalled += int(stats.get("iterations", 0) == 0)
+        if self.cfg.keyframes.culling:
+            self._cull_keyframes(kf)
         self._tick("local_ba", t0)
         closed = False
         if self.loop_closer is not None:
@@ -482,7 +507,7 @@ class NavSLAM:
             self._tick("loop", t1)
         if self.navmap is not None:
             t2 = time.perf_counter()
-            if not (closed and self.navmap.rebuild(self.map.keyframes.values())):
+            if not (closed and self.navmap.rebuild([*self.map.keyframes.values(), *self.map.culled_keyframes()])):
                 self.navmap.insert(kf)
             self._tick("navmap", t2)
         return closed
@@ -492,6 +517,6 @@ class NavSLAM:
         """Timestamps, camera poses (n, 4, 4) of every frame (re-anchored to corrected keyframes), states."""
         T = []
         for f in self.frames:
-            kf = self.map.keyframes.get(f.keyframe)
-            T.append(kf.T_wc @ f.T_ref_c if kf is not None and f.state == TrackingState.OK else f.T_wc)
+            T_ref = self.map.keyframe_pose(f.keyframe)
+            T.append(T_ref @ f.T_ref_c if T_ref is not None and f.state == TrackingState.OK else f.T_wc)
         return np.array([f.timestamp for f in self.frames]), np.array(T), [f.state for f in self.frames]
