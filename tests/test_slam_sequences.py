@@ -19,7 +19,7 @@ def sequences(tmp_path_factory):
     root = tmp_path_factory.mktemp("seq")
     return {
         name: render_sequence(name, root / name)
-        for name in ("rotation", "featureless_turn", "zigzag", "loop", "far_wall")
+        for name in ("rotation", "featureless_turn", "zigzag", "loop", "far_wall", "featureless_return")
     }
 
 
@@ -234,3 +234,25 @@ def test_keyframe_culling_keeps_the_map_of_a_room_revisited_the_size_of_one_visi
     assert states.count("OK") == states_off.count("OK") >= len(laps) - 3
     assert culled > 0 and kfs < 0.7 * kfs_off, (kfs, culled, kfs_off)
     assert err < 0.02 and err_off < 0.02
+
+
+def test_after_a_loss_a_new_map_starts_on_a_view_never_seen_and_a_loop_merges_it(sequences, tmp_path):
+    """The featureless turn turned on past the white wall to a wall never seen, then back to the first one.
+    Relocalisation has nothing to find there: with ``new_map_after`` (ORB-SLAM3's Atlas) a new map starts
+    within 3 trackable frames, and when the view returns to the first wall a loop merges the two maps; each
+    map's frames are accurate on their own and together after the merge. With 0 (ORB-SLAM2) the track stays
+    LOST until the first wall comes back into view (relocalised)."""
+    seq = sequences["featureless_return"]
+    m = run_slam(seq, tmp_path / "atlas", SlamConfig())
+    states = [ln.split(",")[1] for ln in (tmp_path / "atlas" / "frames.csv").read_text().splitlines()[1:]]
+    first_lost = states.index("LOST")
+    assert "OK" in states[first_lost:] and m["maps"] == {"started": 2, "merged": 1}, (states, m["maps"])
+    per_map = m["ate_ok_per_map"]
+    assert set(per_map) == {"0", "1"} and all(v["rmse_m"] < 0.03 and v["frames"] >= 5 for v in per_map.values())
+    assert m["ate_ok_frames_rmse_m"] < 0.05
+    cfg = SlamConfig()
+    cfg.tracking.new_map_after = 0
+    m0 = run_slam(seq, tmp_path / "no-atlas", cfg)
+    states0 = [ln.split(",")[1] for ln in (tmp_path / "no-atlas" / "frames.csv").read_text().splitlines()[1:]]
+    # without it the whole unseen wall is LOST; only the first wall's return relocalises
+    assert m0["maps"] == {"started": 1, "merged": 0} and states0.count("LOST") >= 10 > states.count("LOST")

@@ -42,6 +42,18 @@ def _lost_latency(out: Path) -> int | None:
     return lost[0] - featureless[0] if lost else None
 
 
+def _recovery_latency(out: Path) -> int | None:
+    """Frames from the first trackable view after a loss (>= FEATURELESS_KEYPOINTS ORB features) to the first
+    OK frame after it (relocalised or a new map); None if it never came back."""
+    rows = [ln.split(",") for ln in (out / "frames.csv").read_text().splitlines()[1:]]
+    lost = next((i for i, r in enumerate(rows) if r[1] == "LOST"), None)
+    if lost is None:
+        return None
+    view = next((i for i in range(lost, len(rows)) if int(rows[i][2]) >= FEATURELESS_KEYPOINTS), None)
+    ok = next((i for i in range(lost, len(rows)) if rows[i][1] == "OK"), None)
+    return None if view is None or ok is None else ok - view
+
+
 def run(args: argparse.Namespace) -> dict:
     root = Path(args.sequences) if args.sequences else Path(tempfile.mkdtemp(prefix="safenav-slam-"))
     result: dict = {"benchmark": "slam", "sequences": {}}
@@ -60,7 +72,11 @@ def run(args: argparse.Namespace) -> dict:
                 "ate_origin_rmse_m",
                 "max_error_while_ok_m",
                 "keyframes",
+                "culled_keyframes",
                 "loop_closures",
+                "maps",
+                "ate_ok_frames_rmse_m",
+                "ate_ok_per_map",
                 "local_ba",
                 "states",
                 "fps",
@@ -72,8 +88,10 @@ def run(args: argparse.Namespace) -> dict:
             cfg = SlamConfig()
             cfg.loop.enabled = False
             entry["ate_rmse_m_without_loop_closing"] = run_slam(seq, root / "loop-noclose.out", cfg)["ate_rmse_m"]
-        if name == "featureless_turn":
+        if name in ("featureless_turn", "featureless_return"):
             entry["lost_after_featureless_frames"] = _lost_latency(out)
+        if name == "featureless_return":
+            entry["ok_after_trackable_frames"] = _recovery_latency(out)
         result["sequences"][name] = entry
     fps = [e["tracking_fps"] for e in result["sequences"].values()]
     result["tracking_fps_median"] = float(np.median(fps)) if fps else None

@@ -34,7 +34,7 @@ from toolkit.sim.kinematics import CollisionWorld
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.tum import SequenceWriter
 
-SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag", "far_wall")
+SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag", "far_wall", "featureless_return")
 TOUR_LENGTH_M = 21.0  # issue #4: a textured tour of at least 20 m
 
 
@@ -156,19 +156,23 @@ def _loop(out: Path, cfg: EnvConfig) -> Path:
     return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=360)
 
 
-def _featureless_turn(out: Path, cfg: EnvConfig) -> Path:
+def _featureless_turn(out: Path, cfg: EnvConfig, turn: float = math.pi + 0.6) -> Path:
+    """Turning right on the spot from the north wall (brick) past the east wall (gravel) to the white south
+    wall: the track is lost. With ``turn`` beyond 2 pi (featureless_return) it goes on to the west wall
+    (terrazzo, never seen: relocalisation has nothing to find, a new map starts) and north again (the first
+    map's wall: a loop merges the maps)."""
     spec = box_room(
         4.0, 4.0, walls=("white", "brick", "terrazzo", "gravel"), floor="plain_floor", scene_id="white_wall_room"
     )
-    # start at (2, 1.5) looking north at the textured wall, turn right on the spot towards the white south wall
     r = cfg.robot
     state = {"turned": 0.0}
 
     def controller(x, y, yaw):
         state["turned"] += r.omega * r.action_duration
-        return None if state["turned"] > math.pi + 0.6 else (0.0, -r.omega)
+        return None if state["turned"] > turn else (0.0, -r.omega)
 
-    return _drive(spec, (2.0, 1.5, math.pi / 2), controller, out, cfg, max_steps=40)
+    steps = int(turn / (r.omega * r.action_duration)) + 3
+    return _drive(spec, (2.0, 1.5, math.pi / 2), controller, out, cfg, max_steps=steps)
 
 
 def _rotation(out: Path, cfg: EnvConfig) -> Path:
@@ -210,6 +214,7 @@ def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None,
         "tour": lambda: _tour(out, cfg, seed),
         "loop": lambda: _loop(out, cfg),
         "featureless_turn": lambda: _featureless_turn(out, cfg),
+        "featureless_return": lambda: _featureless_turn(out, cfg, 2 * math.pi + math.radians(60)),
         "rotation": lambda: _rotation(out, cfg),
         "zigzag": lambda: _zigzag(out, cfg),
         "far_wall": lambda: _far_wall(out, cfg),

@@ -55,6 +55,14 @@ class TrackingConfig(StrictModel):
         description="also match the last frame's unmapped keypoints with depth (ORB-SLAM2's RGB-D 'visual "
         "odometry' points): tracking survives a turn into a part of the room no keyframe has mapped yet",
     )
+    new_map_after: int = Field(
+        3,
+        ge=0,
+        le=1000,
+        description="LOST frames with a trackable view (>= init_min_features with depth) where relocalisation "
+        "failed before a new map starts there (ORB-SLAM3's Atlas; merged when a loop links it to the old one); "
+        "0: stay LOST until relocalised (ORB-SLAM2)",
+    )
     bridge_with_prior: bool = Field(
         True,
         description="with a motion prior (odometry), a RECENTLY_LOST frame's keypoints become VO points at its "

@@ -78,9 +78,18 @@ class LoopCloser:
         ]
         for cand in cands[:3]:
             verified = self._verify(kf, cand)
-            if verified is not None and self._plausible_correction(kf, cand, verified[0]):
+            if verified is None:
+                continue
+            merge = m.keyframes[cand].map_id != kf.map_id
+            # within a map the correction must look like drift; a map started after a loss sits wherever the
+            # prediction put it, so merging asks for twice the inliers instead
+            if (merge and verified[2] >= 2 * cfg.min_inliers) or (
+                not merge and self._plausible_correction(kf, cand, verified[0])
+            ):
                 T_wc_loop, fused, inliers = verified
                 self._correct(kf, cand, T_wc_loop)
+                if merge:
+                    self._merge(kf.map_id, m.keyframes[cand].map_id)
                 self._fuse(kf, fused)
                 self._global_bundle_adjustment()
                 self.loops.append((kf.id, cand, inliers))
@@ -141,7 +150,8 @@ class LoopCloser:
         graph.add(gtsam.PriorFactorPose3(X(ids[0]), gtsam.Pose3(old[ids[0]]), FIXED_POSE_NOISE))
         edges = set()
         for a, b in zip(ids[:-1], ids[1:], strict=True):
-            edges.add((a, b))
+            if m.keyframes[a].map_id == m.keyframes[b].map_id:  # a new map is not tied to the one it follows
+                edges.add((a, b))
         for k in ids:
             for other, n in m.covisible(k).items():
                 if n >= COVISIBILITY_EDGE_MIN and other in old and (min(k, other), max(k, other)) != (cand, kf.id):
@@ -158,6 +168,15 @@ class LoopCloser:
             ref = p.ref_kf if p.ref_kf in old else next(iter(p.observations))
             correction = m.keyframes[ref].T_wc @ inv(old[ref])
             p.position = transform(correction, p.position[None])[0]
+
+    def _merge(self, newer: int, older: int) -> None:
+        """After the loop's correction moved map ``newer`` onto ``older``: one map from now on."""
+        for kf in self.slam.map.keyframes.values():
+            if kf.map_id == newer:
+                kf.map_id = older
+        if self.slam.map_id == newer:
+            self.slam.map_id = older
+        self.slam.maps_merged += 1
 
     def _global_bundle_adjustment(self) -> None:
         """ORB-SLAM2's global BA after the pose graph: every keyframe and point, the first keyframe fixed

@@ -39,6 +39,7 @@ class KeyFrame:
     point_ids: np.ndarray  # (n,) map point per keypoint, -1 = none
     depth_cloud: np.ndarray  # (m, 3) camera-frame points for the navigation map
     bow: dict[int, float] = field(default_factory=dict)
+    map_id: int = 0  # the map (Atlas segment) it belongs to; maps merge when a loop links them
 
 
 class Map:

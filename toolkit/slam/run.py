@@ -82,6 +82,7 @@ def run_slam(
         "culled_keyframes": slam.culled_keyframes,
         "map_points": len(slam.map.points),
         "loop_closures": slam.loop_closures,
+        "maps": {"started": slam.maps_started, "merged": slam.maps_merged},
         "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled},
         "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
         "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
@@ -94,6 +95,7 @@ def run_slam(
         i_est, i_gt = i_est[posed], i_gt[posed]
         ok = np.array([states[i] == TrackingState.OK for i in i_est], bool)
         est, gt = T[i_est], T_gt[i_gt]
+        maps = np.array([slam.frames[i].map_id for i in i_est], int)
 
         def _ate(mask: np.ndarray, mode: str) -> float | None:
             return round(ate(est[mask], gt[mask], mode)["rmse"], 4) if mask.sum() > 2 else None
@@ -107,6 +109,12 @@ def run_slam(
                 "ate_ok_frames_rmse_m": _ate(ok, "se3"),
                 "ate_ok_frames": int(ok.sum()),
                 **({f"rpe_{k}": round(v, 4) for k, v in rpe(est, gt).items() if k != "n"} if len(est) > 2 else {}),
+                # per map the frames were tracked in (a new map after a loss sits where the prediction put
+                # it until a loop merges it): each aligned on its own, with its frame count
+                "ate_ok_per_map": {
+                    str(mid): {"rmse_m": _ate(ok & (maps == mid), "se3"), "frames": int((ok & (maps == mid)).sum())}
+                    for mid in sorted(set(maps[ok].tolist()))
+                },
                 "max_error_while_ok_m": round(float(np.max(np.linalg.norm((est[ok] - gt[ok])[:, :3, 3], axis=1))), 4)
                 if ok.any()
                 else None,

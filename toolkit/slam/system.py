@@ -74,6 +74,7 @@ class FrameRecord:
     n_inliers: int
     keyframe: int  # reference keyframe id (pose is re-expressed relative to it after loop closure)
     T_ref_c: np.ndarray = field(default_factory=lambda: np.eye(4))
+    map_id: int = 0  # the map the frame was tracked in (a new one starts after a loss, see new_map_after)
 
 
 class NavSLAM:
@@ -97,6 +98,8 @@ class NavSLAM:
         self.timings: dict[str, float] = defaultdict(float)
         self.loop_closures = 0
         self.culled_keyframes = 0
+        self.map_id, self.maps_started, self.maps_merged = 0, 1, 0
+        self._lost_trackable = 0  # LOST frames in a row that had a view to start a new map on
         self.ba_runs, self.ba_stalled = 0, 0  # local BAs, and those that left the window unchanged
         self._T_last = self.T0.copy()
         self._velocity: np.ndarray | None = None
@@ -205,11 +208,38 @@ class NavSLAM:
                     # at 2 Hz a 12 deg turn can swap the view for surfaces no keyframe has mapped; with odometry
                     # the prediction is good for a step or two, so the next frame can track on this one's points
                     self._last_frame = (feats, T_wc.copy())
+                trackable = int((feats.depth > 0).sum()) >= tc.init_min_features
+                self._lost_trackable = self._lost_trackable + 1 if self.state == TrackingState.LOST and trackable else 0
+                if tc.new_map_after and self._lost_trackable >= tc.new_map_after:
+                    t1 = time.perf_counter()
+                    T_wc, inliers = self._start_new_map(feats, d, T_wc, t)
+                    is_kf = True
+                    self._tick("keyframe", t1)
         ref = self._ref_kf if self._ref_kf is not None else -1
         T_ref_c = inv(self.map.keyframes[ref].T_wc) @ T_wc if ref >= 0 else np.eye(4)
-        self.frames.append(FrameRecord(t, self.state, T_wc.copy(), len(feats), inliers, ref, T_ref_c))
+        self.frames.append(FrameRecord(t, self.state, T_wc.copy(), len(feats), inliers, ref, T_ref_c, self.map_id))
         self._tick("total", t0)
         return TrackResult(self.state, T_wc.copy(), len(feats), inliers, t, is_kf, loop, feats)
+
+    def _start_new_map(
+        self, feats: Features, depth: np.ndarray, T_here: np.ndarray, t: float
+    ) -> tuple[np.ndarray, int]:
+        """ORB-SLAM3's Atlas behaviour after a loss that relocalisation cannot end: a new map starts at this
+        frame, placed at the predicted pose (the last tracked pose moved by the motion prior, or by the
+        constant-velocity model without one), its first keyframe unconnected to the old map. Tracking goes
+        on in it; a loop closure that links it to an older map merges the two (:mod:`loop_closing`)."""
+        self.map_id = max(kf.map_id for kf in self.map.keyframes.values()) + 1 if self.map.keyframes else 0
+        self.maps_started += 1
+        kf = self._create_keyframe(feats, depth, T_here, {}, t)
+        kf.map_id = self.map_id
+        self.state, self._fails, self._lost_trackable = TrackingState.OK, 0, 0
+        self._T_last, self._odom, self._velocity, self._last_frame = T_here.copy(), None, None, None
+        loop = self._after_keyframe(kf)
+        self._map_epoch += 1
+        T_wc = self.map.keyframes[kf.id].T_wc.copy() if kf.id in self.map.keyframes else T_here
+        if loop:
+            self._T_last = T_wc.copy()
+        return T_wc, int((feats.depth > 0).sum())
 
     def _tick(self, key: str, t0: float) -> None:
         self.timings[key] += time.perf_counter() - t0
@@ -393,6 +423,7 @@ class NavSLAM:
             T_wc, inl = self._refine(inv(T_cw), m[mask][:, ::-1], P, feats)
             if len(inl) >= tc.relocalization_inliers:
                 self.state, self._fails, self._ref_kf, self._velocity = TrackingState.OK, 0, k, None
+                self.map_id = kf.map_id  # relocalised into that keyframe's map (an older one, after a new map)
                 self._T_last = T_wc
                 return T_wc, len(inl), {int(kp): int(ids[p]) for p, kp in inl}
         return None
@@ -434,7 +465,9 @@ class NavSLAM:
     ) -> KeyFrame:
         kid = len(self.map.keyframes) and max(self.map.keyframes) + 1
         cloud = self.camera.depth_cloud(depth, self.cfg.navmap.pixel_stride)
-        kf = KeyFrame(kid, len(self.frames), t, T_wc.copy(), feats, np.full(len(feats), -1, int), cloud)
+        kf = KeyFrame(
+            kid, len(self.frames), t, T_wc.copy(), feats, np.full(len(feats), -1, int), cloud, map_id=self.map_id
+        )
         self.map.keyframes[kid] = kf
         for kp, pid in matches.items():
             if pid in self.map.points:
