@@ -268,6 +268,8 @@ def test_degenerate_frames_never_give_nan_or_ok(frame):
         "white": np.full((480, 640, 3), 255, np.uint8),
         "noise": rng.integers(0, 256, (480, 640, 3), dtype=np.uint8),
     }[frame]
+    if frame == "noise":  # a view with 1000 features: a new map would start on it (the next test)
+        slam.cfg.tracking.new_map_after = 0
     rgb = cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB)
     slam.track(rgb, good_depth(), 0.0)  # initialise on a textured frame
     states = []
@@ -276,6 +278,25 @@ def test_degenerate_frames_never_give_nan_or_ok(frame):
         assert np.all(np.isfinite(r.T_world_camera))
         states.append(r.state)
     assert states[-1] == TrackingState.LOST and TrackingState.OK not in states[1:]
+
+
+def test_a_trackable_view_the_map_never_saw_starts_a_new_map_on_the_third_lost_frame():
+    """ORB-SLAM3's Atlas: relocalisation cannot place a view the map never saw (a noise texture here), so
+    after ``new_map_after`` (3) LOST frames with a trackable view a second map starts at the predicted pose
+    and tracks on; a blank view never starts one."""
+    slam = make_slam()
+    slam.track(cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB), good_depth(), 0.0)
+    T0 = slam.frames[0].T_wc
+    noise = np.random.default_rng(0).integers(0, 256, (480, 640, 3), dtype=np.uint8)
+    states = [slam.track(noise, good_depth(), 1.0 + i).state.value for i in range(7)]
+    assert states == ["RECENTLY_LOST", "RECENTLY_LOST", "LOST", "LOST", "OK", "OK", "OK"], states
+    assert slam.maps_started == 2 and slam.frames[-1].map_id == 1 and slam.frames[1].map_id == 0
+    assert np.allclose(slam.frames[-1].T_wc, T0, atol=1e-6)  # the camera never moved: the prediction is the start
+    blank = make_slam()
+    blank.track(cv2.cvtColor(textured_image(), cv2.COLOR_GRAY2RGB), good_depth(), 0.0)
+    white = np.full((480, 640, 3), 255, np.uint8)
+    assert [blank.track(white, good_depth(), 1.0 + i).state.value for i in range(7)][-1] == "LOST"
+    assert blank.maps_started == 1
 
 
 @pytest.mark.parametrize("depth", ["nan", "zero", "negative", "saturated"])
