@@ -230,8 +230,7 @@ class NavSLAM:
         on in it; a loop closure that links it to an older map merges the two (:mod:`loop_closing`)."""
         self.map_id = max(kf.map_id for kf in self.map.keyframes.values()) + 1 if self.map.keyframes else 0
         self.maps_started += 1
-        kf = self._create_keyframe(feats, depth, T_here, {}, t)
-        kf.map_id = self.map_id
+        kf = self._create_keyframe(feats, depth, T_here, {}, t)  # in the new map (self.map_id)
         self.state, self._fails, self._lost_trackable = TrackingState.OK, 0, 0
         self._T_last, self._odom, self._velocity, self._last_frame = T_here.copy(), None, None, None
         loop = self._after_keyframe(kf)
