@@ -10,6 +10,7 @@ row (outcome and step count): ``reproduced`` says whether the stack behaved as i
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -42,8 +43,6 @@ def evaluated_runs(cfg: EvalConfig, method: str, trial: int = 0) -> dict[str, di
     """The rows of ``method`` in trial ``trial`` of an evaluation's parts, by episode id."""
     if method not in {m.name for m in cfg.methods}:
         raise ConfigError(f"--replay {method!r}: not a method of {cfg.name} ({', '.join(m.name for m in cfg.methods)})")
-    import json
-
     out = confined(cfg.results_dir, cfg.name)
     by_scene, _ = split_scenes(cfg)
     runs: dict[str, dict] = {}
@@ -85,18 +84,15 @@ def replay(cfg: EvalConfig, method: str, out: str | Path, episode_ids: list[str]
     by_scene, scenes = split_scenes(cfg)
     out = Path(out)
     wanted, report, t0 = set(episode_ids), {}, time.perf_counter()
+    far = env_cfg.robot.camera.far
     for scene, eps in by_scene.items():
-        eps = [jittered(e, trial_seed(cfg.seed, e.episode_id, trial), cfg.start_yaw_jitter_deg) for e in eps]
-        eps = [e for e in eps if e.episode_id in wanted]
-        if not eps:
-            continue
-        for ep in eps:
+        for base_ep in (e for e in eps if e.episode_id in wanted):
+            ep = jittered(base_ep, trial_seed(cfg.seed, base_ep.episode_id, trial), cfg.start_yaw_jitter_deg)
             row = runs[ep.episode_id]
             # the run's own length: the replay ends where the evaluated run did, whatever the stack does now
             ep_env_cfg = env_cfg.model_copy(update={"max_episode_steps": max(int(row["steps"]), 1)})
             env = make_env(SceneSpec.load(scenes[scene]), [ep], config=ep_env_cfg)
             planner = ReplayPlanner(env, runs, action_mode_of(m))
-            far = env_cfg.robot.camera.far
             writer = EpisodeWriter(out / "episodes", ep, camera, far, cfg.stack.pose == "slam", False)
             last = {"tracking_failure": False}
 
