@@ -4,7 +4,9 @@ A frame is a training example of mode m when the paper's switching picked m ther
 has an action (not the last frame) and m's expert action is one of m's actions. Its inputs are built as
 the policy builds them when it acts (:func:`toolkit.rl.observations.mode_inputs`): the RGB and depth
 images of the recording, the feature-point image from the SLAM's extractor run on the recorded RGB, and
-(o_dis, o_angle) of the held waypoint. Episodes, not frames, are split into training and validation.
+(o_dis, o_angle) of the held waypoint, and with ``observation.map_rays`` the rays on the nav map replayed
+from the recorded depth (:mod:`toolkit.record.map_replay`). Episodes, not frames, are split into training
+and validation.
 Arrays are kept compact in memory (RGB and o_fpm as uint8, depth as float16).
 """
 
@@ -20,7 +22,9 @@ import torch
 from toolkit.errors import DataError
 from toolkit.planning.noise import NOISE_MODE
 from toolkit.record.frames import LABEL_COLUMNS
+from toolkit.record.map_replay import RecordedNavMap, recording_settings
 from toolkit.record.reader import RecordedDataset
+from toolkit.rl.map_rays import map_rays
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode
 from toolkit.rl.observations import ObservationConfig, mode_inputs
 from toolkit.rl.rewards import depth_stats
@@ -177,6 +181,7 @@ def decode_frames(folder: str, frames: list[tuple[int, str]], obs_json: str, far
     ep = RecordedEpisode(Path(folder))
     obs_cfg, orb = ObservationConfig.model_validate_json(obs_json), ORBConfig.model_validate_json(orb_json)
     extractor = ORBExtractor.from_config(orb)
+    rays = _map_rays(ep, [i for i, m in frames if obs_cfg.map_rays.used_by(Mode(m))], obs_cfg)
     out = []
     for i, mode_name in frames:
         mode = Mode(mode_name)
@@ -186,8 +191,17 @@ def decode_frames(folder: str, frames: list[tuple[int, str]], obs_json: str, far
             uv = extractor.detect(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY), depth).uv
         row = ep.frames.iloc[i]
         target = (float(row["waypoint_distance"]), float(row["waypoint_angle"]))
-        out.append(compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg)))
+        out.append(compact(mode_inputs(mode, rgb, depth, uv, target, far, obs_cfg, rays.get(i))))
     return out
+
+
+def _map_rays(ep, indices: list[int], obs_cfg: ObservationConfig) -> dict[int, np.ndarray]:
+    """The nav-map rays of some frames of a recorded episode, its map replayed from the recorded depth."""
+    if not indices:
+        return {}
+    stack, robot = recording_settings(ep.folder.parent.parent)
+    replay = RecordedNavMap(ep.folder, ep.frames, stack, robot)
+    return {i: map_rays(replay.view_at(i, ep.depth), replay.pose(i), obs_cfg.map_rays) for i in sorted(set(indices))}
 
 
 _FRAMES_PER_JOB = 400  # a job is a fresh interpreter (about 3 s to start): enough frames to pay for it

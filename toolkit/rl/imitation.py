@@ -103,6 +103,9 @@ def augment_batch(
                 x = x.clone()
                 x[mirror, 1] = -x[mirror, 1]
                 out[name] = x
+            elif name == "rays":  # counter-clockwise bearings from the heading: bearing k mirrors to -k
+                k = x.shape[1]
+                out[name] = torch.where(mirror.view(-1, 1), x[:, (-torch.arange(k)) % k], x)
             else:
                 out[name] = torch.where(mirror.view(-1, *[1] * (x.dim() - 1)), x.flip(-1), x)
         labels = torch.where(mirror, swap[labels], labels)

@@ -148,10 +148,11 @@ def _mlp(in_dim: int, hidden: tuple[int, int], out_dim: int) -> nn.Sequential:
 
 
 class ModeNetwork(nn.Module):
-    """Actor-critic of one mode: inputs as in ``MODE_INPUTS``, one logit per action (``n_actions``, by
-    default those of ``MODE_ACTIONS``; ``PolicyConfig.actions`` can add one)."""
+    """Actor-critic of one mode: inputs as in ``MODE_INPUTS`` (plus ``rays`` nav-map rays when non-zero), one
+    logit per action (``n_actions``, by default those of ``MODE_ACTIONS``; ``PolicyConfig.actions`` can add
+    one)."""
 
-    def __init__(self, mode: Mode, cfg: NetworkConfig | None = None, n_actions: int | None = None):
+    def __init__(self, mode: Mode, cfg: NetworkConfig | None = None, n_actions: int | None = None, rays: int = 0):
         super().__init__()
         cfg = cfg or NetworkConfig()
         self.mode = mode
@@ -160,6 +161,10 @@ class ModeNetwork(nn.Module):
         self.spatial = nn.ModuleDict({n: SpatialBranch(SPATIAL_CHANNELS[n], cfg) for n in spatial})
         self.nonspatial = NonSpatialBranch(2, cfg.nonspatial_dim) if nonspatial else None
         dim = sum(b.out_dim for b in self.spatial.values()) + (cfg.nonspatial_dim if nonspatial else 0)
+        # the nav-map rays (observation.map_rays, not in the paper): one FC layer, last in the features so
+        # that a network trained without them widens by zero columns (planner._widened)
+        self.rays = nn.Sequential(nn.Linear(rays, cfg.nonspatial_dim), nn.ReLU()) if rays else None
+        dim += cfg.nonspatial_dim if rays else 0
         self.n_actions = n_actions or len(MODE_ACTIONS[mode])
         self.actor = _mlp(dim, cfg.hidden, self.n_actions)
         self.critic = _mlp(dim, cfg.hidden, 1)
@@ -171,6 +176,8 @@ class ModeNetwork(nn.Module):
         parts = [self.spatial[n](x[n]) for n in self.spatial_names]
         if self.nonspatial is not None:
             parts.append(self.nonspatial(x["nonspatial"]))
+        if self.rays is not None:
+            parts.append(self.rays(x["rays"]))
         return torch.cat(parts, dim=1)
 
     def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

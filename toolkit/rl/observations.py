@@ -5,7 +5,9 @@ full resolution is a config value): RGB with area averaging, scaled to [0, 1]; d
 neighbours (no blending across edges and invalid pixels), divided by the camera's far plane; the binary
 feature-point image o_fpm drawn directly at the input resolution (a cell is 1 when a keypoint of the
 SLAM's extractor falls in it: max-pooling of the full-resolution image). The non-spatial input is
-(o_dis, o_angle) of the waypoint (eq. 5-6), or of the goal for the end-to-end baseline.
+(o_dis, o_angle) of the waypoint (eq. 5-6), or of the goal for the end-to-end baseline. With
+``map_rays`` (not in the paper, off by default) the modes it names also read range rays on the robot's nav
+map (:mod:`toolkit.rl.map_rays`), as ``rays``.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import torch
 from pydantic import Field
 
 from toolkit.config import StrictModel
+from toolkit.rl.map_rays import MapRaysConfig
 from toolkit.rl.modes import MODE_INPUTS, Mode
 
 Pixels = Annotated[int, Field(ge=16, le=1024)]  # a network input side: bounds the memory of a batch
@@ -25,6 +28,9 @@ Pixels = Annotated[int, Field(ge=16, le=1024)]  # a network input side: bounds t
 
 class ObservationConfig(StrictModel):
     size: tuple[Pixels, Pixels] = Field((120, 160), description="(H, W) of the network inputs (paper: 480x640)")
+    map_rays: MapRaysConfig = Field(
+        MapRaysConfig(), description="range rays on the nav map: a memory of the sides (not in the paper; off)"
+    )
 
 
 def feature_point_image(uv: np.ndarray, frame_shape: tuple[int, int], size: tuple[int, int]) -> np.ndarray:
@@ -46,8 +52,10 @@ def mode_inputs(
     target: tuple[float, float] | None,
     far: float,
     cfg: ObservationConfig,
+    rays: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
-    """The arrays (C, H, W) of the mode's spatial inputs and its non-spatial (o_dis, o_angle)."""
+    """The arrays (C, H, W) of the mode's spatial inputs and its non-spatial (o_dis, o_angle); ``rays``
+    (:func:`toolkit.rl.map_rays.map_rays`) for a mode that ``cfg.map_rays`` gives them."""
     spatial, nonspatial = MODE_INPUTS[mode]
     h, w = cfg.size
     out: dict[str, np.ndarray] = {}
@@ -64,6 +72,11 @@ def mode_inputs(
         if target is None:
             raise ValueError(f"mode {mode.value} needs a {nonspatial} (o_dis, o_angle)")
         out["nonspatial"] = np.asarray(target, np.float32)
+    if cfg.map_rays.used_by(mode):
+        if rays is None or len(rays) != cfg.map_rays.count:
+            got = None if rays is None else len(rays)
+            raise ValueError(f"mode {mode.value} reads {cfg.map_rays.count} map rays; got {got}")
+        out["rays"] = np.asarray(rays, np.float32)
     return out
 
 

@@ -27,6 +27,7 @@ from toolkit.geometry import relative_distance_angle
 from toolkit.io import atomic_write_bytes
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
 from toolkit.planning.shield import ActionShield, ShieldConfig
+from toolkit.rl.map_rays import map_rays
 from toolkit.rl.modes import MODE_ACTIONS, MODE_INPUTS, Mode, ModeSwitch, SwitchConfig
 from toolkit.rl.networks import ModeNetwork, NetworkConfig
 from toolkit.rl.observations import ObservationConfig, batch, mode_inputs
@@ -70,7 +71,7 @@ class PolicyConfig(StrictModel):
 
     def make_network(self, mode: Mode) -> ModeNetwork:
         """A fresh network of ``mode`` with this config's inputs and actions."""
-        return ModeNetwork(mode, self.network, len(self.actions(mode)))
+        return ModeNetwork(mode, self.network, len(self.actions(mode)), self.observation.map_rays.used_by(mode))
 
 
 @dataclass
@@ -99,7 +100,9 @@ class PolicyPlanner(LocalPlanner):
     ):
         self.cfg = cfg
         self.shield = shield
-        self.needs_navmap = shield is not None  # the loop then passes the nav map every step
+        # the loop then passes the nav map every step
+        self.needs_navmap = shield is not None or cfg.observation.map_rays.count > 0
+        self._rays: np.ndarray | None = None
         self.networks = networks or {m: cfg.make_network(m) for m in cfg.modes}
         missing = [m.value for m in cfg.modes if m not in self.networks]
         if missing:
@@ -157,7 +160,8 @@ class PolicyPlanner(LocalPlanner):
 
     def _inputs(self, mode: Mode, obs: dict, perception, target) -> dict[str, np.ndarray]:
         uv = perception.features.uv if "fpm" in MODE_INPUTS[mode][0] else np.zeros((0, 2))
-        return mode_inputs(mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, self.cfg.observation)
+        o = self.cfg.observation
+        return mode_inputs(mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, o, self._rays)
 
     def _value(self, mode: Mode, x: dict[str, np.ndarray]) -> float:
         with torch.no_grad():
@@ -169,6 +173,8 @@ class PolicyPlanner(LocalPlanner):
         target = self._target(inp.pose, inp.waypoint, inp.goal)
         sig = _signals(inp.obs, p, target, self.cfg.far)
         mode = self.switch.update(sig.d_min, sig.n_features, inp.waypoint.is_goal)
+        if self.cfg.observation.map_rays.count:
+            self._rays = map_rays(inp.navmap, inp.pose, self.cfg.observation.map_rays)
         x = self._inputs(mode, inp.obs, p, target)
         prev = self._pending
         if prev is not None and prev.mode != mode and prev.mode in self.buffers:
@@ -338,12 +344,21 @@ def networks_from_checkpoint(ck: dict, cfg: PolicyConfig, widen: bool = False) -
 
 
 def _widened(stored: dict, fresh: dict) -> dict:
-    """``stored`` with each actor tensor that has fewer output rows than ``fresh``'s filled up from ``fresh``."""
+    """``stored`` with each actor tensor that has fewer output rows than ``fresh``'s filled up from ``fresh``;
+    and, for a network that ``fresh`` gives the nav-map rays the stored one lacks (``observation.map_rays``),
+    the rays layer taken from ``fresh`` and the first actor and critic layers widened by zero columns, so that
+    the widened network acts exactly as the stored one until the rays are learnt."""
     out = dict(stored)
     for key, t in stored.items():
         want = fresh.get(key)
         if key.startswith("actor.") and want is not None and t.shape[1:] == want.shape[1:] and len(t) < len(want):
             out[key] = torch.cat([t.to(want.dtype), want[len(t) :]])
+    if any(k.startswith("rays.") for k in fresh) and not any(k.startswith("rays.") for k in stored):
+        out.update({k: v for k, v in fresh.items() if k.startswith("rays.")})
+        for key in ("actor.0.weight", "critic.0.weight"):
+            t, want = out[key], fresh[key]
+            if t.dim() == 2 and len(t) == len(want) and t.shape[1] < want.shape[1]:
+                out[key] = torch.cat([t.to(want.dtype), torch.zeros(len(t), want.shape[1] - t.shape[1])], dim=1)
     return out
 
 

@@ -136,11 +136,17 @@ def _curves(rows: list[dict], path: Path, window: int = 50) -> None:
 
 def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNetwork]]:
     """The policy config of a run (the modes of all its phases) and its starting networks: those of
-    ``init_from`` (which must share the network and observation settings), fresh for modes it lacks."""
+    ``init_from`` (which must share the network and observation settings, except that a checkpoint without
+    ``map_rays`` may start one with them), fresh for modes it lacks."""
     networks = {}
     if cfg.init_from:
         ck = read_checkpoint(cfg.init_from)
         theirs = PolicyConfig.model_validate(ck["config"])
+        # a checkpoint without the nav-map rays can start a run that adds them (its networks widen)
+        theirs_obs = theirs.observation
+        if theirs_obs.map_rays.count == 0:
+            theirs_obs = theirs_obs.model_copy(update={"map_rays": cfg.policy.observation.map_rays})
+        theirs = theirs.model_copy(update={"observation": theirs_obs})
         for part in ("network", "observation"):
             if getattr(theirs, part) != getattr(cfg.policy, part):
                 raise ConfigError(
