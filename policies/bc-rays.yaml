@@ -5,8 +5,8 @@
 # the first actor / critic layers widen by zero columns: it acts as bc-labels-more until the rays are learnt)
 # and fine-tunes the two modes on the label driver's demonstrations, the rays rebuilt from the recorded depth
 # and poses (toolkit/record/map_replay.py). Tracking-failure avoidance keeps its weights.
-# Needs the recordings (safenav record datasets/record-labels.yaml, record-labels-new.yaml,
-# record-labels-near.yaml; the train split train_000-003).
+# Needs the recordings (safenav record datasets/record-labels.yaml and record-labels-near.yaml; the train
+# split's train_000-003). record-labels-new (bc-labels-more's third recording) is left out to fit one session.
 name: bc-rays
 dataset: data/pointnav-safenav
 split: train
@@ -19,7 +19,7 @@ phases:
     act: [normal, collision_avoidance, tracking_failure_avoidance]
     learn: [normal, collision_avoidance]
     imitation:
-      datasets: [data/record-labels, data/record-labels-new, data/record-labels-near]
+      datasets: [data/record-labels, data/record-labels-near]
       epochs: 4
       batch_size: 64
       lr: 0.0005
