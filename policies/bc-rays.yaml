@@ -1,7 +1,7 @@
 # bc-labels-more's three modes with a memory of the sides (observation.map_rays, not in the paper): 24 range
 # rays on the robot's own nav map, read by the normal and collision-avoidance networks. Why: of Safe-Nav-IL's
-# 65 test collisions, 47 hit an obstacle outside the 57 deg view and 52 an obstacle that had been in view
-# 6-9 steps before (docs/policies.md, session 17). Starts from bc-labels-more's weights (the rays layer is new,
+# 66 test collisions, 47 hit an obstacle outside the 57 deg view and 53 an obstacle that had been in view
+# a median of 8 steps before (docs/policies.md, session 17). Starts from bc-labels-more's weights (the rays layer is new,
 # the first actor / critic layers widen by zero columns: it acts as bc-labels-more until the rays are learnt)
 # and fine-tunes the two modes on the label driver's demonstrations, the rays rebuilt from the recorded depth
 # and poses (toolkit/record/map_replay.py). Tracking-failure avoidance keeps its weights.

@@ -3,17 +3,24 @@
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Callable
 
 import numpy as np
+
+from toolkit.evaluation.collisions import collision_summary
 
 REASONS = ("collision", "tracking_failure", "timeout", "no_path")
 LAST_FRAMES = 3  # frames before the end whose feature counts describe what the camera saw
 
 
-def failure_breakdown(rows: list[dict], th_points: int) -> dict:
+def failure_breakdown(
+    rows: list[dict], th_points: int, collision_geometry: Callable[[dict], dict] | None = None
+) -> dict:
     """Per reason: runs, share of all runs, median step and path length at the end, the mode the last step
     ran in (most common), and the median share of the last LAST_FRAMES frames with fewer than
-    ``th_points`` ORB features (the featureless share before a tracking failure)."""
+    ``th_points`` ORB features (the featureless share before a tracking failure). With
+    ``collision_geometry`` (a row -> :meth:`toolkit.evaluation.collisions.CollisionGeometry.of_run`),
+    collisions also count contacts outside the view and obstacles the camera had seen before."""
     n = len(rows)
     out = {}
     for reason in REASONS:
@@ -33,6 +40,8 @@ def failure_breakdown(rows: list[dict], th_points: int) -> dict:
             "sparse_view_share": round(float(np.median(sparse)), 2) if sparse else None,
             "scenes": dict(sorted(Counter(r["scene"] for r in failed).items())),
         }
+        if reason == "collision" and collision_geometry is not None and all(r.get("trajectory") for r in failed):
+            out[reason]["contact"] = collision_summary([collision_geometry(r) for r in failed])
     return out
 
 
@@ -51,6 +60,20 @@ def failures_markdown(breakdown: dict[str, dict], th_points: int) -> str:
             lines.append(
                 f"| {method} | {reason} | {f['runs']} | {f['share']:.2f} | {f['median_step']:.0f} | "
                 f"{f['median_path_m']:.2f} | {f['last_mode']} | {sparse} | {scenes} |"
+            )
+    contacts = [(m, r["collision"]["contact"]) for m, r in breakdown.items() if "contact" in r.get("collision", {})]
+    if contacts:
+        lines += [
+            "\nCollisions by where the obstacle was: outside the 57 deg view at contact, and in the camera's view at "
+            "an earlier step (ground-truth line of sight; `toolkit/evaluation/collisions.py`):\n",
+            "| Method | collisions | outside the view | seen before | both | median steps since seen |",
+            "|---|---|---|---|---|---|",
+        ]
+        for method, c in contacts:
+            since = "-" if c["median_steps_since_in_view"] is None else f"{c['median_steps_since_in_view']:.0f}"
+            lines.append(
+                f"| {method} | {breakdown[method]['collision']['runs']} | {c['outside_view']} | {c['seen_before']} | "
+                f"{c['outside_view_seen_before']} | {since} |"
             )
     lines.append(
         f"\n'sparse views before': median share of the last {LAST_FRAMES} frames with fewer than Th_points = "

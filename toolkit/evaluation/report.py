@@ -218,6 +218,24 @@ def _save(fig, path: Path) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+def _collision_geometry(cfg, scene_files: dict):
+    """row -> where its collision's obstacle was (:class:`toolkit.evaluation.collisions.CollisionGeometry`),
+    one per scene, built on first use."""
+    from toolkit.evaluation.collisions import CollisionGeometry
+    from toolkit.scenes.spec import SceneSpec
+
+    per_scene: dict[str, CollisionGeometry] = {}
+
+    def of_run(row: dict) -> dict:
+        scene = row["scene"]
+        if scene not in per_scene:
+            path = Path(scene_files[scene])
+            per_scene[scene] = CollisionGeometry(SceneSpec.load(path), _load_grid(path.parent), cfg.env.robot)
+        return per_scene[scene].of_run(row)
+
+    return of_run
+
+
 def _load_grid(scene_dir: Path):
     from toolkit.scenes.occupancy import OccupancyGrid
 
@@ -347,7 +365,10 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
         "comparisons": [
             paired_comparison(rows, a, b) for a, b in cfg.comparisons() if by_method.get(a) and by_method.get(b)
         ],
-        "failures": {m.name: failure_breakdown(by_method[m.name], TH_POINTS) for m in cfg.methods},
+        "failures": {
+            m.name: failure_breakdown(by_method[m.name], TH_POINTS, _collision_geometry(cfg, scene_files))
+            for m in cfg.methods
+        },
         "config": cfg.model_dump(mode="json"),
     }
     results["config"].pop("workers")

@@ -1,8 +1,8 @@
 """A memory of the sides for the mode networks: range rays on the robot's own nav map (not in the paper).
 
-Why: the learned modes see 57 deg ahead and remember nothing. Of Safe-Nav-IL's 65 collisions on the test
-split, 47 hit an obstacle more than 28.5 deg off the heading (outside the view) and 52 hit a point that
-had been in the camera's view at an earlier step, typically 6-9 steps before (docs/policies.md, session
+Why: the learned modes see 57 deg ahead and remember nothing. Of Safe-Nav-IL's 66 collisions on the test
+split, 47 hit an obstacle more than 28.5 deg off the heading (outside the view) and 53 hit a point that
+had been in the camera's view at an earlier step, a median of 8 steps before (docs/policies.md, session
 17): walls passed on the way in, a shelf turned away from. The paper names the limitation (Fig. 14b) and
 suggests memory. The nav map the stack already builds from the robot's estimated poses and depth holds
 those obstacles; ``count`` rays around the body read it: per bearing (evenly spaced from the heading,
