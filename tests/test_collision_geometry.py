@@ -73,3 +73,18 @@ def test_collision_summary_counts():
         "median_steps_since_in_view": 4.0,
     }
     assert collision_summary([])["median_steps_since_in_view"] is None
+
+
+def test_the_failure_table_counts_collisions_by_where_the_obstacle_was():
+    from toolkit.evaluation.failures import failure_breakdown, failures_markdown
+
+    geo = _geometry(_scene(("crate", (3.0, 3.4), (0.2, 0.2), 0.8)))
+    xs = np.arange(0.5, 3.01, 0.25)
+    swipe = [[x, 3.0] for x in xs] + [[3.02, 3.03]]
+    row = {"scene": "unit", "steps": len(swipe) - 1, "path_length": 2.5, "modes": ["normal"], "features": [900]}
+    rows = [{**row, "outcome": "collision", "trajectory": swipe}, {**row, "outcome": "success", "trajectory": swipe}]
+    b = failure_breakdown(rows, 280, geo.of_run)
+    assert b["collision"]["contact"]["outside_view_seen_before"] == 1
+    md = failures_markdown({"M": b}, 280)
+    assert "| M | 1 | 1 | 1 | 1 |" in md
+    assert "contact" not in failure_breakdown(rows, 280)["collision"]  # without scenes: no such column
