@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from toolkit.geometry import wrap_angle
 from toolkit.robot import RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.spec import SceneSpec
@@ -31,10 +32,6 @@ def _headings(xy: np.ndarray) -> np.ndarray:
     return np.concatenate([yaw, yaw[-1:]])
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 class CollisionGeometry:
     """Contact bearings and earlier views of the collisions in one scene."""
 
@@ -46,18 +43,6 @@ class CollisionGeometry:
         self.half_hfov = math.radians(cam.hfov_deg) / 2
         self.half_vfov = math.atan(math.tan(self.half_hfov) * cam.height / cam.width)
 
-    def contact(self, x: float, y: float) -> tuple[float, float, int]:
-        """The nearest point of the nearest obstacle footprint to (x, y), and that obstacle's index."""
-        w = self.world
-        d = np.array([x, y]) - w.centers
-        u = w.cos * d[:, 0] + w.sin * d[:, 1]
-        v = -w.sin * d[:, 0] + w.cos * d[:, 1]
-        cu, cv = np.clip(u, -w.half[:, 0], w.half[:, 0]), np.clip(v, -w.half[:, 1], w.half[:, 1])
-        k = int(np.argmin(np.hypot(u - cu, v - cv)))
-        px = w.centers[k, 0] + w.cos[k] * cu[k] - w.sin[k] * cv[k]
-        py = w.centers[k, 1] + w.sin[k] * cu[k] + w.cos[k] * cv[k]
-        return float(px), float(py), k
-
     def in_view(self, pose: tuple[float, float, float], point: tuple[float, float], top: float) -> bool:
         """Whether the camera at base ``pose`` sees the obstacle point (footprint ``point``, box top ``top``)."""
         x, y, yaw = pose
@@ -65,7 +50,7 @@ class CollisionGeometry:
         cx, cy = x + cam.mount_forward * math.cos(yaw), y + cam.mount_forward * math.sin(yaw)
         dx, dy = point[0] - cx, point[1] - cy
         dist = math.hypot(dx, dy)
-        if dist < 0.1 or abs(_wrap(math.atan2(dy, dx) - yaw)) > self.half_hfov:
+        if dist < 0.1 or abs(wrap_angle(math.atan2(dy, dx) - yaw)) > self.half_hfov:
             return False
         if top < cam.mount_height and dist < (cam.mount_height - top) / math.tan(self.half_vfov):
             return False
@@ -81,8 +66,8 @@ class CollisionGeometry:
         and the steps since the camera last had it in view (None: never)."""
         xy = np.asarray(row["trajectory"], float)[:, :2]
         yaw = _headings(xy)
-        px, py, k = self.contact(*xy[-1])
-        bearing = math.degrees(_wrap(math.atan2(py - xy[-1, 1], px - xy[-1, 0]) - yaw[-1]))
+        px, py, k = self.world.nearest_point(*xy[-1])
+        bearing = math.degrees(wrap_angle(math.atan2(py - xy[-1, 1], px - xy[-1, 0]) - yaw[-1]))
         seen = [j for j in range(len(xy) - 1) if self.in_view((*xy[j], yaw[j]), (px, py), self.tops[k])]
         return {
             "bearing_deg": round(bearing, 1),

@@ -50,17 +50,30 @@ class CollisionWorld:
         self.cos, self.sin = np.cos(yaw), np.sin(yaw)
         self.names = [b.name for b in boxes]
 
+    def _local(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points (n, 2) in every box's frame: (n, boxes) coordinates along and across its yaw."""
+        d = xy[:, None, :] - self.centers[None, :, :]
+        return self.cos * d[..., 0] + self.sin * d[..., 1], -self.sin * d[..., 0] + self.cos * d[..., 1]
+
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from each point (n, 2) to the nearest obstacle footprint (0 inside one)."""
         xy = np.atleast_2d(xy)
         if len(self.centers) == 0:
             return np.full(len(xy), np.inf)
-        d = xy[:, None, :] - self.centers[None, :, :]
-        u = self.cos * d[..., 0] + self.sin * d[..., 1]
-        w = -self.sin * d[..., 0] + self.cos * d[..., 1]
+        u, w = self._local(xy)
         qx = np.maximum(np.abs(u) - self.half[:, 0], 0.0)
         qy = np.maximum(np.abs(w) - self.half[:, 1], 0.0)
         return np.hypot(qx, qy).min(axis=1)
+
+    def nearest_point(self, x: float, y: float) -> tuple[float, float, int]:
+        """The nearest point of the nearest obstacle footprint to (x, y), and that obstacle's index."""
+        u, w = self._local(np.array([[x, y]], float))
+        u, w = u[0], w[0]
+        cu, cw = np.clip(u, -self.half[:, 0], self.half[:, 0]), np.clip(w, -self.half[:, 1], self.half[:, 1])
+        k = int(np.argmin(np.hypot(u - cu, w - cw)))
+        px = self.centers[k, 0] + self.cos[k] * cu[k] - self.sin[k] * cw[k]
+        py = self.centers[k, 1] + self.sin[k] * cu[k] + self.cos[k] * cw[k]
+        return float(px), float(py), k
 
     def move(self, pose: Pose2D, v: float, omega: float, duration: float, radius: float) -> tuple[Pose2D, bool, float]:
         """Execute (v, omega) for ``duration``; returns (new pose, collided, distance travelled)."""
