@@ -3,6 +3,7 @@
 from types import SimpleNamespace
 
 import numpy as np
+import pytest
 import torch
 
 from toolkit.planning.local import LocalPlannerInput, NavMapView
@@ -77,3 +78,27 @@ def test_a_shielded_policy_takes_its_next_choice_only_where_its_first_would_hit_
     plain = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()})
     assert not plain.needs_navmap and _act(plain, _map(wall_x=1.30)) == Action.FORWARD
     assert "shield_overrides" not in plain.stats()
+
+
+def test_facing_a_wall_closely_the_escape_backs_up_where_every_turn_would_close_the_gap():
+    nav, pose = _map(wall_x=1.20), (1.0, 2.5, 0.0)  # against the mapped wall: every turn also drives forward
+    ranked = [Action.TURN_LEFT, Action.FORWARD, Action.TURN_RIGHT]  # a mode without backward
+    plain = ActionShield(RobotConfig(), ShieldConfig(margin=0.02))
+    assert all(plain.free_space(nav, pose, a) < 0.02 for a in ranked)
+    assert plain.choose(nav, pose, ranked) in ranked and plain.escapes == 0
+    escaping = ActionShield(RobotConfig(), ShieldConfig(margin=0.02, escape=True))
+    assert escaping.choose(nav, pose, ranked) == Action.BACKWARD
+    assert (escaping.escapes, escaping.overrides) == (1, 1)
+    assert escaping.choose(_map(wall_x=1.6), pose, ranked) == Action.TURN_LEFT  # room to turn: no escape
+    assert escaping.escapes == 1
+
+
+def test_a_shielded_policy_escapes_backward_only_while_it_is_not_learning():
+    cfg = PolicyConfig(modes=(Mode.NORMAL,))
+    guard = ActionShield(RobotConfig(), ShieldConfig(enabled=True, escape=True))
+    planner = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()}, shield=guard)
+    assert _act(planner, _map(wall_x=1.20)) == Action.BACKWARD
+    assert planner.stats()["shield_escapes"] == 1
+    learning = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()}, collect=(Mode.NORMAL,), shield=guard)
+    with pytest.raises(ValueError, match="escape is for evaluation"):
+        _act(learning, _map(wall_x=1.20))

@@ -33,6 +33,12 @@ class ShieldConfig(StrictModel):
         0.02, ge=0.0, le=0.5, description="free space, m, the swept body must keep from mapped obstacles"
     )
     steps: int = Field(1, ge=1, le=10, description="repeats of the action whose sweep is checked")
+    escape: bool = Field(
+        False,
+        description="where no action of the mode keeps margin, back up if that keeps more (the robot's fourth "
+        "action, which the normal and collision-avoidance modes do not have: their turns also drive 0.05 m "
+        "forward, so facing a wall closely every one of their actions closes the gap)",
+    )
 
 
 class ActionShield:
@@ -41,9 +47,10 @@ class ActionShield:
     def __init__(self, robot: RobotConfig, cfg: ShieldConfig):
         self.robot, self.cfg = robot, cfg
         self.overrides = 0  # actions replaced in the current episode
+        self.escapes = 0  # of which backward steps out of a trap (``escape``)
 
     def reset(self) -> None:
-        self.overrides = 0
+        self.overrides = self.escapes = 0
 
     def swept(self, pose: tuple[float, float, float], action: Action) -> np.ndarray:
         """(n, 3) poses along ``steps`` repeats of ``action`` from ``pose``."""
@@ -68,11 +75,16 @@ class ActionShield:
 
     def choose(self, nav: NavMapView | None, pose: tuple[float, float, float], ranked: list[Action]) -> Action:
         """The first of ``ranked`` (the policy's preference order) that keeps ``margin``; where none does,
-        the one that keeps the most; without a map, the first."""
+        the one that keeps the most (with ``escape``, backward where it keeps more than any of them, even when
+        ``ranked`` lacks it); without a map, the first."""
         if nav is None or not ranked:
             return ranked[0]
         gaps = [self.free_space(nav, pose, a) for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
+        if not keep and self.cfg.escape and Action.BACKWARD not in ranked:
+            if self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
+                chosen = Action.BACKWARD
+                self.escapes += 1
         self.overrides += chosen != ranked[0]
         return chosen

@@ -136,6 +136,7 @@ class PolicyPlanner(LocalPlanner):
         }
         if self.shield is not None:
             out["shield_overrides"] = self.shield.overrides
+            out["shield_escapes"] = self.shield.escapes
         return out
 
     def step_info(self) -> dict[str, Any]:
@@ -186,14 +187,16 @@ class PolicyPlanner(LocalPlanner):
             logits, value = net(batch([x]))
         probs = torch.softmax(logits[0], -1)
         a = int(probs.argmax()) if self.deterministic else int(torch.multinomial(probs, 1, generator=self.generator))
+        actions = self.cfg.actions(mode)
+        action = actions[a]
         if self.shield is not None:  # the policy's choice first, then the rest by probability
             order = [a] + [int(i) for i in torch.argsort(probs, descending=True) if int(i) != a]
-            actions = self.cfg.actions(mode)
-            chosen = self.shield.choose(inp.navmap, inp.pose, [actions[i] for i in order])
-            a = actions.index(chosen)
+            action = self.shield.choose(inp.navmap, inp.pose, [actions[i] for i in order])
+            if action not in actions and buf is not None:  # an escape: an action outside the mode's policy
+                raise ValueError("shield.escape is for evaluation: a learning mode cannot take an action it lacks")
+            a = actions.index(action) if action in actions else a
         if buf is not None:
             buf.add(x, a, float(torch.log(probs[a] + 1e-12)), float(value[0]))
-        action = self.cfg.actions(mode)[a]
         self._backward_run = self._backward_run + 1 if action == Action.BACKWARD else 0
         self._pending = _Pending(mode, sig, action)
         self._mode_steps[mode.value] += 1
