@@ -82,9 +82,9 @@ class ActionShield:
         gaps = [self.free_space(nav, pose, a) for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
-        if not keep and self.cfg.escape and Action.BACKWARD not in ranked:
-            if self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
-                chosen = Action.BACKWARD
-                self.escapes += 1
+        trapped = not keep and self.cfg.escape and Action.BACKWARD not in ranked
+        if trapped and self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
+            chosen = Action.BACKWARD
+            self.escapes += 1
         self.overrides += chosen != ranked[0]
         return chosen
