@@ -407,3 +407,16 @@ def test_replaying_a_trajectory_no_action_reaches_names_the_mismatch(dataset, tm
             ReplayPlanner(env, {}).reset()
     finally:
         env.close()
+
+
+def test_a_method_option_added_later_keeps_committed_parts_valid_while_it_holds_its_old_default():
+    from toolkit.evaluation.config import MethodConfig
+    from toolkit.evaluation.run import part_key
+
+    base = {"name": "P", "planner": "policy", "checkpoint": "p.pt", "shield": {"enabled": True}}
+    before = MethodConfig.model_validate(base).model_dump(mode="json")
+    before["shield"].pop("escape")  # a method as dumped before `shield.escape` existed
+    same = MethodConfig.model_validate(base).model_dump(mode="json")
+    escaping = MethodConfig.model_validate({**base, "shield": {"enabled": True, "escape": True}})
+    assert part_key({}, same, "d") == part_key({}, before, "d")
+    assert part_key({}, escaping.model_dump(mode="json"), "d") != part_key({}, before, "d")

@@ -116,12 +116,25 @@ _NOT_IN_PART_KEY = (
 )
 
 
+# method options added after parts were committed, left out of the key while they hold the default that
+# keeps the behaviour from before they existed (committed parts stay valid; setting one reruns the part)
+_LATER_METHOD_DEFAULTS = {("shield", "escape"): False}
+
+
+def _stable_method(method_json: dict) -> dict:
+    out = json.loads(json.dumps(method_json))
+    for (section, option), default in _LATER_METHOD_DEFAULTS.items():
+        if isinstance(out.get(section), dict) and out[section].get(option, default) == default:
+            out[section].pop(option, None)
+    return out
+
+
 def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -> str:
     """What a part's rows depend on: the evaluation settings, the method and its checkpoint's bytes. A
     finished part is reused on a rerun only under the same key (a retrained checkpoint or an edited
     config reruns it instead of reporting stale rows, and so does a change of the simulator: SIM_REVISION)."""
     what = {k: v for k, v in cfg_json.items() if k not in _NOT_IN_PART_KEY}
-    what.update(method=method_json, checkpoint_sha256=checkpoint_sha256, sim_revision=SIM_REVISION)
+    what.update(method=_stable_method(method_json), checkpoint_sha256=checkpoint_sha256, sim_revision=SIM_REVISION)
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
