@@ -166,6 +166,38 @@ class Imitator:
                 f.write(json_text(kept) + "\n")
         return rows
 
+    # ---- DAgger in the flat simulator ---------------------------------------------------------------
+    def flat_round(self, phase: PhaseConfig, r: int, step: str) -> None:
+        """Round ``r`` of a ``flat_dagger`` phase: drive (the experts in round 0, then the networks), keep the
+        labelled frames in ``<run>/flat/<phase>-<r>.npz``, clone the modes again on every round so far."""
+        from toolkit.flat.dagger import drive_round, load_examples, round_picks, round_summary, save_round
+
+        ic, flat = phase.imitation, phase.flat
+        expert = SafeExpertConfig.model_validate(ic.expert)
+        path = confined(self.out / "flat", f"{phase.name}-{r}.npz")
+        t0 = time.perf_counter()
+        if not path.is_file():  # a round interrupted while cloning keeps its driving
+            weights = None if r == 0 else {m.value: self.nets[m].state_dict() for m in phase.learn}
+            picks = round_picks(flat, self.cfg.seed, r)
+            got = drive_round(
+                self.cfg.dataset, self.policy_cfg, expert, flat, picks, weights, self.cfg.seed + r, self.workers_lock
+            )
+            path.parent.mkdir(parents=True, exist_ok=True)
+            row = {"step": step, "phase": phase.name, "round": r, "driver": "experts" if r == 0 else "learner"}
+            row.update(round_summary(got["rows"]), seconds=round(time.perf_counter() - t0, 1))
+            atomic_write_text(path.with_suffix(".json"), json_text({"summary": row, "episodes": got["rows"]}) + "\n")
+            save_round(path, got["frames"])  # last: its presence marks the driving done
+        with open(self.log_path, "a") as f:  # the driver's outcomes: the learning curve in the flat world
+            f.write(json_text(json.loads(path.with_suffix(".json").read_text())["summary"]) + "\n")
+        paths = [self.out / "flat" / f"{phase.name}-{k}.npz" for k in range(r + 1)]
+        examples = load_examples(paths, phase.learn, ic.val_fraction, ic.seed)
+        rows: list[dict] = []
+        with progress() as bar:
+            for mode in phase.learn:
+                train, val = examples["train"][mode], examples["val"][mode]
+                if len(train):
+                    rows += self._clone_mode(phase, mode, train, val, step, bar, t0, len(rows))
+
     # ---- DAgger ------------------------------------------------------------------------------------
     def dagger_round(self, phase: PhaseConfig, r: int) -> str:
         """Record ``episodes_per_round`` training episodes driven by the current policy, expert-labelled."""
@@ -203,6 +235,14 @@ class Imitator:
         atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False))
         done = self._resume()
         for phase in self.phases:
+            if phase.kind == "flat_dagger":
+                for r in range(phase.imitation.rounds):
+                    step = f"{phase.name}/{r}"
+                    if step not in done:
+                        self.flat_round(phase, r, step)
+                        self._save(step, done)
+                        done = self._done()
+                continue
             if phase.kind == "imitation":
                 if phase.name not in done:
                     self.clone(phase, phase.imitation.datasets, phase.name)

@@ -148,15 +148,19 @@ def _mlp(in_dim: int, hidden: tuple[int, int], out_dim: int) -> nn.Sequential:
 
 
 class ModeNetwork(nn.Module):
-    """Actor-critic of one mode: inputs as in ``MODE_INPUTS`` (plus ``rays`` nav-map rays when non-zero), one
-    logit per action (``n_actions``, by default those of ``MODE_ACTIONS``; ``PolicyConfig.actions`` can add
-    one)."""
+    """Actor-critic of one mode: inputs as in ``MODE_INPUTS`` (plus ``rays`` nav-map rays when non-zero; with
+    ``scan`` bins of a depth range scan, no images: :mod:`toolkit.rl.scan`), one logit per action
+    (``n_actions``, by default those of ``MODE_ACTIONS``; ``PolicyConfig.actions`` can add one)."""
 
-    def __init__(self, mode: Mode, cfg: NetworkConfig | None = None, n_actions: int | None = None, rays: int = 0):
+    def __init__(
+        self, mode: Mode, cfg: NetworkConfig | None = None, n_actions: int | None = None, rays: int = 0, scan: int = 0
+    ):
         super().__init__()
         cfg = cfg or NetworkConfig()
         self.mode = mode
         spatial, nonspatial = MODE_INPUTS[mode]
+        if scan:  # observation.scan (not in the paper): a range scan replaces the image trunks
+            spatial = ()
         self.spatial_names = spatial
         self.spatial = nn.ModuleDict({n: SpatialBranch(SPATIAL_CHANNELS[n], cfg) for n in spatial})
         self.nonspatial = NonSpatialBranch(2, cfg.nonspatial_dim) if nonspatial else None
@@ -165,6 +169,8 @@ class ModeNetwork(nn.Module):
         # that a network trained without them widens by zero columns (planner._widened)
         self.rays = nn.Sequential(nn.Linear(rays, cfg.nonspatial_dim), nn.ReLU()) if rays else None
         dim += cfg.nonspatial_dim if rays else 0
+        self.scan = nn.Sequential(nn.Linear(scan, cfg.nonspatial_dim), nn.ReLU()) if scan else None
+        dim += cfg.nonspatial_dim if scan else 0
         self.n_actions = n_actions or len(MODE_ACTIONS[mode])
         self.actor = _mlp(dim, cfg.hidden, self.n_actions)
         self.critic = _mlp(dim, cfg.hidden, 1)
@@ -178,6 +184,8 @@ class ModeNetwork(nn.Module):
             parts.append(self.nonspatial(x["nonspatial"]))
         if self.rays is not None:
             parts.append(self.rays(x["rays"]))
+        if self.scan is not None:
+            parts.append(self.scan(x["scan"]))
         return torch.cat(parts, dim=1)
 
     def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

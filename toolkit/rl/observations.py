@@ -22,6 +22,7 @@ from pydantic import Field
 from toolkit.config import StrictModel
 from toolkit.rl.map_rays import MapRaysConfig
 from toolkit.rl.modes import MODE_INPUTS, Mode
+from toolkit.rl.scan import ScanConfig
 
 Pixels = Annotated[int, Field(ge=16, le=1024)]  # a network input side: bounds the memory of a batch
 
@@ -30,6 +31,9 @@ class ObservationConfig(StrictModel):
     size: tuple[Pixels, Pixels] = Field((120, 160), description="(H, W) of the network inputs (paper: 480x640)")
     map_rays: MapRaysConfig = Field(
         MapRaysConfig(), description="range rays on the nav map: a memory of the sides (not in the paper; off)"
+    )
+    scan: ScanConfig = Field(
+        ScanConfig(), description="a depth range scan in place of the images of some modes (not in the paper; off)"
     )
 
 
@@ -53,10 +57,17 @@ def mode_inputs(
     far: float,
     cfg: ObservationConfig,
     rays: np.ndarray | None = None,
+    scan: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """The arrays (C, H, W) of the mode's spatial inputs and its non-spatial (o_dis, o_angle); ``rays``
-    (:func:`toolkit.rl.map_rays.map_rays`) for a mode that ``cfg.map_rays`` gives them."""
+    (:func:`toolkit.rl.map_rays.map_rays`) for a mode that ``cfg.map_rays`` gives them; ``scan``
+    (:func:`toolkit.rl.scan.depth_scan`) for a mode that ``cfg.scan`` gives it, in place of the images."""
     spatial, nonspatial = MODE_INPUTS[mode]
+    if cfg.scan.used_by(mode):
+        if scan is None or len(scan) != cfg.scan.bins:
+            got = None if scan is None else len(scan)
+            raise ValueError(f"mode {mode.value} reads a {cfg.scan.bins}-bin scan; got {got}")
+        spatial = ()
     h, w = cfg.size
     out: dict[str, np.ndarray] = {}
     if "rgb" in spatial:
@@ -77,6 +88,8 @@ def mode_inputs(
             got = None if rays is None else len(rays)
             raise ValueError(f"mode {mode.value} reads {cfg.map_rays.count} map rays; got {got}")
         out["rays"] = np.asarray(rays, np.float32)
+    if cfg.scan.used_by(mode):
+        out["scan"] = np.asarray(scan, np.float32)
     return out
 
 

@@ -40,6 +40,7 @@ from toolkit.rl.rewards import (
     normal_reward,
     tracking_failure_reward,
 )
+from toolkit.rl.scan import depth_scan
 from toolkit.robot import Action, RobotConfig
 
 CHECKPOINT_FORMAT = "safenav-policy/1"
@@ -71,7 +72,8 @@ class PolicyConfig(StrictModel):
 
     def make_network(self, mode: Mode) -> ModeNetwork:
         """A fresh network of ``mode`` with this config's inputs and actions."""
-        return ModeNetwork(mode, self.network, len(self.actions(mode)), self.observation.map_rays.used_by(mode))
+        o = self.observation
+        return ModeNetwork(mode, self.network, len(self.actions(mode)), o.map_rays.used_by(mode), o.scan.used_by(mode))
 
 
 @dataclass
@@ -97,9 +99,12 @@ class PolicyPlanner(LocalPlanner):
         seed: int = 0,
         collect: tuple[Mode, ...] = (),
         shield: ActionShield | None = None,
+        robot: RobotConfig | None = None,
     ):
         self.cfg = cfg
         self.shield = shield
+        self.robot = robot or RobotConfig()  # the camera the depth scan is read with (observation.scan)
+        self._scan: np.ndarray | None = None
         # the loop then passes the nav map every step
         self.needs_navmap = shield is not None or cfg.observation.map_rays.count > 0
         self._rays: np.ndarray | None = None
@@ -162,7 +167,7 @@ class PolicyPlanner(LocalPlanner):
     def _inputs(self, mode: Mode, obs: dict, perception, target) -> dict[str, np.ndarray]:
         uv = perception.features.uv if "fpm" in MODE_INPUTS[mode][0] else np.zeros((0, 2))
         o = self.cfg.observation
-        return mode_inputs(mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, o, self._rays)
+        return mode_inputs(mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, o, self._rays, self._scan)
 
     def _value(self, mode: Mode, x: dict[str, np.ndarray]) -> float:
         with torch.no_grad():
@@ -176,6 +181,8 @@ class PolicyPlanner(LocalPlanner):
         mode = self.switch.update(sig.d_min, sig.n_features, inp.waypoint.is_goal)
         if self.cfg.observation.map_rays.count:
             self._rays = map_rays(inp.navmap, inp.pose, self.cfg.observation.map_rays)
+        if self.cfg.observation.scan.bins:
+            self._scan = depth_scan(inp.obs["depth"], self.robot, self.cfg.observation.scan)
         x = self._inputs(mode, inp.obs, p, target)
         prev = self._pending
         if prev is not None and prev.mode != mode and prev.mode in self.buffers:
@@ -416,4 +423,5 @@ def load_policy_planner(
             raise DataError(f"{path} has no network for modes {missing}: it acts with {have}")
         cfg = cfg.model_copy(update={"modes": tuple(modes)})
     guard = ActionShield(robot or RobotConfig(), shield) if shield is not None and shield.enabled else None
-    return PolicyPlanner(cfg, networks_from_checkpoint(ck, cfg), deterministic=deterministic, seed=seed, shield=guard)
+    nets = networks_from_checkpoint(ck, cfg)
+    return PolicyPlanner(cfg, nets, deterministic=deterministic, seed=seed, shield=guard, robot=robot)

@@ -36,6 +36,7 @@ from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
 from toolkit.errors import ConfigError, DataError
+from toolkit.flat.config import FlatConfig
 from toolkit.io import atomic_write_bytes, atomic_write_text, confined, json_text
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
@@ -54,17 +55,21 @@ class PhaseConfig(StrictModel):
     name: SafeName = Field(description="phase name (DAgger rounds record into <run>/dagger/<name>-<round>/)")
     kind: str = Field(
         "ppo",
-        pattern="^(ppo|imitation|dagger)$",
+        pattern="^(ppo|imitation|dagger|flat_dagger)$",
         description="ppo: PointGoal tasks with PPO updates; imitation: behaviour cloning on recorded expert frames; "
-        "dagger: rounds of learner-driven, expert-labelled recording + cloning (toolkit.imitate)",
+        "dagger: rounds of learner-driven, expert-labelled recording + cloning (toolkit.imitate); flat_dagger: "
+        "the same for scan-reading modes in the simulator without a renderer (toolkit.flat)",
     )
     tasks: int = Field(0, ge=0, le=10_000_000, description="ppo: PointGoal tasks of this phase")
     act: tuple[Mode, ...] = Field(description="modes that act (the first is the default mode)")
     learn: tuple[Mode, ...] = Field(description="modes whose networks are updated (the others are frozen)")
     imitation: ImitationConfig = ImitationConfig()
+    flat: FlatConfig = Field(FlatConfig(), description="flat_dagger: the simulator's scenes, episodes and workers")
 
     @model_validator(mode="after")
     def _kind_needs(self) -> PhaseConfig:
+        if self.kind == "flat_dagger" and self.imitation.rounds < 1:
+            raise ValueError(f"phase '{self.name}' (flat_dagger) needs imitation.rounds >= 1 (round 0: the experts)")
         if self.kind == "ppo" and self.tasks < 1:
             raise ValueError(f"phase '{self.name}' (ppo) needs tasks >= 1")
         if self.kind == "dagger" and self.imitation.rounds < 1:
@@ -137,7 +142,8 @@ def _curves(rows: list[dict], path: Path, window: int = 50) -> None:
 def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNetwork]]:
     """The policy config of a run (the modes of all its phases) and its starting networks: those of
     ``init_from`` (which must share the network and observation settings, except that a checkpoint without
-    ``map_rays`` may start one with them), fresh for modes it lacks."""
+    ``map_rays`` may start one with them, and one without ``scan`` one whose scan modes then start fresh),
+    fresh for modes it lacks."""
     networks = {}
     if cfg.init_from:
         ck = read_checkpoint(cfg.init_from)
@@ -146,6 +152,12 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
         theirs_obs = theirs.observation
         if theirs_obs.map_rays.count == 0:
             theirs_obs = theirs_obs.model_copy(update={"map_rays": cfg.policy.observation.map_rays})
+        # a checkpoint of image networks can start a run whose scan modes start fresh (observation.scan)
+        fresh = (
+            cfg.policy.observation.scan.modes if theirs_obs.scan.bins == 0 and cfg.policy.observation.scan.bins else ()
+        )
+        if fresh:
+            theirs_obs = theirs_obs.model_copy(update={"scan": cfg.policy.observation.scan})
         theirs = theirs.model_copy(update={"observation": theirs_obs})
         for part in ("network", "observation"):
             if getattr(theirs, part) != getattr(cfg.policy, part):
@@ -154,6 +166,7 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
                     f"{getattr(theirs, part).model_dump()}; set the same in this config"
                 )
         try:
+            ck = {**ck, "networks": {m: sd for m, sd in ck["networks"].items() if Mode(m) not in fresh}}
             networks = networks_from_checkpoint(ck, cfg.policy, widen=True)
         except (RuntimeError, KeyError, ValueError) as e:
             raise ConfigError(
@@ -486,6 +499,13 @@ def check_phases(cfg: TrainConfig) -> None:
         bad = [m.value for m in ph.learn if m not in ph.act]
         if bad:
             raise ConfigError(f"phase '{ph.name}': modes {bad} learn but do not act; add them to 'act'")
+        scan = cfg.policy.observation.scan
+        blind = [m.value for m in ph.learn if not scan.used_by(m)]
+        if ph.kind == "flat_dagger" and blind:
+            raise ConfigError(
+                f"phase '{ph.name}' (flat_dagger): modes {blind} read images, which the flat simulator does not "
+                "render; give them policy.observation.scan (bins > 0, modes) or learn them in another phase"
+            )
 
 
 def train(cfg: TrainConfig) -> dict:

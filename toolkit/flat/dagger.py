@@ -1,0 +1,291 @@
+"""DAgger for the scan-reading modes in the flat simulator (``kind: flat_dagger`` phases of ``safenav train``).
+
+Round 0: the mode experts drive (with ``expert_noise``: a share of the steps takes a random collision-free
+action, DART-style, so that the states just off their route are labelled too). Every later round: the
+current networks drive, most likely action, and the experts label every frame they visit; the modes are then
+cloned again on all the frames so far (Ross et al. 2011, with beta = 1 in round 0 and 0 after). A round of a
+few hundred episodes takes minutes, not the hours of rendered DAgger (:mod:`toolkit.imitate`).
+
+The episode loop mirrors the navigation loop (:func:`toolkit.planning.loop.run_episode`) where the learned
+modes see it: a waypoint ``d_s`` ahead on the path to the goal, held for ``k`` steps or until within D_wp,
+re-expressed from the pose each step; the paper's switching from d_min (tracking-failure avoidance never
+fires: the flat world has no views to lose); the labels of :class:`toolkit.experts.labels.ExpertLabeler`
+(normal: along the ground-truth path to the held waypoint; collision avoidance: clearance and progress on
+the goal's field) with the experts judging views on the map (``views: map``: nothing here renders). The
+waypoint comes from the ground-truth path, where the navigation loop plans A* on its own map: a documented
+difference (docs/policies.md).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from toolkit.episodes.dataset import DatasetConfig, featureless_levels, scene_seed
+from toolkit.episodes.sampler import sample_episodes
+from toolkit.experts.field import CostField, FieldConfig
+from toolkit.experts.labels import WINDOW_M, crop_grid
+from toolkit.experts.modes import ModeExperts
+from toolkit.experts.safe import SafeExpertConfig
+from toolkit.flat.config import FlatConfig
+from toolkit.flat.world import FlatWorld
+from toolkit.geometry import relative_distance_angle
+from toolkit.planning.path import Waypoint, local_waypoint
+from toolkit.rl.modes import Mode, ModeSwitch
+from toolkit.rl.networks import ModeNetwork
+from toolkit.rl.observations import batch, mode_inputs
+from toolkit.rl.planner import PolicyConfig
+from toolkit.robot import Action
+from toolkit.scenes.generator import generate_scene
+from toolkit.scenes.occupancy import compute_occupancy
+from toolkit.sim.kinematics import Pose2D
+
+FLAT_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE)
+OUTCOMES = ("success", "collision", "timeout")
+NO_TRACKING_LOSS = 10**6  # N_track in the flat world: tracking-failure avoidance never fires
+
+
+_SCENES: dict[tuple, tuple] = {}
+
+
+def flat_scene(dataset: DatasetConfig, index: int, episodes: int) -> tuple:
+    """(spec, ground-truth grid, episodes) of training apartment ``index`` of the dataset's train stream (the
+    apartments the dataset's train split holds, and as many more as asked: the val and test streams are
+    others), generated without rendering; the last few are kept in this process."""
+    key = (dataset.seed, index, episodes)
+    if key not in _SCENES:
+        while len(_SCENES) >= 4:
+            _SCENES.pop(next(iter(_SCENES)))
+        seed = scene_seed(dataset.seed, "train", index)
+        rng = np.random.default_rng(seed)
+        levels = featureless_levels(dataset, dataset.splits["train"], index, rng)
+        scene_id = f"flat_{index:03d}"
+        spec = generate_scene(dataset.scenes, seed, scene_id, levels, robot_height=dataset.robot.height)
+        grid = compute_occupancy(spec, dataset.robot.height, dataset.scenes.grid_resolution)
+        eps = sample_episodes(grid, scene_id, episodes, dataset.episodes, dataset.robot.radius, seed=seed + 1)
+        _SCENES[key] = (spec, grid, eps)
+    return _SCENES[key]
+
+
+def read_dataset_config(dataset_dir: str | Path) -> DatasetConfig:
+    meta = json.loads((Path(dataset_dir) / "dataset.json").read_text())
+    return DatasetConfig.model_validate(meta["config"])
+
+
+class FlatEpisode:
+    """One episode in the flat world: the learned modes' inputs and the experts' labels at every step."""
+
+    def __init__(self, world: FlatWorld, policy: PolicyConfig, expert: SafeExpertConfig, start: Pose2D, goal):
+        self.world, self.policy = world, policy
+        robot = world.robot
+        experts_cfg = expert.experts.model_copy(update={"views": "map"})
+        self.experts = ModeExperts(world.grid, world.collision, robot, None, experts_cfg)
+        self.goal = np.asarray(goal, float)[:2]
+        self.goal_field = CostField(world.grid, robot.radius, tuple(self.goal), None, expert.path)
+        self.switch = ModeSwitch(policy.switch, tuple(m for m in policy.modes if m in FLAT_MODES))
+        self.pose, self.start = start, start
+        self._wp_key, self._wp_field = None, None
+
+    def waypoint(self, pose: Pose2D) -> Waypoint:
+        path = self.goal_field.path(pose.x, pose.y)
+        return local_waypoint(path, pose.x, pose.y, pose.yaw, self.goal)
+
+    def waypoint_field(self, wp: Waypoint, pose: Pose2D) -> CostField:
+        key = (round(float(wp.xy[0]), 3), round(float(wp.xy[1]), 3))
+        if key != self._wp_key:
+            grid = crop_grid(self.world.grid, pose.x, pose.y, WINDOW_M)
+            self._wp_field = CostField(grid, self.world.robot.radius, key, None, FieldConfig(weight=0))
+            self._wp_key = key
+        return self._wp_field
+
+    def label(self, mode: Mode, pose: Pose2D, wp: Waypoint) -> Action:
+        if mode is Mode.NORMAL:
+            return self.experts.normal(pose, self.waypoint_field(wp, pose) if not wp.is_goal else self.goal_field)
+        return self.experts.collision_avoidance(pose, self.goal_field)
+
+    def run(
+        self,
+        nets: dict[Mode, ModeNetwork] | None,
+        max_steps: int,
+        noise: float,
+        rng: np.random.Generator,
+        success_m: float,
+    ) -> tuple[list[tuple[Mode, dict, int]], dict]:
+        """Drive until success, collision or ``max_steps``: the experts when ``nets`` is None (with ``noise``),
+        else the networks (most likely action). Returns (mode, inputs, label index) per labelled frame and
+        the outcome row."""
+        world, cfg, obs = self.world, self.policy, self.policy.observation
+        world.reset_map()
+        pose, wp, held, frames = self.start, None, 0, []
+        outcome, steps, path_m = "timeout", 0, 0.0
+        modes_used = {m.value: 0 for m in FLAT_MODES}
+        for steps in range(max_steps + 1):  # noqa: B007 - the step count is reported
+            if math.hypot(pose.x - self.goal[0], pose.y - self.goal[1]) < success_m:
+                outcome = "success"
+                break
+            if steps == max_steps:
+                break
+            world.observe(pose)
+            if wp is None:
+                wp, held = self.waypoint(pose), 0
+            d, a = relative_distance_angle(pose.x, pose.y, pose.yaw, float(wp.xy[0]), float(wp.xy[1]))
+            wp = Waypoint(wp.xy, d, a, wp.is_goal)
+            mode = self.switch.update(world.d_min(pose, cfg.far), NO_TRACKING_LOSS, wp.is_goal)
+            modes_used[mode.value] += 1
+            scan = world.scan(pose, obs.scan) if obs.scan.used_by(mode) else None
+            rays = world.rays(pose, obs.map_rays) if obs.map_rays.used_by(mode) else None
+            x = mode_inputs(mode, None, None, None, (wp.distance, wp.angle), cfg.far, obs, rays, scan)
+            actions = cfg.actions(mode)
+            label = self.label(mode, pose, wp)
+            if label in actions:
+                frames.append((mode, x, actions.index(label)))
+            if nets is None:
+                action = label
+                if noise and rng.random() < noise:
+                    free = [b for b in actions if not world.step(pose, b)[1]]
+                    action = free[int(rng.integers(len(free)))] if free else label
+            else:
+                with torch.no_grad():
+                    logits, _ = nets[mode](batch([x]))
+                action = actions[int(logits[0].argmax())]
+            new, hit = world.step(pose, action)
+            path_m += math.hypot(new.x - pose.x, new.y - pose.y)
+            pose, held = new, held + 1
+            if hit:
+                outcome = "collision"
+                steps += 1
+                break
+            d_wp = math.hypot(pose.x - wp.xy[0], pose.y - wp.xy[1])
+            if d_wp < cfg.rewards.d_wp or held >= cfg.k:
+                wp = None
+        return frames, {"outcome": outcome, "steps": steps, "path_m": round(path_m, 3), "mode_steps": modes_used}
+
+
+def drive_job(
+    dataset_dir: str,
+    policy_json: dict,
+    expert_json: dict,
+    flat_json: dict,
+    picks: list[tuple[int, int]],
+    weights: dict[str, dict] | None,
+    seed: int,
+) -> dict:
+    """Drive the ``(scene index, episode index)`` picks (the experts when ``weights`` is None, else the networks
+    they hold); returns the labelled frames by mode and one outcome row per episode."""
+    torch.set_num_threads(1)
+    dataset = read_dataset_config(dataset_dir)
+    policy = PolicyConfig.model_validate(policy_json)
+    expert = SafeExpertConfig.model_validate(expert_json)
+    flat = FlatConfig.model_validate(flat_json)
+    nets = None
+    if weights is not None:
+        nets = {}
+        for name, sd in weights.items():
+            nets[Mode(name)] = policy.make_network(Mode(name))
+            nets[Mode(name)].load_state_dict(sd)
+            nets[Mode(name)].eval()
+    frames: dict[str, list] = {}
+    rows = []
+    for k, (scene, episode) in enumerate(picks):
+        spec, grid, eps = flat_scene(dataset, scene, flat.episodes_per_scene)
+        ep = eps[episode % len(eps)]
+        world = FlatWorld(spec, dataset.robot, grid)
+        start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
+        run = FlatEpisode(world, policy, expert, start, ep.goal.position)
+        rng = np.random.default_rng([seed, scene, episode, k])
+        got, row = run.run(
+            nets, flat.max_steps, flat.expert_noise if nets is None else 0.0, rng, dataset.episodes.goal_radius
+        )
+        tag = f"{scene}:{episode}"
+        for mode, x, label in got:
+            frames.setdefault(mode.value, []).append((tag, x, label))
+        rows.append({"scene": scene, "episode": episode, "geodesic": ep.info.geodesic_distance, **row})
+    return {"frames": frames, "rows": rows}
+
+
+def round_picks(flat: FlatConfig, seed: int, r: int) -> list[tuple[int, int]]:
+    """The (scene, episode) pairs round ``r`` drives: drawn without replacement from all of them, per round."""
+    rng = np.random.default_rng([seed, r, 11])
+    total = flat.scenes * flat.episodes_per_scene
+    flat_ids = rng.choice(total, size=min(flat.episodes_per_round, total), replace=False)
+    return sorted((int(i) // flat.episodes_per_scene, int(i) % flat.episodes_per_scene) for i in flat_ids)
+
+
+def drive_round(
+    dataset_dir: str,
+    policy: PolicyConfig,
+    expert: SafeExpertConfig,
+    flat: FlatConfig,
+    picks: list[tuple[int, int]],
+    weights: dict[str, dict] | None,
+    seed: int,
+    workers_lock: str | None = None,
+) -> dict:
+    """Drive a round's picks on ``flat.workers`` processes, a scene's episodes in one job (its scene is
+    generated once); returns the frames by mode and the rows in the picks' order."""
+    from toolkit.parallel import run_jobs
+
+    by_scene: dict[int, list[tuple[int, int]]] = {}
+    for p in picks:
+        by_scene.setdefault(p[0], []).append(p)
+    args = (policy.model_dump(mode="json"), expert.model_dump(mode="json"), flat.model_dump(mode="json"))
+    jobs = [(dataset_dir, *args, ps, weights, seed) for ps in by_scene.values()]
+    out: dict = {"frames": {}, "rows": []}
+
+    def done(result: dict) -> None:
+        for mode, items in result["frames"].items():
+            out["frames"].setdefault(mode, []).extend(items)
+        out["rows"].extend(result["rows"])
+
+    run_jobs(drive_job, jobs, done, workers=flat.workers, workers_lock=workers_lock)
+    return out
+
+
+def save_round(path: Path, frames: dict[str, list]) -> None:
+    """A round's frames as one .npz (per mode: each input stacked, labels, episode tags), written atomically."""
+    import io
+
+    from toolkit.io import atomic_write_bytes
+
+    arrays = {}
+    for mode, items in frames.items():
+        arrays[f"{mode}/tags"] = np.array([t for t, _, _ in items])
+        arrays[f"{mode}/labels"] = np.array([y for _, _, y in items], np.int64)
+        for name in items[0][1]:
+            arrays[f"{mode}/x/{name}"] = np.stack([x[name] for _, x, _ in items])
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def load_examples(paths: list[Path], modes: tuple[Mode, ...], val_fraction: float, seed: int) -> dict:
+    """The frames of the rounds in ``paths`` as ``{"train": {mode: ModeExamples}, "val": ...}``, episodes held
+    out whole (a tag drawn into validation stays there in every round)."""
+    from toolkit.record.mode_frames import ModeExamples
+
+    out = {"train": {m: ModeExamples() for m in modes}, "val": {m: ModeExamples() for m in modes}}
+    for path in paths:
+        with np.load(path) as z:
+            for mode in modes:
+                if f"{mode.value}/labels" not in z:
+                    continue
+                tags, labels = z[f"{mode.value}/tags"], z[f"{mode.value}/labels"]
+                names = [k.split("/", 2)[2] for k in z.files if k.startswith(f"{mode.value}/x/")]
+                xs = {n: z[f"{mode.value}/x/{n}"] for n in names}
+                for i, tag in enumerate(tags):
+                    held = np.random.default_rng([seed, *map(int, str(tag).split(":"))]).random() < val_fraction
+                    out["val" if held else "train"][mode].add({n: xs[n][i] for n in names}, int(labels[i]))
+    return out
+
+
+def round_summary(rows: list[dict]) -> dict:
+    """Outcome rates of a round's episodes (the driver's learning curve in the flat world)."""
+    n = len(rows)
+    rate = {
+        k: round(sum(r["outcome"] == k for r in rows) / n, 4) if n else 0.0 for k in ("success", "collision", "timeout")
+    }
+    return {"episodes": n, **{f"{k}_rate": v for k, v in rate.items()}, "steps": int(sum(r["steps"] for r in rows))}
