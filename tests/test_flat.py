@@ -1,0 +1,188 @@
+"""The depth range scan, the flat simulator that casts it without a renderer, and DAgger in that simulator."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+from conftest import make_tiny_dataset
+
+from toolkit.flat.world import FlatWorld
+from toolkit.rl.imitation import AugmentConfig, augment_batch
+from toolkit.rl.map_rays import MapRaysConfig
+from toolkit.rl.modes import Mode
+from toolkit.rl.scan import ScanConfig, bin_bearings, depth_scan
+from toolkit.robot import Action, RobotConfig
+from toolkit.scenes.occupancy import compute_occupancy
+from toolkit.scenes.rooms import box_room
+from toolkit.scenes.spec import Box, Role, SceneSpec
+from toolkit.sim.kinematics import Pose2D
+
+ROBOT = RobotConfig()
+ORIGIN = Pose2D(1.0, 2.0, 0.0)
+
+
+def _wall_depth(z: float, shape=(480, 640)) -> np.ndarray:
+    """A level camera facing a plane wall at depth ``z`` that ends at the floor (floor pixels below it)."""
+    h, w = shape
+    fx = ROBOT.camera.fx
+    v = np.arange(h)[:, None] - (h / 2 - 0.5)
+    depth = np.full(shape, z, np.float32)
+    floor = ROBOT.camera.mount_height * fx / np.maximum(v, 1e-9)  # depth where a pixel's ray meets the floor
+    return np.where((v > 0) & (floor < z), floor, depth).astype(np.float32) * np.ones((1, w), np.float32)
+
+
+def test_the_scan_of_a_wall_reads_its_horizontal_range_per_bearing_and_ignores_the_floor():
+    cfg = ScanConfig(bins=8, range_m=3.0)
+    scan = depth_scan(_wall_depth(1.5), ROBOT, cfg) * cfg.range_m
+    # the nearest pixel of each bin is at its inner edge: range = z / cos(bearing of that edge)
+    half = math.radians(ROBOT.camera.hfov_deg) / 2
+    edges = np.linspace(-half, half, 9)
+    inner = np.minimum(np.abs(edges[:-1]), np.abs(edges[1:]))
+    np.testing.assert_allclose(scan, 1.5 / np.cos(inner), atol=0.02)
+    far = depth_scan(_wall_depth(5.0), ROBOT, cfg)
+    assert np.all(far == 1.0)  # beyond range_m; the floor in front is no obstacle
+    assert bin_bearings(ROBOT.camera, 8)[0] < 0  # bin 0 is the rightmost (clockwise of the axis)
+
+
+def _one_box_world(dx: float, half=(0.2, 0.2), z=(0.0, 0.5)) -> FlatWorld:
+    """A 6 x 4 m room with a box ``dx`` ahead of the robot at ORIGIN (the far wall beyond the scan's range)."""
+    room = box_room(width=6.0, depth=4.0)
+    box = Box(
+        name="crate",
+        role=Role.FURNITURE,
+        material=room.boxes[0].material,
+        center=(ORIGIN.x + dx, ORIGIN.y, (z[0] + z[1]) / 2),
+        half_size=(*half, (z[1] - z[0]) / 2),
+    )
+    spec = room.model_copy(update={"boxes": [*room.boxes, box]})
+    return FlatWorld(spec, ROBOT, compute_occupancy(spec, ROBOT.height))
+
+
+def test_the_flat_world_casts_the_scan_at_the_box_and_maps_what_it_saw():
+    world = _one_box_world(2.0)  # its near face 1.8 m ahead of the base centre
+    cfg = ScanConfig(bins=8)
+    scan = world.scan(ORIGIN, cfg) * cfg.range_m
+    gap = 1.8 - ROBOT.camera.mount_forward
+    bearings = bin_bearings(ROBOT.camera, 8)
+    assert np.all(np.abs(scan[3:5] - gap / np.cos(np.abs(bearings[3:5]))) < 0.02)  # the bins about the axis
+    assert np.all(scan[[0, 7]] == cfg.range_m)  # the outer bins pass beside it
+    assert abs(world.d_min(ORIGIN, 10.0) - gap) < 1e-6
+    rays = MapRaysConfig(count=4, range_m=3.0)
+    assert np.all(world.rays(ORIGIN, rays) == 1.0)  # nothing seen yet
+    world.observe(ORIGIN)
+    assert abs(world.rays(ORIGIN, rays)[0] * 3.0 - 1.8) < 0.05  # ray 0 (ahead) now ends at the near face
+    turned = Pose2D(ORIGIN.x, ORIGIN.y, math.pi)  # facing away the map still holds it: a memory of the sides
+    assert abs(world.rays(turned, rays)[2] * 3.0 - 1.8) < 0.05
+    assert world.step(Pose2D(ORIGIN.x + 1.55, ORIGIN.y, 0.0), Action.FORWARD)[1]  # 0.07 m of gap: 0.1 m hits
+    assert not world.step(Pose2D(ORIGIN.x + 1.45, ORIGIN.y, 0.0), Action.FORWARD)[1]
+
+
+def test_a_box_below_the_view_is_not_in_the_scan_until_far_enough_to_be_seen():
+    cfg = ScanConfig(bins=4)
+    near = _one_box_world(0.8, z=(0.0, 0.1))  # 0.1 m tall: below the lower edge of the view up close
+    assert np.all(near.scan(ORIGIN, cfg) == 1.0)
+    far = _one_box_world(2.5, z=(0.0, 0.1))
+    assert far.scan(ORIGIN, cfg).min() < 1.0
+
+
+def test_the_flat_scan_matches_the_depth_scan_of_rendered_frames(tmp_path):
+    from toolkit.episodes.episode import read_episodes
+    from toolkit.sim.env import make_env
+
+    root = make_tiny_dataset(tmp_path, episodes=2)
+    spec = SceneSpec.load(root / "scenes" / "test_000" / "scene.json")
+    eps = read_episodes(root / "episodes" / "test" / "content" / "test_000.json.gz")
+    env = make_env(spec, eps)
+    base = env.unwrapped
+    world = FlatWorld(spec, base.cfg.robot, base.gt_map)
+    cfg = ScanConfig(bins=24)
+    errors = []
+    try:
+        for i in range(len(eps)):
+            obs, info = env.reset(options={"episode_index": i})
+            for k in range(6):
+                T = np.asarray(info["T_world_base"], float).reshape(4, 4)
+                pose = Pose2D(T[0, 3], T[1, 3], math.atan2(T[1, 0], T[0, 0]))
+                errors.append(np.abs(depth_scan(obs["depth"], base.cfg.robot, cfg) - world.scan(pose, cfg)))
+                obs, _, term, trunc, info = env.step(int(Action.TURN_LEFT if k % 2 else Action.FORWARD))
+                if term or trunc:
+                    break
+    finally:
+        env.close()
+    err = np.concatenate(errors) * cfg.range_m
+    assert np.median(err) < 0.02 and np.quantile(err, 0.9) < 0.1  # bins that straddle an edge differ most
+
+
+def test_flipping_a_batch_mirrors_the_scan_bins():
+    n = 16
+    scan = torch.arange(6, dtype=torch.float32)[None].repeat(n, 1)
+    batch = {"scan": scan, "nonspatial": torch.tensor([[0.5, 0.3]]).repeat(n, 1)}
+    labels = torch.ones(n, dtype=torch.long)  # turn left
+    turns = (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)
+    out, y = augment_batch(batch, labels, turns, AugmentConfig(flip=True), np.random.default_rng(1))
+    flipped = out["nonspatial"][:, 1] < 0
+    assert flipped.any() and (~flipped).any()
+    assert torch.equal(out["scan"][flipped], scan[flipped].flip(1)) and torch.equal(
+        out["scan"][~flipped], scan[~flipped]
+    )
+    assert (y[flipped] == 2).all() and (y[~flipped] == 1).all()
+
+
+@pytest.mark.slow
+def test_flat_dagger_learns_from_its_rounds_and_the_checkpoint_drives_the_rendered_loop(tmp_path):
+    import json
+
+    import yaml
+
+    from toolkit.config import validate_model
+    from toolkit.imitate import train
+    from toolkit.planning.loop import run_episode
+    from toolkit.planning.stack import StackConfig
+    from toolkit.rl.planner import load_policy_planner
+    from toolkit.rl.train import TrainConfig
+    from toolkit.sim.env import make_env
+
+    root = make_tiny_dataset(tmp_path, episodes=2, split="train")
+    cfg = {
+        "name": "flat",
+        "dataset": str(root),
+        "runs_dir": str(tmp_path / "runs"),
+        "policy": {
+            "modes": ["normal", "collision_avoidance"],
+            "observation": {"scan": {"bins": 12}, "map_rays": {"count": 8}},
+        },
+        "phases": [
+            {
+                "name": "flat",
+                "kind": "flat_dagger",
+                "act": ["normal", "collision_avoidance"],
+                "learn": ["normal", "collision_avoidance"],
+                "imitation": {"rounds": 2, "epochs": 3, "batch_size": 64, "lr": 0.003, "val_fraction": 0.0},
+                "flat": {"scenes": 2, "episodes_per_scene": 4, "episodes_per_round": 6, "max_steps": 80, "workers": 1},
+            }
+        ],
+    }
+    train(validate_model(cfg, TrainConfig))
+    run = tmp_path / "runs" / "flat"
+    rows = [json.loads(ln) for ln in (run / "imitation.jsonl").read_text().splitlines()]
+    drives = [r for r in rows if "driver" in r]
+    assert [r["driver"] for r in drives] == ["experts", "learner"] and all(r["episodes"] == 6 for r in drives)
+    normal = [r for r in rows if r.get("mode") == "normal"]
+    assert normal[-1]["frames_train"] > normal[0]["frames_train"]  # round 1 added the learner's frames
+    assert normal[-1]["train_eval_loss"] < normal[0]["train_loss"]
+    assert (run / "flat" / "flat-0.npz").is_file() and (run / "flat" / "flat-1.json").is_file()
+    # the checkpoint drives the rendered loop, reading the scan from the depth image
+    planner = load_policy_planner(run / "policy.pt")
+    spec = SceneSpec.load(root / "scenes" / "train_000" / "scene.json")
+    from toolkit.episodes.episode import read_episodes
+
+    eps = read_episodes(root / "episodes" / "train" / "content" / "train_000.json.gz")
+    env = make_env(spec, eps)
+    try:
+        out = run_episode(env, 0, planner, StackConfig(pose="ground_truth"))
+    finally:
+        env.close()
+    assert out.steps > 0 and sum(out.extra["mode_steps"].values()) > 0
+    assert yaml.safe_load((run / "config.yaml").read_text())["phases"][0]["kind"] == "flat_dagger"
+    assert planner.networks[Mode.NORMAL].scan is not None and not planner.networks[Mode.NORMAL].spatial
