@@ -228,6 +228,7 @@ def drive_round(
     """Drive a round's picks on ``flat.workers`` processes, a scene's episodes in one job (its scene is
     generated once); returns the frames by mode and the rows in the picks' order."""
     from toolkit.parallel import run_jobs
+    from toolkit.progress import progress
 
     by_scene: dict[int, list[tuple[int, int]]] = {}
     for p in picks:
@@ -235,13 +236,17 @@ def drive_round(
     args = (policy.model_dump(mode="json"), expert.model_dump(mode="json"), flat.model_dump(mode="json"))
     jobs = [(dataset_dir, *args, ps, weights, seed) for ps in by_scene.values()]
     out: dict = {"frames": {}, "rows": []}
+    driver = "the experts" if weights is None else "the learner"
+    with progress() as bar:
+        task = bar.add_task(f"flat round: {driver} driving {len(picks)} episodes", total=len(picks))
 
-    def done(result: dict) -> None:
-        for mode, items in result["frames"].items():
-            out["frames"].setdefault(mode, []).extend(items)
-        out["rows"].extend(result["rows"])
+        def done(result: dict) -> None:
+            for mode, items in result["frames"].items():
+                out["frames"].setdefault(mode, []).extend(items)
+            out["rows"].extend(result["rows"])
+            bar.advance(task, len(result["rows"]))
 
-    run_jobs(drive_job, jobs, done, workers=flat.workers, workers_lock=workers_lock)
+        run_jobs(drive_job, jobs, done, workers=flat.workers, workers_lock=workers_lock)
     return out
 
 
