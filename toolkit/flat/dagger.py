@@ -31,10 +31,10 @@ from toolkit.experts.field import CostField, FieldConfig
 from toolkit.experts.labels import WINDOW_M, crop_grid
 from toolkit.experts.modes import ModeExperts
 from toolkit.experts.safe import SafeExpertConfig
-from toolkit.flat.config import FlatConfig
 from toolkit.flat.world import FlatWorld
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.path import Waypoint, local_waypoint
+from toolkit.rl.imitation import FlatConfig
 from toolkit.rl.modes import Mode, ModeSwitch
 from toolkit.rl.networks import ModeNetwork
 from toolkit.rl.observations import batch, mode_inputs

@@ -36,11 +36,10 @@ from pydantic import Field, model_validator
 
 from toolkit.config import SafeName, StrictModel
 from toolkit.errors import ConfigError, DataError
-from toolkit.flat.config import FlatConfig
 from toolkit.io import atomic_write_bytes, atomic_write_text, confined, json_text
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
-from toolkit.rl.imitation import ImitationConfig
+from toolkit.rl.imitation import FlatConfig, ImitationConfig
 from toolkit.rl.modes import Mode
 from toolkit.rl.networks import ModeNetwork
 from toolkit.rl.planner import PolicyConfig, networks_from_checkpoint, read_checkpoint, state_digest
