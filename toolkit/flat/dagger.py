@@ -114,10 +114,11 @@ class FlatEpisode:
         noise: float,
         rng: np.random.Generator,
         success_m: float,
+        trace: list | None = None,
     ) -> tuple[list[tuple[Mode, dict, int]], dict]:
         """Drive until success, collision or ``max_steps``: the experts when ``nets`` is None (with ``noise``),
         else the networks (most likely action). Returns (mode, inputs, label index) per labelled frame and
-        the outcome row."""
+        the outcome row; ``trace`` gets (pose, mode, action, expert label) per step."""
         world, cfg, obs = self.world, self.policy, self.policy.observation
         world.reset_map()
         pose, wp, held, frames = self.start, None, 0, []
@@ -152,6 +153,8 @@ class FlatEpisode:
                 with torch.no_grad():
                     logits, _ = nets[mode](batch([x]))
                 action = actions[int(logits[0].argmax())]
+            if trace is not None:
+                trace.append((pose, mode, action, label))
             new, hit = world.step(pose, action)
             path_m += math.hypot(new.x - pose.x, new.y - pose.y)
             pose, held = new, held + 1
