@@ -117,8 +117,9 @@ class FlatEpisode:
         trace: list | None = None,
     ) -> tuple[list[tuple[Mode, dict, int]], dict]:
         """Drive until success, collision or ``max_steps``: the experts when ``nets`` is None (with ``noise``),
-        else the networks (most likely action). Returns (mode, inputs, label index) per labelled frame and
-        the outcome row; ``trace`` gets (pose, mode, action, expert label) per step."""
+        else the networks (most likely action) of the modes they hold and the experts of the others (modes
+        that read images, which the flat world cannot render). Returns (mode, inputs, label index) per
+        labelled frame and the outcome row; ``trace`` gets (pose, mode, action, expert label) per step."""
         world, cfg, obs = self.world, self.policy, self.policy.observation
         world.reset_map()
         pose, wp, held, frames = self.start, None, 0, []
@@ -137,16 +138,18 @@ class FlatEpisode:
             wp = Waypoint(wp.xy, d, a, wp.is_goal)
             mode = self.switch.update(world.d_min(pose, cfg.far), NO_TRACKING_LOSS, wp.is_goal)
             modes_used[mode.value] += 1
-            scan = world.scan(pose, obs.scan) if obs.scan.used_by(mode) else None
-            rays = world.rays(pose, obs.map_rays) if obs.map_rays.used_by(mode) else None
-            x = mode_inputs(mode, None, None, None, (wp.distance, wp.angle), cfg.far, obs, rays, scan)
             actions = cfg.actions(mode)
             label = self.label(mode, pose, wp)
-            if label in actions:
-                frames.append((mode, x, actions.index(label)))
-            if nets is None:
+            x = None
+            if obs.scan.used_by(mode):  # a mode that reads images has no inputs here: its expert drives it
+                scan = world.scan(pose, obs.scan)
+                rays = world.rays(pose, obs.map_rays) if obs.map_rays.used_by(mode) else None
+                x = mode_inputs(mode, None, None, None, (wp.distance, wp.angle), cfg.far, obs, rays, scan)
+                if label in actions:
+                    frames.append((mode, x, actions.index(label)))
+            if nets is None or mode not in nets:
                 action = label
-                if noise and rng.random() < noise:
+                if noise and nets is None and rng.random() < noise:
                     free = [b for b in actions if not world.step(pose, b)[1]]
                     action = free[int(rng.integers(len(free)))] if free else label
             else:

@@ -94,6 +94,11 @@ class TrainConfig(StrictModel):
     runs_dir: str = "runs"
     seed: int = 0
     init_from: str | None = Field(None, description="policy.pt of an earlier run to start from")
+    init_modes: dict[Mode, str] = Field(
+        default_factory=dict,
+        description="per mode, the policy.pt whose network of that mode it starts from instead (e.g. one mode "
+        "from a flat_dagger run, the others from init_from); the same observation and network settings",
+    )
     phases: list[PhaseConfig]
     policy: PolicyConfig = PolicyConfig()
     ppo: PPOConfig = PPOConfig()
@@ -172,6 +177,20 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
                 f"init_from {cfg.init_from} holds networks that do not fit this config's ({e}); "
                 "start from a checkpoint of the same networks, or drop init_from"
             ) from e
+    for mode, path in cfg.init_modes.items():
+        ck = read_checkpoint(path)
+        if mode.value not in ck["networks"]:
+            raise ConfigError(f"init_modes: {path} has no {mode.value} network (it has {sorted(ck['networks'])})")
+        theirs = PolicyConfig.model_validate(ck["config"])
+        net = cfg.policy.make_network(mode)
+        try:
+            net.load_state_dict(ck["networks"][mode.value])
+        except RuntimeError as e:
+            raise ConfigError(
+                f"init_modes: the {mode.value} network of {path} (trained with policy.observation = "
+                f"{theirs.observation.model_dump()}) does not fit this config's ({str(e).splitlines()[0]})"
+            ) from e
+        networks[mode] = net
     all_modes = tuple(dict.fromkeys(m for ph in cfg.phases for m in ph.act))
     for m in all_modes:  # modes the initial checkpoint lacks start fresh
         if m not in networks:
