@@ -186,3 +186,51 @@ def test_flat_dagger_learns_from_its_rounds_and_the_checkpoint_drives_the_render
     assert out.steps > 0 and sum(out.extra["mode_steps"].values()) > 0
     assert yaml.safe_load((run / "config.yaml").read_text())["phases"][0]["kind"] == "flat_dagger"
     assert planner.networks[Mode.NORMAL].scan is not None and not planner.networks[Mode.NORMAL].spatial
+
+
+def test_in_the_flat_world_a_mode_that_reads_images_is_driven_by_its_expert_and_records_no_frames():
+    from toolkit.experts.safe import SafeExpertConfig
+    from toolkit.flat.dagger import FlatEpisode
+    from toolkit.rl.observations import ObservationConfig
+    from toolkit.rl.planner import PolicyConfig
+
+    obs = ObservationConfig(scan=ScanConfig(bins=8, modes=(Mode.COLLISION_AVOIDANCE,)))
+    policy = PolicyConfig(modes=(Mode.NORMAL, Mode.COLLISION_AVOIDANCE), observation=obs)
+    world = _one_box_world(0.62)  # its face 0.42 m ahead: d_min 0.27 m < Th_depth, collision avoidance fires
+    nets = {Mode.COLLISION_AVOIDANCE: policy.make_network(Mode.COLLISION_AVOIDANCE)}
+    run = FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0))
+    trace: list = []
+    frames, row = run.run(nets, 60, 0.0, np.random.default_rng(0), 0.2, trace=trace)
+    assert {m for _, m, _, _ in trace} == {Mode.NORMAL, Mode.COLLISION_AVOIDANCE}
+    assert frames and {m for m, _, _ in frames} == {Mode.COLLISION_AVOIDANCE}
+    normal = [(a, label) for _, m, a, label in trace if m is Mode.NORMAL]
+    assert all(a == label for a, label in normal)  # the normal expert drove its steps
+
+
+def test_init_modes_starts_one_mode_from_another_checkpoint(tmp_path):
+    from toolkit.config import validate_model
+    from toolkit.rl.observations import ObservationConfig
+    from toolkit.rl.planner import PolicyConfig, PolicyPlanner
+    from toolkit.rl.train import TrainConfig, initial_networks
+
+    obs = ObservationConfig(scan=ScanConfig(bins=8, modes=(Mode.COLLISION_AVOIDANCE,)))
+    policy = PolicyConfig(modes=(Mode.NORMAL, Mode.COLLISION_AVOIDANCE), observation=obs)
+    donor = {m: policy.make_network(m) for m in policy.modes}
+    PolicyPlanner(policy, donor).save(tmp_path / "donor.pt")
+    phase = {"name": "p", "kind": "ppo", "tasks": 1, "act": ["normal", "collision_avoidance"], "learn": ["normal"]}
+    cfg = {"name": "r", "dataset": "d", "phases": [phase], "policy": policy.model_dump(mode="json")}
+    _, nets = initial_networks(
+        validate_model({**cfg, "init_modes": {"collision_avoidance": str(tmp_path / "donor.pt")}}, TrainConfig)
+    )
+    ca = nets[Mode.COLLISION_AVOIDANCE].state_dict()
+    assert all(torch.equal(ca[k], v) for k, v in donor[Mode.COLLISION_AVOIDANCE].state_dict().items())
+    fresh = nets[Mode.NORMAL].state_dict()
+    assert not all(torch.equal(fresh[k], v) for k, v in donor[Mode.NORMAL].state_dict().items())
+    other = PolicyConfig(modes=policy.modes)  # the donor's collision avoidance reads a scan; this one images
+    bad = {
+        **cfg,
+        "policy": other.model_dump(mode="json"),
+        "init_modes": {"collision_avoidance": str(tmp_path / "donor.pt")},
+    }
+    with pytest.raises(Exception, match="does not fit"):
+        initial_networks(validate_model(bad, TrainConfig))
