@@ -2,7 +2,8 @@
 # better than the pixel clone? The same 50 paired val runs as evaluation/rays-val.yaml and shield-val.yaml
 # (the first 10 episodes of each val apartment, Nav-SLAM in the loop, 500 steps, most likely action), so
 # BC-labels-more's parts are the same runs. Flat-DAgger: normal and collision avoidance from the flat
-# simulator (a depth range scan and nav-map rays), tracking-failure avoidance bc-labels-more's.
+# simulator (a depth range scan and nav-map rays), tracking-failure avoidance bc-labels-more's. Flat-CA
+# (policies/flat-ca.yaml): only collision avoidance from the flat world, the other two bc-labels-more's.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -12,7 +13,8 @@ trials: 1
 methods:
   - {name: BC-labels-more, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true}
   - {name: Flat-DAgger, planner: policy, checkpoint: policies/trained/flat-dagger/policy.pt, train_config: policies/flat-dagger.yaml, deterministic: true, learning: true}
-compare: [[BC-labels-more, Flat-DAgger]]
+  - {name: Flat-CA, planner: policy, checkpoint: policies/trained/flat-ca/policy.pt, train_config: policies/flat-ca.yaml, deterministic: true, learning: true}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
