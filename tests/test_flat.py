@@ -234,3 +234,14 @@ def test_init_modes_starts_one_mode_from_another_checkpoint(tmp_path):
     }
     with pytest.raises(Exception, match="does not fit"):
         initial_networks(validate_model(bad, TrainConfig))
+
+
+def test_the_scan_is_for_modes_with_a_waypoint_input():
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match="no waypoint input for the scan"):
+        ScanConfig(bins=8, modes=(Mode.TRACKING_FAILURE_AVOIDANCE,))
+    assert (
+        ScanConfig(bins=8).used_by(Mode.NORMAL) == 8
+        and ScanConfig(bins=8).used_by(Mode.TRACKING_FAILURE_AVOIDANCE) == 0
+    )

@@ -49,7 +49,7 @@ def test_rays_read_the_distance_to_the_first_occupied_cell_around_the_body():
 def test_rays_go_only_to_modes_with_a_nonspatial_input():
     assert MapRaysConfig(count=8).used_by(Mode.COLLISION_AVOIDANCE) == 8
     assert MapRaysConfig(count=8).used_by(Mode.TRACKING_FAILURE_AVOIDANCE) == 0
-    with pytest.raises(ValidationError, match="no non-spatial input"):
+    with pytest.raises(ValidationError, match="no waypoint input"):
         MapRaysConfig(count=8, modes=["tracking_failure_avoidance"])
 
 

@@ -21,7 +21,7 @@ from pydantic import Field, field_validator
 
 from toolkit.config import StrictModel
 from toolkit.planning.local import NavMapView
-from toolkit.rl.modes import MODE_INPUTS, Mode
+from toolkit.rl.modes import Mode, modes_with_waypoint
 
 OCCUPIED = 100
 
@@ -38,10 +38,7 @@ class MapRaysConfig(StrictModel):
     @field_validator("modes")
     @classmethod
     def _with_nonspatial(cls, modes: tuple[Mode, ...]) -> tuple[Mode, ...]:
-        bad = [m.value for m in modes if MODE_INPUTS[m][1] is None]
-        if bad:
-            raise ValueError(f"{bad} have no non-spatial input for the rays to join; use normal / collision_avoidance")
-        return modes
+        return modes_with_waypoint(modes, "the rays")
 
     def used_by(self, mode: Mode) -> int:
         """The rays ``mode``'s network reads (0: none)."""

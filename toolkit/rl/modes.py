@@ -79,3 +79,11 @@ class ModeSwitch:
         if self._sparse >= c.d_points and not waypoint_is_goal and Mode.TRACKING_FAILURE_AVOIDANCE in self.enabled:
             return Mode.TRACKING_FAILURE_AVOIDANCE
         return self.enabled[0] if Mode.END_TO_END in self.enabled else Mode.NORMAL
+
+
+def modes_with_waypoint(modes: tuple[Mode, ...], what: str) -> tuple[Mode, ...]:
+    """``modes`` if each has the waypoint input that an extra input (``what``) joins, else a ValueError."""
+    bad = [m.value for m in modes if MODE_INPUTS[m][1] is None]
+    if bad:
+        raise ValueError(f"{bad} have no waypoint input for {what} to join; use normal / collision_avoidance")
+    return modes

@@ -25,7 +25,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from toolkit.config import StrictModel
-from toolkit.rl.modes import MODE_INPUTS, Mode
+from toolkit.rl.modes import Mode, modes_with_waypoint
 from toolkit.robot import CameraConfig, RobotConfig
 
 PIXEL_STRIDE = 4  # every 4th pixel of each row and column: 160 x 120 of a 640 x 480 image
@@ -45,10 +45,7 @@ class ScanConfig(StrictModel):
     @field_validator("modes")
     @classmethod
     def _with_nonspatial(cls, modes: tuple[Mode, ...]) -> tuple[Mode, ...]:
-        bad = [m.value for m in modes if MODE_INPUTS[m][1] is None]
-        if bad:
-            raise ValueError(f"{bad} have no waypoint input to read beside the scan; use normal / collision_avoidance")
-        return modes
+        return modes_with_waypoint(modes, "the scan")
 
     def used_by(self, mode: Mode) -> int:
         """The scan bins ``mode``'s network reads in place of images (0: it reads images)."""
