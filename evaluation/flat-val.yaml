@@ -4,6 +4,8 @@
 # BC-labels-more's parts are the same runs. Flat-DAgger: normal and collision avoidance from the flat
 # simulator (a depth range scan and nav-map rays), tracking-failure avoidance bc-labels-more's. Flat-CA
 # (policies/flat-ca.yaml): only collision avoidance from the flat world, the other two bc-labels-more's.
+# Flat-DAgger th_points 500: the same checkpoint with tracking-failure avoidance taking over below 500 ORB
+# features instead of Table 1's 280 (Flat-DAgger's tracking failures all came after sparse views).
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -14,7 +16,8 @@ methods:
   - {name: BC-labels-more, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true}
   - {name: Flat-DAgger, planner: policy, checkpoint: policies/trained/flat-dagger/policy.pt, train_config: policies/flat-dagger.yaml, deterministic: true, learning: true}
   - {name: Flat-CA, planner: policy, checkpoint: policies/trained/flat-ca/policy.pt, train_config: policies/flat-ca.yaml, deterministic: true, learning: true}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA]]
+  - {name: Flat-DAgger th_points 500, planner: policy, checkpoint: policies/trained/flat-dagger/policy.pt, train_config: policies/flat-dagger.yaml, deterministic: true, learning: true, switch: {th_points: 500}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

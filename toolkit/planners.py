@@ -58,6 +58,7 @@ def make_planner(cfg, env) -> LocalPlanner:
         getattr(cfg, "shield", None),
         robot=cfg.env.robot,
         modes=getattr(cfg, "modes", None),
+        switch=getattr(cfg, "switch", None),
     )
 
 

@@ -11,7 +11,7 @@ from toolkit.experts.safe import SafeExpertConfig
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
-from toolkit.rl.modes import Mode
+from toolkit.rl.modes import Mode, SwitchConfig
 from toolkit.sim.env import EnvConfig
 
 
@@ -31,6 +31,11 @@ class MethodConfig(StrictModel):
         None,
         description="planner policy: act with only these of the checkpoint's modes (the first is the default; "
         "[normal]: the Safe-Nav switching ablated, the paper's Baseline)",
+    )
+    switch: SwitchConfig | None = Field(
+        None,
+        description="planner policy: these switching thresholds instead of the checkpoint's (Table 1's by default; "
+        "e.g. th_points higher: tracking-failure avoidance takes over earlier as the features thin out)",
     )
 
 

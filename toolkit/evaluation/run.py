@@ -118,14 +118,18 @@ _NOT_IN_PART_KEY = (
 
 # method options added after parts were committed, left out of the key while they hold the default that
 # keeps the behaviour from before they existed (committed parts stay valid; setting one reruns the part)
-_LATER_METHOD_DEFAULTS = {("shield", "escape"): False}
+_LATER_METHOD_DEFAULTS = {("shield", "escape"): False, ("switch",): None}
 
 
 def _stable_method(method_json: dict) -> dict:
     out = json.loads(json.dumps(method_json))
-    for (section, option), default in _LATER_METHOD_DEFAULTS.items():
-        if isinstance(out.get(section), dict) and out[section].get(option, default) == default:
-            out[section].pop(option, None)
+    for path, default in _LATER_METHOD_DEFAULTS.items():
+        *sections, option = path
+        where = out
+        for section in sections:
+            where = where.get(section) if isinstance(where, dict) else None
+        if isinstance(where, dict) and option in where and where[option] == default:
+            where.pop(option)
     return out
 
 

@@ -410,10 +410,12 @@ def load_policy_planner(
     shield: ShieldConfig | None = None,
     robot: RobotConfig | None = None,
     modes: tuple[Mode, ...] | None = None,
+    switch: SwitchConfig | None = None,
 ) -> PolicyPlanner:
     """A planner acting with a saved policy (``safenav navigate`` / ``safenav eval``); with an enabled
     ``shield``, its actions are checked against the nav map (:mod:`toolkit.planning.shield`); ``modes``
-    restricts the acting modes to some of the checkpoint's (e.g. ``[normal]``: the switching ablated)."""
+    restricts the acting modes to some of the checkpoint's (e.g. ``[normal]``: the switching ablated); ``switch``
+    replaces its switching thresholds."""
     ck = read_checkpoint(path)
     cfg = PolicyConfig.model_validate(ck["config"])
     if modes is not None:
@@ -422,6 +424,8 @@ def load_policy_planner(
             have = [m.value for m in cfg.modes]
             raise DataError(f"{path} has no network for modes {missing}: it acts with {have}")
         cfg = cfg.model_copy(update={"modes": tuple(modes)})
+    if switch is not None:
+        cfg = cfg.model_copy(update={"switch": switch})
     guard = ActionShield(robot or RobotConfig(), shield) if shield is not None and shield.enabled else None
     nets = networks_from_checkpoint(ck, cfg)
     return PolicyPlanner(cfg, nets, deterministic=deterministic, seed=seed, shield=guard, robot=robot)
