@@ -391,3 +391,14 @@ def test_collision_avoidance_can_be_given_the_backward_action_and_widened_from_a
     with torch.no_grad():
         (a, va), (b, vb) = old(x), new(x)
     assert b.shape == (2, 4) and torch.allclose(a, b[:, :3], atol=1e-5) and torch.allclose(va, vb)
+
+
+def test_an_evaluation_can_replace_a_checkpoints_switching_thresholds(tmp_path):
+    from toolkit.rl.modes import SwitchConfig
+    from toolkit.rl.planner import PolicyConfig, PolicyPlanner, load_policy_planner
+
+    cfg = PolicyConfig()
+    PolicyPlanner(cfg, {m: cfg.make_network(m) for m in cfg.modes}).save(tmp_path / "p.pt")
+    assert load_policy_planner(tmp_path / "p.pt").cfg.switch.th_points == 280  # Table 1
+    early = load_policy_planner(tmp_path / "p.pt", switch=SwitchConfig(th_points=500))
+    assert early.cfg.switch.th_points == 500 and early.switch.cfg.th_points == 500
