@@ -61,3 +61,17 @@ def test_no_sliding_along_a_wall(world):
             return
         pose = new
     pytest.fail("never reached the wall")
+
+
+def test_ray_entries_agree_with_marching_along_the_rays(world):
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        x, y = rng.uniform(0.5, 3.5), rng.uniform(0.5, 2.5)  # inside the 4 x 3 m room
+        angles = rng.uniform(-math.pi, math.pi, 16)
+        t = world.ray_entries(x, y, angles).min(axis=1)
+        s = np.arange(0.0, 6.0, 0.002)
+        for a, got in zip(angles, t, strict=True):
+            pts = np.stack([x + s * math.cos(a), y + s * math.sin(a)], 1)
+            marched = s[int(np.argmax(world.clearance(pts) <= 1e-9))]
+            assert abs(got - marched) < 0.003
+    assert world.ray_entries(0.0, 1.5, [0.3]).min() == 0.0  # from inside the west wall

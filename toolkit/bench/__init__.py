@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import executors, plan, ppo, record, reliability, render, slam, trackability, train
+from toolkit.bench import executors, flat, plan, ppo, record, reliability, render, slam, trackability, train
 
 BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "render": render.run,
@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "trackability": trackability.run,
     "reliability": reliability.run,
     "executors": executors.run,
+    "flat": flat.run,
 }
 
 
@@ -30,3 +31,4 @@ def add_bench_parsers(sub) -> None:
     trackability.add_parser(sub)
     reliability.add_parser(sub)
     executors.add_parser(sub)
+    flat.add_parser(sub)

@@ -168,12 +168,10 @@ class ModeExperts:
         cx = pose.x + cam.mount_forward * math.cos(pose.yaw)
         cy = pose.y + cam.mount_forward * math.sin(pose.yaw)
         half = math.radians(cam.hfov_deg) / 2
-        pts = []
-        for theta in np.linspace(-half, half, rays):
-            s = np.arange(0.02, depth / math.cos(theta) + 1e-9, 0.02)  # range along the ray within that depth
-            a = pose.yaw + theta
-            pts.append(np.stack([cx + s * math.cos(a), cy + s * math.sin(a)], 1))
-        return bool((self.collision.clearance(np.concatenate(pts)) < 0.01).any())
+        theta = np.linspace(-half, half, rays)
+        t = self.collision.ray_entries(cx, cy, pose.yaw + theta)  # exact entries, (rays, boxes)
+        # within 1 cm of a footprint counts, as the 2 cm ray marching this replaces did
+        return bool((t.min(axis=1, initial=np.inf) * np.cos(theta) < depth + 0.01).any())
 
     def search_order(self, pose: Pose2D, field: CostField) -> list[Action]:
         """Forward / left / right ordered by the best collision-free sequence of ``search_depth`` steps each

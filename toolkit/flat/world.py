@@ -49,33 +49,10 @@ class FlatWorld:
     def cast(self, x: float, y: float, angles: np.ndarray, band: tuple[float, float], max_range: float) -> np.ndarray:
         """Per ray from (x, y) at world ``angles``: the distance to the first box the camera sees there within
         the height ``band`` (``max_range`` where none)."""
-        c = self.collision
-        if len(c.centers) == 0:
+        t = self.collision.ray_entries(x, y, angles)
+        if t.shape[1] == 0:
             return np.full(len(angles), max_range)
-        dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
-        ox, oy = x - c.centers[:, 0], y - c.centers[:, 1]  # (boxes,)
-        # the ray in each box's frame
-        u0, w0 = c.cos * ox + c.sin * oy, -c.sin * ox + c.cos * oy
-        du, dw = c.cos * dx + c.sin * dy, -c.sin * dx + c.cos * dy  # (rays, boxes)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t1u, t2u = (-c.half[:, 0] - u0) / du, (c.half[:, 0] - u0) / du
-            t1w, t2w = (-c.half[:, 1] - w0) / dw, (c.half[:, 1] - w0) / dw
-        t1u, t2u = np.nan_to_num(t1u, nan=-np.inf), np.nan_to_num(t2u, nan=np.inf)
-        t1w, t2w = np.nan_to_num(t1w, nan=-np.inf), np.nan_to_num(t2w, nan=np.inf)
-        # a ray parallel to a slab: inside it for all t, or never
-        inside_u = np.abs(u0) <= c.half[:, 0]
-        inside_w = np.abs(w0) <= c.half[:, 1]
-        par_u, par_w = du == 0, dw == 0
-        t_in = np.maximum(
-            np.where(par_u, np.where(inside_u, -np.inf, np.inf), np.minimum(t1u, t2u)),
-            np.where(par_w, np.where(inside_w, -np.inf, np.inf), np.minimum(t1w, t2w)),
-        )
-        t_out = np.minimum(
-            np.where(par_u, np.where(inside_u, np.inf, -np.inf), np.maximum(t1u, t2u)),
-            np.where(par_w, np.where(inside_w, np.inf, -np.inf), np.maximum(t1w, t2w)),
-        )
-        t = np.maximum(t_in, 0.0)
-        hit = t_out >= t
+        hit = np.isfinite(t)
         # seen: the box's part within the height band reaches into the view's vertical extent at distance t
         h0 = self.robot.camera.mount_height
         low, high = np.maximum(self.z[:, 0], band[0]), np.minimum(self.z[:, 1], band[1])

@@ -65,6 +65,30 @@ class CollisionWorld:
         qy = np.maximum(np.abs(w) - self.half[:, 1], 0.0)
         return np.hypot(qx, qy).min(axis=1)
 
+    def ray_entries(self, x: float, y: float, angles: np.ndarray) -> np.ndarray:
+        """(rays, boxes): the distance along each ray from (x, y) at world ``angles`` to where it enters each
+        obstacle footprint (0 from inside one; inf where it misses): the slab test in every box's frame."""
+        angles = np.asarray(angles, float)
+        if len(self.centers) == 0:
+            return np.full((len(angles), 0), np.inf)
+        u0, w0 = self._local(np.array([[x, y]], float))  # (1, boxes)
+        dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
+        t_in = np.full((len(angles), len(self.centers)), -np.inf)
+        t_out = np.full_like(t_in, np.inf)
+        for o, d, h in (
+            (u0, self.cos * dx + self.sin * dy, self.half[:, 0]),
+            (w0, -self.sin * dx + self.cos * dy, self.half[:, 1]),
+        ):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t1, t2 = (-h - o) / d, (h - o) / d
+            parallel = d == 0
+            inside = np.broadcast_to(np.abs(o) <= h, d.shape)
+            lo = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(t1, t2))
+            hi = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(t1, t2))
+            t_in, t_out = np.maximum(t_in, lo), np.minimum(t_out, hi)
+        t = np.maximum(t_in, 0.0)
+        return np.where(t_out >= t, t, np.inf)
+
     def nearest_point(self, x: float, y: float) -> tuple[float, float, int]:
         """The nearest point of the nearest obstacle footprint to (x, y), and that obstacle's index."""
         u, w = self._local(np.array([[x, y]], float))

@@ -1,0 +1,57 @@
+"""``safenav bench flat``: steps per second of the flat simulator (no renderer) with the mode experts driving
+and labelling (a ``flat_dagger`` round 0) and with scan-reading networks driving (a later round), one process."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from toolkit.config import load_yaml_model
+from toolkit.episodes.dataset import DatasetConfig
+from toolkit.experts.safe import SafeExpertConfig
+from toolkit.flat.dagger import FlatEpisode, flat_scene
+from toolkit.flat.world import FlatWorld
+from toolkit.rl.map_rays import MapRaysConfig
+from toolkit.rl.observations import ObservationConfig
+from toolkit.rl.planner import PolicyConfig
+from toolkit.rl.scan import ScanConfig
+from toolkit.sim.kinematics import Pose2D
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("flat", help="flat-simulator steps/s: experts driving and labelling, networks driving")
+    p.add_argument("--config", default="datasets/pointnav-safenav.yaml", help="dataset config of the apartments")
+    p.add_argument("--scenes", type=int, default=2, help="training apartments (generated, not rendered)")
+    p.add_argument("--episodes", type=int, default=5, help="episodes per apartment and driver")
+    p.add_argument("--max-steps", type=int, default=300)
+
+
+def run(args: argparse.Namespace) -> dict:
+    import torch
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)  # the untrained networks that drive: the same every run
+    dataset = load_yaml_model(args.config, DatasetConfig)
+    obs = ObservationConfig(scan=ScanConfig(bins=24), map_rays=MapRaysConfig(count=24))
+    policy = PolicyConfig(modes=("normal", "collision_avoidance"), observation=obs)
+    nets = {m: policy.make_network(m).eval() for m in policy.modes}
+    expert = SafeExpertConfig.model_validate({"experts": {"normal": "search"}})
+    out: dict = {"bench": "flat", "scenes": args.scenes, "episodes_per_scene": args.episodes}
+    for driver, drive in (("experts", None), ("networks", nets)):
+        steps, frames, seconds = 0, 0, 0.0
+        for index in range(args.scenes):
+            spec, grid, episodes = flat_scene(dataset, index, args.episodes)  # generation is not timed
+            world = FlatWorld(spec, dataset.robot, grid)
+            for ep in episodes:
+                start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
+                run_ = FlatEpisode(world, policy, expert, start, ep.goal.position)
+                t0 = time.perf_counter()
+                got, row = run_.run(drive, args.max_steps, 0.1, np.random.default_rng(0), dataset.episodes.goal_radius)
+                seconds += time.perf_counter() - t0
+                steps, frames = steps + row["steps"], frames + len(got)
+        out[f"{driver}_steps"] = steps
+        out[f"{driver}_steps_per_s"] = round(steps / max(seconds, 1e-9), 1)
+        out[f"{driver}_labelled_frames_per_s"] = round(frames / max(seconds, 1e-9), 1)
+    return out
