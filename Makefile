@@ -24,7 +24,7 @@ lint: setup
 
 bench: setup
 	$(BIN)/safenav generate datasets/demo.yaml
-	@for b in render slam plan train record trackability ppo-cartpole; do $(BIN)/safenav bench $$b; done
+	@for b in render slam plan train record trackability ppo-cartpole flat; do $(BIN)/safenav bench $$b; done
 
 clean:
 	rm -rf out data/demo .pytest_cache
