@@ -42,6 +42,25 @@ def crop_grid(grid: OccupancyGrid, x: float, y: float, half: float) -> Occupancy
     return OccupancyGrid(grid.clearance[r0:r1, c0:c1], grid.resolution, origin)
 
 
+class WaypointFields:
+    """The cost field to a held waypoint on a ground-truth grid window around the robot (``WINDOW_M``), made
+    once per waypoint: the normal expert's path to the waypoint the learner's normal mode sees."""
+
+    def __init__(self, grid: OccupancyGrid, radius: float):
+        self.grid, self.radius = grid, radius
+        self._key: tuple[float, float] | None = None
+        self._field: CostField | None = None
+
+    def to(self, target_xy, x: float, y: float) -> CostField:
+        """The field to ``target_xy`` (world frame), for a robot at (x, y)."""
+        key = (round(float(target_xy[0]), 3), round(float(target_xy[1]), 3))
+        if key != self._key:
+            window = crop_grid(self.grid, x, y, WINDOW_M)
+            self._field = CostField(window, self.radius, key, None, FieldConfig(weight=0))
+            self._key = key
+        return self._field
+
+
 class ExpertLabeler:
     """Labels the frames of the episodes run in one env (call :meth:`start` after each reset)."""
 
@@ -66,16 +85,11 @@ class ExpertLabeler:
         self.goal_field = CostField(base.gt_map, robot.radius, ep.goal.position[:2], self.tmap, self.cfg.path)
         self.T_world_map = se2_to_matrix(*ep.start_position[:2], ep.start_yaw)
         self.switch.reset()
-        self._wp_key, self._wp_field = None, None
+        self.waypoint_fields = WaypointFields(base.gt_map, robot.radius)
 
     def _waypoint_field(self, wp_map_xy, pose: Pose2D) -> CostField:
         wx, wy, _, _ = self.T_world_map @ np.array([wp_map_xy[0], wp_map_xy[1], 0.0, 1.0])
-        key = (round(float(wx), 3), round(float(wy), 3))
-        if key != self._wp_key:
-            grid = crop_grid(self.env.unwrapped.gt_map, pose.x, pose.y, WINDOW_M)
-            self._wp_field = CostField(grid, self.experts.robot.radius, key, None, FieldConfig(weight=0))
-            self._wp_key = key
-        return self._wp_field
+        return self.waypoint_fields.to((wx, wy), pose.x, pose.y)
 
     def __call__(self, rec: StepRecord) -> dict:
         """The label columns of one frame (see :data:`toolkit.record.frames.LABEL_COLUMNS`)."""

@@ -27,8 +27,9 @@ import torch
 
 from toolkit.episodes.dataset import DatasetConfig, featureless_levels, scene_seed
 from toolkit.episodes.sampler import sample_episodes
-from toolkit.experts.field import CostField, FieldConfig
-from toolkit.experts.labels import WINDOW_M, crop_grid
+from toolkit.errors import DataError
+from toolkit.experts.field import CostField
+from toolkit.experts.labels import WaypointFields
 from toolkit.experts.modes import ModeExperts
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.flat.world import FlatWorld
@@ -72,8 +73,12 @@ def flat_scene(dataset: DatasetConfig, index: int, episodes: int) -> tuple:
 
 
 def read_dataset_config(dataset_dir: str | Path) -> DatasetConfig:
-    meta = json.loads((Path(dataset_dir) / "dataset.json").read_text())
-    return DatasetConfig.model_validate(meta["config"])
+    """The generation config of a dataset (its apartments' streams, episode rules, robot)."""
+    path = Path(dataset_dir) / "dataset.json"
+    try:
+        return DatasetConfig.model_validate(json.loads(path.read_text())["config"])
+    except (OSError, ValueError, KeyError) as e:
+        raise DataError(f"{path} is missing or unreadable ({e}); generate the dataset with `safenav generate`") from e
 
 
 class FlatEpisode:
@@ -88,23 +93,16 @@ class FlatEpisode:
         self.goal_field = CostField(world.grid, robot.radius, tuple(self.goal), None, expert.path)
         self.switch = ModeSwitch(policy.switch, tuple(m for m in policy.modes if m in FLAT_MODES))
         self.pose, self.start = start, start
-        self._wp_key, self._wp_field = None, None
+        self.waypoint_fields = WaypointFields(world.grid, robot.radius)
 
     def waypoint(self, pose: Pose2D) -> Waypoint:
         path = self.goal_field.path(pose.x, pose.y)
         return local_waypoint(path, pose.x, pose.y, pose.yaw, self.goal)
 
-    def waypoint_field(self, wp: Waypoint, pose: Pose2D) -> CostField:
-        key = (round(float(wp.xy[0]), 3), round(float(wp.xy[1]), 3))
-        if key != self._wp_key:
-            grid = crop_grid(self.world.grid, pose.x, pose.y, WINDOW_M)
-            self._wp_field = CostField(grid, self.world.robot.radius, key, None, FieldConfig(weight=0))
-            self._wp_key = key
-        return self._wp_field
-
     def label(self, mode: Mode, pose: Pose2D, wp: Waypoint) -> Action:
         if mode is Mode.NORMAL:
-            return self.experts.normal(pose, self.waypoint_field(wp, pose) if not wp.is_goal else self.goal_field)
+            field = self.goal_field if wp.is_goal else self.waypoint_fields.to(wp.xy, pose.x, pose.y)
+            return self.experts.normal(pose, field)
         return self.experts.collision_avoidance(pose, self.goal_field)
 
     def run(
