@@ -7,7 +7,7 @@
 # Tracking-failure avoidance keeps bc-labels-more's image network (the flat world has no views to lose).
 # Why (not in the paper; docs/policies.md): the pixel clones reach 0.07 on the test split, colliding in two runs
 # of three, from 15,840 rendered frames of 4 apartments, their errors compounding where no demonstration went;
-# rendered DAgger records 50-70 frames a minute, this one thousands.
+# rendered recording labels about 3 frames a second, this about 150 (one process).
 name: flat-dagger
 dataset: data/pointnav-safenav
 split: train

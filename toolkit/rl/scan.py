@@ -2,9 +2,10 @@
 
 Why: the clones of the pixel networks reach 0.07 success on the test split, colliding in two runs of three,
 with 15,840 demonstration frames of four apartments for three ResNet-18 trunks, and their errors compound in
-states no demonstration visited (DAgger on the renderer records 50-70 frames a minute). A network that reads
-geometry instead of pixels can learn where it drives in a simulator without a renderer
-(:mod:`toolkit.flat`), at thousands of frames a minute, on as many generated apartments as wanted.
+states no demonstration visited (recording on the renderer with expert labels: about 3 frames a second). A
+network that reads geometry instead of pixels can learn where it drives in a simulator without a renderer
+(:mod:`toolkit.flat`), at about 150 labelled frames a second a process, on as many generated apartments as
+wanted.
 
 The scan: ``bins`` bearings evenly over the camera's horizontal field of view (bin 0 the rightmost, bearings
 counter-clockwise as yaw), each the horizontal distance from the camera to the nearest depth pixel whose
