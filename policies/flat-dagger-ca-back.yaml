@@ -1,3 +1,4 @@
+# Not trained yet: session 18 stopped it in round 0 to train policies/flat-ca.yaml instead.
 # policies/flat-dagger.yaml with the <move backwards> action in collision avoidance (collision_avoidance_backward,
 # not in the paper) and longer cloning (10 epochs a round, 8 rounds). Why: at the flat clone's collisions the
 # normal expert asked for "backward" (every forward or turning step would touch), a label neither learning mode
