@@ -1,4 +1,3 @@
-# Not trained yet: session 18 stopped it in round 0 to train policies/flat-ca.yaml instead.
 # policies/flat-dagger.yaml with the <move backwards> action in collision avoidance (collision_avoidance_backward,
 # not in the paper) and longer cloning (10 epochs a round, 8 rounds). Why: at the flat clone's collisions the
 # normal expert asked for "backward" (every forward or turning step would touch), a label neither learning mode
@@ -24,6 +23,6 @@ phases:
       val_fraction: 0.1
       augment: {flip: true}
       expert: {experts: {normal: search}}
-    flat: {scenes: 40, episodes_per_scene: 20, episodes_per_round: 150, max_steps: 500, expert_noise: 0.1, workers: 1}
+    flat: {scenes: 40, episodes_per_scene: 20, episodes_per_round: 150, max_steps: 500, expert_noise: 0.1, workers: 2}
 env: {max_episode_steps: 500}
 stack: {pose: ground_truth}
