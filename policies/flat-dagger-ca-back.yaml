@@ -1,5 +1,5 @@
 # policies/flat-dagger.yaml with the <move backwards> action in collision avoidance (collision_avoidance_backward,
-# not in the paper) and longer cloning (10 epochs a round, 8 rounds). Why: at the flat clone's collisions the
+# not in the paper) and longer cloning (10 epochs a round, 5 rounds). Why: at the flat clone's collisions the
 # normal expert asked for "backward" (every forward or turning step would touch), a label neither learning mode
 # could take, so those frames were dropped; collision avoidance with backward can learn to leave a wall it faces.
 # Its cloning still underfitted after 4 epochs a round (training accuracy = held-out accuracy, still rising).
@@ -16,7 +16,7 @@ phases:
     act: [normal, collision_avoidance, tracking_failure_avoidance]
     learn: [normal, collision_avoidance]
     imitation:
-      rounds: 8
+      rounds: 5
       epochs: 10
       batch_size: 256
       lr: 0.001
