@@ -92,7 +92,7 @@ class FlatEpisode:
         self.goal = np.asarray(goal, float)[:2]
         self.goal_field = CostField(world.grid, robot.radius, tuple(self.goal), None, expert.path)
         self.switch = ModeSwitch(policy.switch, tuple(m for m in policy.modes if m in FLAT_MODES))
-        self.pose, self.start = start, start
+        self.start = start
         self.waypoint_fields = WaypointFields(world.grid, robot.radius)
 
     def waypoint(self, pose: Pose2D) -> Waypoint:
@@ -194,10 +194,13 @@ def drive_job(
             nets[Mode(name)].eval()
     frames: dict[str, list] = {}
     rows = []
+    worlds: dict[int, FlatWorld] = {}  # one per scene: each episode starts by clearing its seen map
     for k, (scene, episode) in enumerate(picks):
         spec, grid, eps = flat_scene(dataset, scene, flat.episodes_per_scene)
         ep = eps[episode % len(eps)]
-        world = FlatWorld(spec, dataset.robot, grid)
+        if scene not in worlds:
+            worlds[scene] = FlatWorld(spec, dataset.robot, grid)
+        world = worlds[scene]
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
         run = FlatEpisode(world, policy, expert, start, ep.goal.position)
         rng = np.random.default_rng([seed, scene, episode, k])
