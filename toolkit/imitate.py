@@ -19,6 +19,7 @@ recording resumes episode by episode.
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
@@ -198,6 +199,57 @@ class Imitator:
                 if len(train):
                     rows += self._clone_mode(phase, mode, train, val, step, bar, t0, len(rows))
 
+    # ---- PPO in the flat simulator -------------------------------------------------------------------
+    def flat_ppo(self, phase: PhaseConfig, done: list[str]) -> list[str]:
+        """The iterations of a ``flat_ppo`` phase (:mod:`toolkit.flat.ppo`): drive, then one PPO update per
+        learning mode; the weights after each iteration, and the optimisers' state, let a rerun resume."""
+        from contextlib import nullcontext
+
+        from toolkit.flat.dagger import round_summary
+        from toolkit.flat.ppo import FlatPool, critic_only, drive_iteration, ppo_picks
+        from toolkit.io import atomic_write_bytes
+        from toolkit.rl.ppo import PPOLearner
+
+        flat = phase.flat
+        learners = {m: PPOLearner(self.nets[m], self.cfg.ppo, seed=self.cfg.seed) for m in phase.learn}
+        opt_path = confined(self.out / "flat", f"{phase.name}-ppo.pt")
+        if any(s.startswith(f"{phase.name}/") for s in done) and opt_path.is_file():
+            state = torch.load(opt_path, map_location="cpu", weights_only=True)
+            for m, learner in learners.items():
+                learner.optimizer.load_state_dict(state[m.value])
+        pool = FlatPool(flat.workers, self.workers_lock)
+        try:
+            for r in range(flat.iterations):
+                step = f"{phase.name}/{r}"
+                if step in done:
+                    continue
+                t0 = time.perf_counter()
+                picks = ppo_picks(flat, self.cfg.seed, r)
+                bufs, rows = drive_iteration(
+                    pool, self.cfg.dataset, self.policy_cfg, flat, self.nets, phase.learn, picks, self.cfg.seed + r
+                )
+                row = {"step": step, "phase": phase.name, "round": r, "driver": "ppo", **round_summary(rows)}
+                warm = r < flat.value_warmup
+                for m, learner in learners.items():
+                    n = len(bufs[m])
+                    if n < 2:
+                        continue
+                    with critic_only(self.nets[m]) if warm else nullcontext():
+                        stats = learner.update_from_buffer(bufs[m], 0.0)
+                    row[m.value] = {"steps": n, "critic_only": warm, **{k: round(v, 5) for k, v in stats.items()}}
+                row["seconds"] = round(time.perf_counter() - t0, 1)
+                opt_path.parent.mkdir(parents=True, exist_ok=True)
+                buf = io.BytesIO()
+                torch.save({m.value: lr.optimizer.state_dict() for m, lr in learners.items()}, buf)
+                atomic_write_bytes(opt_path, buf.getvalue())
+                with open(self.log_path, "a") as f:
+                    f.write(json_text(row) + "\n")
+                self._save(step, done)
+                done = self._done()
+        finally:
+            pool.close()
+        return done
+
     # ---- DAgger ------------------------------------------------------------------------------------
     def dagger_round(self, phase: PhaseConfig, r: int) -> str:
         """Record ``episodes_per_round`` training episodes driven by the current policy, expert-labelled."""
@@ -235,6 +287,9 @@ class Imitator:
         atomic_write_text(self.out / "config.yaml", yaml.safe_dump(self.cfg.model_dump(mode="json"), sort_keys=False))
         done = self._resume()
         for phase in self.phases:
+            if phase.kind == "flat_ppo":
+                done = self.flat_ppo(phase, done)
+                continue
             if phase.kind == "flat_dagger":
                 for r in range(phase.imitation.rounds):
                     step = f"{phase.name}/{r}"

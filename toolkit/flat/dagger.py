@@ -105,6 +105,64 @@ class FlatEpisode:
             return self.experts.normal(pose, field)
         return self.experts.collision_avoidance(pose, self.goal_field)
 
+    # ---- the episode loop, in steps (DAgger's run and PPO's rollouts share it) ------------------------
+    def reset(self) -> None:
+        """Back to the start pose, with an empty seen map and no waypoint."""
+        self.world.reset_map()
+        self.switch.reset()
+        self.pose, self.wp, self.held = self.start, None, 0
+        self.steps, self.path_m = 0, 0.0
+        self.modes_used = {m.value: 0 for m in FLAT_MODES}
+        self._depth: tuple[Pose2D, tuple[float, float]] | None = None
+
+    def at_goal(self, success_m: float) -> bool:
+        return math.hypot(self.pose.x - self.goal[0], self.pose.y - self.goal[1]) < success_m
+
+    def perceive(self) -> tuple[Mode, Waypoint]:
+        """Observe from the current pose: the seen map grows, the waypoint is drawn (or re-expressed) and the
+        paper's switching picks this step's mode."""
+        world, pose = self.world, self.pose
+        world.observe(pose)
+        if self.wp is None:
+            self.wp, self.held = self.waypoint(pose), 0
+        d, a = relative_distance_angle(pose.x, pose.y, pose.yaw, float(self.wp.xy[0]), float(self.wp.xy[1]))
+        self.wp = Waypoint(self.wp.xy, d, a, self.wp.is_goal)
+        mode = self.switch.update(self.depth(pose)[0], NO_TRACKING_LOSS, self.wp.is_goal)
+        self.modes_used[mode.value] += 1
+        return mode, self.wp
+
+    def depth(self, pose: Pose2D) -> tuple[float, float]:
+        """:meth:`FlatWorld.depth_stats` at ``pose`` (the last pose's are kept: a reward and the next step's
+        switching read the same view)."""
+        if self._depth is None or self._depth[0] is not pose:
+            self._depth = (pose, self.world.depth_stats(pose, self.policy.far))
+        return self._depth[1]
+
+    def inputs(self, mode: Mode, wp: Waypoint, pose: Pose2D | None = None) -> dict | None:
+        """The inputs of ``mode`` at ``pose`` (default: the current one) towards ``wp``; None for a mode that
+        reads images (the flat world renders none)."""
+        cfg, obs, pose = self.policy, self.policy.observation, pose or self.pose
+        if not obs.scan.used_by(mode):
+            return None
+        scan = self.world.scan(pose, obs.scan)
+        rays = self.world.rays(pose, obs.map_rays) if obs.map_rays.used_by(mode) else None
+        d, a = relative_distance_angle(pose.x, pose.y, pose.yaw, float(wp.xy[0]), float(wp.xy[1]))
+        return mode_inputs(mode, None, None, None, (d, a), cfg.far, obs, rays, scan)
+
+    def advance(self, action: Action) -> tuple[bool, bool]:
+        """Take ``action``: (hit an obstacle, the held waypoint ended: reached within D_wp or held k steps)."""
+        new, hit = self.world.step(self.pose, action)
+        self.path_m += math.hypot(new.x - self.pose.x, new.y - self.pose.y)
+        self.pose, self.held, self.steps = new, self.held + 1, self.steps + 1
+        d_wp = math.hypot(new.x - self.wp.xy[0], new.y - self.wp.xy[1])
+        ended = d_wp < self.policy.rewards.d_wp or self.held >= self.policy.k
+        if ended:
+            self.wp = None
+        return hit, ended
+
+    def row(self, outcome: str) -> dict:
+        return {"outcome": outcome, "steps": self.steps, "path_m": round(self.path_m, 3), "mode_steps": self.modes_used}
+
     def run(
         self,
         nets: dict[Mode, ModeNetwork] | None,
@@ -118,37 +176,24 @@ class FlatEpisode:
         else the networks (most likely action) of the modes they hold and the experts of the others (modes
         that read images, which the flat world cannot render). Returns (mode, inputs, label index) per
         labelled frame and the outcome row; ``trace`` gets (pose, mode, action, expert label) per step."""
-        world, cfg, obs = self.world, self.policy, self.policy.observation
-        world.reset_map()
-        pose, wp, held, frames = self.start, None, 0, []
-        outcome, steps, path_m = "timeout", 0, 0.0
-        modes_used = {m.value: 0 for m in FLAT_MODES}
-        for steps in range(max_steps + 1):  # noqa: B007 - the step count is reported
-            if math.hypot(pose.x - self.goal[0], pose.y - self.goal[1]) < success_m:
-                outcome = "success"
-                break
-            if steps == max_steps:
-                break
-            world.observe(pose)
-            if wp is None:
-                wp, held = self.waypoint(pose), 0
-            d, a = relative_distance_angle(pose.x, pose.y, pose.yaw, float(wp.xy[0]), float(wp.xy[1]))
-            wp = Waypoint(wp.xy, d, a, wp.is_goal)
-            mode = self.switch.update(world.d_min(pose, cfg.far), NO_TRACKING_LOSS, wp.is_goal)
-            modes_used[mode.value] += 1
-            actions = cfg.actions(mode)
+        self.reset()
+        frames: list[tuple[Mode, dict, int]] = []
+        while True:
+            if self.at_goal(success_m):
+                return frames, self.row("success")
+            if self.steps == max_steps:
+                return frames, self.row("timeout")
+            pose = self.pose
+            mode, wp = self.perceive()
+            actions = self.policy.actions(mode)
             label = self.label(mode, pose, wp)
-            x = None
-            if obs.scan.used_by(mode):  # a mode that reads images has no inputs here: its expert drives it
-                scan = world.scan(pose, obs.scan)
-                rays = world.rays(pose, obs.map_rays) if obs.map_rays.used_by(mode) else None
-                x = mode_inputs(mode, None, None, None, (wp.distance, wp.angle), cfg.far, obs, rays, scan)
-                if label in actions:
-                    frames.append((mode, x, actions.index(label)))
+            x = self.inputs(mode, wp)
+            if x is not None and label in actions:
+                frames.append((mode, x, actions.index(label)))
             if nets is None or mode not in nets:
                 action = label
                 if noise and nets is None and rng.random() < noise:
-                    free = [b for b in actions if not world.step(pose, b)[1]]
+                    free = [b for b in actions if not self.world.step(pose, b)[1]]
                     action = free[int(rng.integers(len(free)))] if free else label
             else:
                 with torch.no_grad():
@@ -156,17 +201,9 @@ class FlatEpisode:
                 action = actions[int(logits[0].argmax())]
             if trace is not None:
                 trace.append((pose, mode, action, label))
-            new, hit = world.step(pose, action)
-            path_m += math.hypot(new.x - pose.x, new.y - pose.y)
-            pose, held = new, held + 1
+            hit, _ = self.advance(action)
             if hit:
-                outcome = "collision"
-                steps += 1
-                break
-            d_wp = math.hypot(pose.x - wp.xy[0], pose.y - wp.xy[1])
-            if d_wp < cfg.rewards.d_wp or held >= cfg.k:
-                wp = None
-        return frames, {"outcome": outcome, "steps": steps, "path_m": round(path_m, 3), "mode_steps": modes_used}
+                return frames, self.row("collision")
 
 
 def drive_job(

@@ -73,12 +73,18 @@ class FlatWorld:
 
     def d_min(self, pose: Pose2D, far: float) -> float:
         """The depth image's minimum (along the optical axis) over the obstacles in view, ``far`` where none."""
+        return self.depth_stats(pose, far)[0]
+
+    def depth_stats(self, pose: Pose2D, far: float) -> tuple[float, float]:
+        """(d_min, d_avg) of the view at ``pose`` along the optical axis, over 33 bearings of the obstacles'
+        depth (``far`` where none): d_avg is the mean over bearings, not over the image's pixels (the floor
+        is not cast), a stand-in for the average depth of the collision-avoidance reward (eq. 15)."""
         cam = self.robot.camera
         half = math.radians(cam.hfov_deg) / 2
         theta = np.linspace(-half, half, 33)
         x, y = self.camera_xy(pose)
-        d = self.cast(x, y, pose.yaw + theta, (0.01, 10.0), far)
-        return float(np.min(d * np.cos(theta)))
+        d = self.cast(x, y, pose.yaw + theta, (0.01, 10.0), far) * np.cos(theta)
+        return float(d.min()), float(d.mean())
 
     def observe(self, pose: Pose2D, max_range: float = 3.0) -> None:
         """Mark the obstacle points in view (within ``max_range``) as occupied on the seen map."""

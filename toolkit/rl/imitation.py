@@ -83,7 +83,8 @@ class ImitationConfig(StrictModel):
 
 
 class FlatConfig(StrictModel):
-    """The flat simulator's share of a ``flat_dagger`` phase (cloning settings: the phase's ``imitation``)."""
+    """The flat simulator's share of a ``flat_dagger`` phase (cloning settings: the phase's ``imitation``) or of
+    a ``flat_ppo`` phase (PPO settings: the run's ``ppo``)."""
 
     scenes: int = Field(40, ge=1, le=100_000, description="generated training apartments (the dataset's train stream)")
     episodes_per_scene: int = Field(20, ge=1, le=10_000, description="PointGoal episodes sampled in each")
@@ -91,6 +92,19 @@ class FlatConfig(StrictModel):
     max_steps: int = Field(300, ge=1, le=100_000, description="steps before an episode times out")
     expert_noise: float = Field(0.1, ge=0, lt=1, description="round 0: share of steps with a random free action")
     workers: int = Field(2, ge=1, le=64, description="processes that drive a round's episodes")
+    iterations: int = Field(
+        0, ge=0, le=1_000_000, description="flat_ppo: PPO iterations (drive episodes_per_round, then update each mode)"
+    )
+    scenes_per_round: int = Field(
+        8, ge=1, le=10_000, description="flat_ppo: apartments an iteration draws its episodes from (each generated)"
+    )
+    value_warmup: int = Field(
+        0,
+        ge=0,
+        le=1_000_000,
+        description="flat_ppo: first iterations that fit only the critics (imitation leaves them untrained; a "
+        "policy gradient on their values would first undo what the actors learnt)",
+    )
 
 
 _MIRRORED = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}

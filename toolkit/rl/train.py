@@ -54,21 +54,26 @@ class PhaseConfig(StrictModel):
     name: SafeName = Field(description="phase name (DAgger rounds record into <run>/dagger/<name>-<round>/)")
     kind: str = Field(
         "ppo",
-        pattern="^(ppo|imitation|dagger|flat_dagger)$",
+        pattern="^(ppo|imitation|dagger|flat_dagger|flat_ppo)$",
         description="ppo: PointGoal tasks with PPO updates; imitation: behaviour cloning on recorded expert frames; "
         "dagger: rounds of learner-driven, expert-labelled recording + cloning (toolkit.imitate); flat_dagger: "
-        "the same for scan-reading modes in the simulator without a renderer (toolkit.flat)",
+        "the same for scan-reading modes in the simulator without a renderer (toolkit.flat); flat_ppo: the paper's PPO "
+        "for those modes there (toolkit.flat.ppo)",
     )
     tasks: int = Field(0, ge=0, le=10_000_000, description="ppo: PointGoal tasks of this phase")
     act: tuple[Mode, ...] = Field(description="modes that act (the first is the default mode)")
     learn: tuple[Mode, ...] = Field(description="modes whose networks are updated (the others are frozen)")
     imitation: ImitationConfig = ImitationConfig()
-    flat: FlatConfig = Field(FlatConfig(), description="flat_dagger: the simulator's scenes, episodes and workers")
+    flat: FlatConfig = Field(
+        FlatConfig(), description="flat_dagger, flat_ppo: the simulator's scenes, episodes and workers"
+    )
 
     @model_validator(mode="after")
     def _kind_needs(self) -> PhaseConfig:
         if self.kind == "flat_dagger" and self.imitation.rounds < 1:
             raise ValueError(f"phase '{self.name}' (flat_dagger) needs imitation.rounds >= 1 (round 0: the experts)")
+        if self.kind == "flat_ppo" and self.flat.iterations < 1:
+            raise ValueError(f"phase '{self.name}' (flat_ppo) needs flat.iterations >= 1")
         if self.kind == "ppo" and self.tasks < 1:
             raise ValueError(f"phase '{self.name}' (ppo) needs tasks >= 1")
         if self.kind == "dagger" and self.imitation.rounds < 1:
@@ -519,9 +524,9 @@ def check_phases(cfg: TrainConfig) -> None:
             raise ConfigError(f"phase '{ph.name}': modes {bad} learn but do not act; add them to 'act'")
         scan = cfg.policy.observation.scan
         blind = [m.value for m in ph.learn if not scan.used_by(m)]
-        if ph.kind == "flat_dagger" and blind:
+        if ph.kind in ("flat_dagger", "flat_ppo") and blind:
             raise ConfigError(
-                f"phase '{ph.name}' (flat_dagger): modes {blind} read images, which the flat simulator does not "
+                f"phase '{ph.name}' ({ph.kind}): modes {blind} read images, which the flat simulator does not "
                 "render; give them policy.observation.scan (bins > 0, modes) or learn them in another phase"
             )
 
