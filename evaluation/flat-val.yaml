@@ -7,6 +7,7 @@
 # Flat-DAgger th_points 500: the same checkpoint with tracking-failure avoidance taking over below 500 ORB
 # features instead of Table 1's 280 (Flat-DAgger's tracking failures all came after sparse views).
 # Flat-DAgger CA-back (policies/flat-dagger-ca-back.yaml): collision avoidance with <move backwards>, longer cloning.
+# Flat-PPO (policies/flat-ppo.yaml): Flat-DAgger's two geometric modes after the paper's PPO in the flat world.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -19,7 +20,8 @@ methods:
   - {name: Flat-CA, planner: policy, checkpoint: policies/trained/flat-ca/policy.pt, train_config: policies/flat-ca.yaml, deterministic: true, learning: true}
   - {name: Flat-DAgger th_points 500, planner: policy, checkpoint: policies/trained/flat-dagger/policy.pt, train_config: policies/flat-dagger.yaml, deterministic: true, learning: true, switch: {th_points: 500}}
   - {name: Flat-DAgger CA-back, planner: policy, checkpoint: policies/trained/flat-dagger-ca-back/policy.pt, train_config: policies/flat-dagger-ca-back.yaml, deterministic: true, learning: true}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back]]
+  - {name: Flat-PPO, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

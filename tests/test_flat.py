@@ -245,3 +245,130 @@ def test_the_scan_is_for_modes_with_a_waypoint_input():
         ScanConfig(bins=8).used_by(Mode.NORMAL) == 8
         and ScanConfig(bins=8).used_by(Mode.TRACKING_FAILURE_AVOIDANCE) == 0
     )
+
+
+def _scan_policy(bins: int = 8, rays: int = 8):
+    from toolkit.rl.observations import ObservationConfig
+    from toolkit.rl.planner import PolicyConfig
+
+    obs = ObservationConfig(scan=ScanConfig(bins=bins), map_rays=MapRaysConfig(count=rays))
+    return PolicyConfig(modes=(Mode.NORMAL, Mode.COLLISION_AVOIDANCE), observation=obs)
+
+
+def test_a_flat_ppo_episode_closes_every_step_and_a_collision_ends_it_terminal_with_the_penalty():
+    from toolkit.experts.safe import SafeExpertConfig
+    from toolkit.flat.dagger import FlatEpisode
+    from toolkit.flat.ppo import ppo_episode
+
+    torch.manual_seed(0)
+    policy = _scan_policy()
+    nets = {m: policy.make_network(m).eval() for m in policy.modes}
+    world = _one_box_world(0.9)  # the goal lies beyond a crate: the untrained networks mostly hit something
+    outcomes = set()
+    for seed in range(6):
+        run = FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0))
+        gen = torch.Generator().manual_seed(seed)
+        bufs, row = ppo_episode(run, nets, policy.modes, gen, 200, 0.2)
+        outcomes.add(row["outcome"])
+        assert sum(len(b) for b in bufs.values()) == row["steps"]  # every step of a learning mode is kept
+        for buf in bufs.values():
+            assert not buf.open and len(buf.actions) == len(buf.rewards) == len(buf.inputs)
+            if len(buf):
+                assert buf.terminal[-1] or buf.cut[-1]  # each trajectory ends: appendable across episodes
+        if row["outcome"] == "collision":
+            last = max(bufs.values(), key=lambda b: len(b) and b.terminal[-1])
+            assert last.terminal[-1] and last.rewards[-1] <= -policy.rewards.r_co + 6  # progress is at most +5
+    assert "collision" in outcomes
+    # through the waypoints, only the episode's end (a collision or the goal) is terminal
+    run = FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0))
+    for seed in range(3):
+        bufs, row = ppo_episode(run, nets, policy.modes, torch.Generator().manual_seed(seed), 200, 0.2, True)
+        terminals = sum(sum(b.terminal) for b in bufs.values())
+        assert terminals == (row["outcome"] != "timeout")
+
+
+def _flat_ppo_run(tmp_path, iterations: int, warmup: int) -> dict:
+    import json
+
+    from toolkit.config import validate_model
+    from toolkit.episodes.dataset import DatasetConfig
+    from toolkit.imitate import train
+    from toolkit.rl.train import TrainConfig
+
+    ds = tmp_path / "ds"
+    ds.mkdir(exist_ok=True)
+    dataset = DatasetConfig(
+        name="tiny",
+        seed=4,
+        output_dir=str(ds),
+        scenes={"apartment": {"size_x": [6, 7], "size_y": [5, 6], "rooms": [3, 3]}},
+        episodes={"min_geodesic": 1.0, "max_geodesic": 4.0},
+    )
+    (ds / "dataset.json").write_text(json.dumps({"config": dataset.model_dump(mode="json")}))
+    cfg = {
+        "name": "ppo",
+        "dataset": str(ds),
+        "runs_dir": str(tmp_path / "runs"),
+        "init_from": str(tmp_path / "init.pt"),
+        "policy": _scan_policy().model_dump(mode="json"),
+        "ppo": {"lr": 0.001, "epochs": 2, "minibatches": 2},
+        "phases": [
+            {
+                "name": "p",
+                "kind": "flat_ppo",
+                "act": ["normal", "collision_avoidance"],
+                "learn": ["normal", "collision_avoidance"],
+                "flat": {
+                    "scenes": 2,
+                    "episodes_per_scene": 3,
+                    "episodes_per_round": 4,
+                    "scenes_per_round": 2,
+                    "max_steps": 40,
+                    "workers": 1,
+                    "iterations": iterations,
+                    "value_warmup": warmup,
+                },
+            }
+        ],
+    }
+    return train(validate_model(cfg, TrainConfig))
+
+
+def test_flat_ppo_fits_the_critics_first_then_updates_the_actors_and_resumes(tmp_path):
+    import json
+
+    from toolkit.rl.planner import PolicyPlanner, read_checkpoint
+
+    torch.manual_seed(0)
+    policy = _scan_policy()
+    PolicyPlanner(policy, {m: policy.make_network(m) for m in policy.modes}).save(tmp_path / "init.pt")
+
+    def weights(name: str) -> dict:
+        return read_checkpoint(tmp_path / name)["networks"]["normal"]
+
+    init = weights("init.pt")
+    _flat_ppo_run(tmp_path, iterations=1, warmup=1)
+    after_warmup = weights("runs/ppo/policy.pt")
+    changed = {k for k in init if not torch.equal(init[k].float(), after_warmup[k].float())}
+    assert changed and all(k.startswith("critic.") for k in changed)  # the critic alone learnt
+    _flat_ppo_run(tmp_path, iterations=2, warmup=1)  # a rerun with more iterations resumes after the first
+    rows = [json.loads(ln) for ln in (tmp_path / "runs/ppo/imitation.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in rows] == ["p/0", "p/1"]
+    assert rows[0]["normal"]["critic_only"] and not rows[1]["normal"]["critic_only"]
+    assert rows[1]["episodes"] == 4 and rows[1]["normal"]["steps"] > 0
+    final = weights("runs/ppo/policy.pt")
+    assert any(not torch.equal(after_warmup[k].float(), final[k].float()) for k in final if k.startswith("actor."))
+    assert (tmp_path / "runs/ppo/flat/p-ppo.pt").is_file()  # the optimisers' state, for the resume
+
+
+def test_a_flat_ppo_phase_needs_iterations_and_scan_reading_learners():
+    from pydantic import ValidationError
+
+    from toolkit.errors import ConfigError
+    from toolkit.rl.train import PhaseConfig, TrainConfig, check_phases
+
+    with pytest.raises(ValidationError, match="flat.iterations >= 1"):
+        PhaseConfig(name="p", kind="flat_ppo", act=("normal",), learn=("normal",))
+    phase = PhaseConfig(name="p", kind="flat_ppo", act=("normal",), learn=("normal",), flat={"iterations": 1})
+    with pytest.raises(ConfigError, match="read images"):
+        check_phases(TrainConfig(name="x", dataset="d", phases=[phase]))

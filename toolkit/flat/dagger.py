@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from toolkit.episodes.dataset import DatasetConfig, featureless_levels, scene_seed
+from toolkit.episodes.dataset import DatasetConfig, SplitConfig, featureless_levels, scene_seed
 from toolkit.episodes.sampler import sample_episodes
 from toolkit.errors import DataError
 from toolkit.experts.field import CostField
@@ -63,7 +63,7 @@ def flat_scene(dataset: DatasetConfig, index: int, episodes: int) -> tuple:
             _SCENES.pop(next(iter(_SCENES)))
         seed = scene_seed(dataset.seed, "train", index)
         rng = np.random.default_rng(seed)
-        levels = featureless_levels(dataset, dataset.splits["train"], index, rng)
+        levels = featureless_levels(dataset, dataset.splits.get("train", SplitConfig()), index, rng)
         scene_id = f"flat_{index:03d}"
         spec = generate_scene(dataset.scenes, seed, scene_id, levels, robot_height=dataset.robot.height)
         grid = compute_occupancy(spec, dataset.robot.height, dataset.scenes.grid_resolution)

@@ -80,9 +80,11 @@ def ppo_episode(
     gen: torch.Generator,
     max_steps: int,
     success_m: float,
+    through_waypoints: bool = False,
 ) -> tuple[dict[Mode, RolloutBuffer], dict]:
     """Drive one episode sampling the networks' actions (modes without a network: their experts); returns
-    the learning modes' closed buffers and the outcome row."""
+    the learning modes' closed buffers and the outcome row. ``through_waypoints``: a waypoint's end (reached
+    or held k steps) continues the trajectory instead of ending it (:class:`FlatConfig`)."""
     cfg, rc = ep.policy, ep.policy.rewards
     critic = _Critic(nets)
     bufs = {m: RolloutBuffer() for m in learn}
@@ -122,12 +124,14 @@ def ppo_episode(
             terms = normal_reward(prev, cur, hit, False, rc)
         else:
             terms = collision_avoidance_reward(prev, cur, hit, rc)
-        terminal = hit or d < rc.d_wp
-        cut = ended and not terminal
+        terminal = hit or (d < rc.d_wp and not through_waypoints)
+        cut = ended and not terminal and not through_waypoints
         buf.close(sum(terms.values()), terminal, cut, critic.value(mode, ep.inputs(mode, wp)) if cut else 0.0)
-    if last in bufs and outcome != "collision":  # the episode ended at its goal or its step limit
-        goal = Waypoint(ep.goal, 0.0, 0.0, True)
-        bufs[last].cut_last(critic.value(last, ep.inputs(last, goal)))
+    buf = bufs.get(last)
+    if buf is not None and buf.rewards and outcome == "success" and not buf.cut[-1]:
+        buf.terminal[-1] = True  # at the goal: nothing follows
+    elif buf is not None and outcome == "timeout":  # the step limit: the trajectory would go on
+        buf.cut_last(critic.value(last, ep.inputs(last, Waypoint(ep.goal, 0.0, 0.0, True))))
     return bufs, ep.row(outcome)
 
 
@@ -164,7 +168,8 @@ def ppo_job(
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
         run = FlatEpisode(worlds[scene], policy, expert, start, ep.goal.position)
         gen = torch.Generator().manual_seed(int(np.random.SeedSequence([seed, scene, episode]).generate_state(1)[0]))
-        bufs, row = ppo_episode(run, nets, modes, gen, flat.max_steps, dataset.episodes.goal_radius)
+        success_m = dataset.episodes.goal_radius
+        bufs, row = ppo_episode(run, nets, modes, gen, flat.max_steps, success_m, flat.through_waypoints)
         for m in modes:
             out[m].extend(bufs[m])
         rows.append({"scene": scene, "episode": episode, "geodesic": ep.info.geodesic_distance, **row})

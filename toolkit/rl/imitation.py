@@ -98,6 +98,12 @@ class FlatConfig(StrictModel):
     scenes_per_round: int = Field(
         8, ge=1, le=10_000, description="flat_ppo: apartments an iteration draws its episodes from (each generated)"
     )
+    through_waypoints: bool = Field(
+        False,
+        description="flat_ppo: a reached or expired waypoint does not end a mode's trajectory (the paper's does: each "
+        "waypoint is an episode), so the critic values the rest of the episode and a collision after the waypoint "
+        "costs the steps before it too; only collisions are terminal",
+    )
     value_warmup: int = Field(
         0,
         ge=0,
