@@ -71,7 +71,7 @@ class Imitator:
             for m, net in networks_from_checkpoint(ck, self.policy_cfg).items():
                 self.nets[m].load_state_dict(net.state_dict())
         if self.log_path.is_file():  # drop the log rows of an interrupted phase or round
-            rows = [json.loads(ln) for ln in self.log_path.read_text().splitlines() if ln.strip()]
+            rows = self._rows()
             kept = [r for r in rows if r["step"] in done]
             atomic_write_text(self.log_path, "".join(json_text(r) + "\n" for r in kept))
         return done
@@ -82,6 +82,9 @@ class Imitator:
         planner.save(self.out / "imitation.pt", meta)
         planner.save(self.out / "policy.pt", meta)
         atomic_write_text(self.state_path, json_text({"done": [*done, step]}, indent=1) + "\n")
+
+    def _rows(self) -> list[dict]:
+        return [json.loads(ln) for ln in self.log_path.read_text().splitlines() if ln.strip()]
 
     # ---- cloning -----------------------------------------------------------------------------------
     def clone(self, phase: PhaseConfig, datasets: list[str], step: str) -> list[dict]:
@@ -206,7 +209,7 @@ class Imitator:
         from contextlib import nullcontext
 
         from toolkit.flat.dagger import round_summary
-        from toolkit.flat.ppo import FlatPool, critic_only, drive_iteration, ppo_picks
+        from toolkit.flat.ppo import FlatPool, critic_only, drive_iteration, flat_curves, ppo_picks
         from toolkit.io import atomic_write_bytes
         from toolkit.rl.ppo import PPOLearner
 
@@ -246,6 +249,8 @@ class Imitator:
                     f.write(json_text(row) + "\n")
                 self._save(step, done)
                 done = self._done()
+                if r % 10 == 9 or r == flat.iterations - 1:
+                    flat_curves(self._rows(), self.out / "curves.png")
         finally:
             pool.close()
         return done

@@ -248,3 +248,36 @@ def critic_only(net: ModeNetwork):
     finally:
         for p, flag in saved:
             p.requires_grad_(flag)
+
+
+def flat_curves(rows: list[dict], path) -> None:
+    """The drivers' success and collision rates in the flat world per round or iteration (a running mean over
+    5), against the environment steps driven so far, the wall time in the title: ``curves.png`` of a run."""
+    import matplotlib
+
+    from toolkit.io import atomic_write_bytes
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [r for r in rows if "driver" in r]
+    if not rows:
+        return
+    steps = np.cumsum([r["steps"] for r in rows])
+    hours = sum(r.get("seconds", 0.0) for r in rows) / 3600
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.2))
+    for ax, key in zip(axes, ("success_rate", "collision_rate"), strict=True):
+        y = np.array([r[key] for r in rows])
+        k = np.arange(1, len(y) + 1)
+        run = np.convolve(y, np.ones(5), "full")[: len(y)] / np.minimum(k, 5)
+        ax.plot(steps, y, ".", alpha=0.3)
+        ax.plot(steps, run)
+        ax.set_title(f"{key.replace('_', ' ')} (flat world)")
+        ax.set_xlabel("environment steps")
+        ax.set_ylim(-0.02, 1.02)
+    fig.suptitle(f"{len(rows)} rounds, {int(steps[-1]):,} steps, {hours:.2f} h", fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
