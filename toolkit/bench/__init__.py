@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Callable
 
-from toolkit.bench import executors, flat, plan, ppo, record, reliability, render, slam, trackability, train
+from toolkit.bench import executors, flat, plan, ppo, record, reliability, render, slam, texture, trackability, train
 
 BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "render": render.run,
@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "reliability": reliability.run,
     "executors": executors.run,
     "flat": flat.run,
+    "texture": texture.run,
 }
 
 
@@ -32,3 +33,4 @@ def add_bench_parsers(sub) -> None:
     reliability.add_parser(sub)
     executors.add_parser(sub)
     flat.add_parser(sub)
+    texture.add_parser(sub)

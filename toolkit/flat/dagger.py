@@ -46,7 +46,7 @@ from toolkit.scenes.occupancy import compute_occupancy
 from toolkit.sim.kinematics import Pose2D
 
 FLAT_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE)
-OUTCOMES = ("success", "collision", "timeout")
+OUTCOMES = ("success", "collision", "tracking_failure", "timeout")
 NO_TRACKING_LOSS = 10**6  # N_track in the flat world: tracking-failure avoidance never fires
 
 
@@ -84,8 +84,17 @@ def read_dataset_config(dataset_dir: str | Path) -> DatasetConfig:
 class FlatEpisode:
     """One episode in the flat world: the learned modes' inputs and the experts' labels at every step."""
 
-    def __init__(self, world: FlatWorld, policy: PolicyConfig, expert: SafeExpertConfig, start: Pose2D, goal):
-        self.world, self.policy = world, policy
+    def __init__(
+        self,
+        world: FlatWorld,
+        policy: PolicyConfig,
+        expert: SafeExpertConfig,
+        start: Pose2D,
+        goal,
+        lost: tuple[float, int] = (0.0, 2),
+    ):
+        """``lost``: (texture share, steps) below which the view loses the track (``FlatConfig.lost_share``)."""
+        self.world, self.policy, self.lost_share, self.lost_steps = world, policy, *lost
         robot = world.robot
         experts_cfg = expert.experts.model_copy(update={"views": "map"})
         self.experts = ModeExperts(world.grid, world.collision, robot, None, experts_cfg)
@@ -114,6 +123,8 @@ class FlatEpisode:
         self.steps, self.path_m = 0, 0.0
         self.modes_used = {m.value: 0 for m in FLAT_MODES}
         self._depth: tuple[Pose2D, tuple[float, float]] | None = None
+        self._texture: tuple[Pose2D, np.ndarray] | None = None
+        self.sparse = 0  # steps in a row whose view had too little texture
 
     def at_goal(self, success_m: float) -> bool:
         return math.hypot(self.pose.x - self.goal[0], self.pose.y - self.goal[1]) < success_m
@@ -138,6 +149,17 @@ class FlatEpisode:
             self._depth = (pose, self.world.depth_stats(pose, self.policy.far))
         return self._depth[1]
 
+    def texture(self, pose: Pose2D) -> np.ndarray:
+        """:meth:`FlatWorld.texture` at ``pose`` (the last pose's are kept)."""
+        if self._texture is None or self._texture[0] is not pose:
+            self._texture = (pose, self.world.texture(pose, self.policy.observation.scan))
+        return self._texture[1]
+
+    @property
+    def lost(self) -> bool:
+        """The track is lost: the last ``lost_steps`` views had too little texture (never with lost_share 0)."""
+        return self.lost_share > 0 and self.sparse >= self.lost_steps
+
     def inputs(self, mode: Mode, wp: Waypoint, pose: Pose2D | None = None) -> dict | None:
         """The inputs of ``mode`` at ``pose`` (default: the current one) towards ``wp``; None for a mode that
         reads images (the flat world renders none)."""
@@ -146,14 +168,17 @@ class FlatEpisode:
             return None
         scan = self.world.scan(pose, obs.scan)
         rays = self.world.rays(pose, obs.map_rays) if obs.map_rays.used_by(mode) else None
+        texture = self.texture(pose) if obs.scan.texture else None
         d, a = relative_distance_angle(pose.x, pose.y, pose.yaw, float(wp.xy[0]), float(wp.xy[1]))
-        return mode_inputs(mode, None, None, None, (d, a), cfg.far, obs, rays, scan)
+        return mode_inputs(mode, None, None, None, (d, a), cfg.far, obs, rays, scan, texture)
 
     def advance(self, action: Action) -> tuple[bool, bool]:
         """Take ``action``: (hit an obstacle, the held waypoint ended: reached within D_wp or held k steps)."""
         new, hit = self.world.step(self.pose, action)
         self.path_m += math.hypot(new.x - self.pose.x, new.y - self.pose.y)
         self.pose, self.held, self.steps = new, self.held + 1, self.steps + 1
+        if self.lost_share > 0:
+            self.sparse = self.sparse + 1 if float(self.texture(new).mean()) < self.lost_share else 0
         d_wp = math.hypot(new.x - self.wp.xy[0], new.y - self.wp.xy[1])
         ended = d_wp < self.policy.rewards.d_wp or self.held >= self.policy.k
         if ended:
@@ -204,6 +229,8 @@ class FlatEpisode:
             hit, _ = self.advance(action)
             if hit:
                 return frames, self.row("collision")
+            if self.lost:
+                return frames, self.row("tracking_failure")
 
 
 def drive_job(
@@ -239,7 +266,7 @@ def drive_job(
             worlds[scene] = FlatWorld(spec, dataset.robot, grid)
         world = worlds[scene]
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
-        run = FlatEpisode(world, policy, expert, start, ep.goal.position)
+        run = FlatEpisode(world, policy, expert, start, ep.goal.position, (flat.lost_share, flat.lost_steps))
         rng = np.random.default_rng([seed, scene, episode, k])
         got, row = run.run(
             nets, flat.max_steps, flat.expert_noise if nets is None else 0.0, rng, dataset.episodes.goal_radius
@@ -334,7 +361,5 @@ def load_examples(paths: list[Path], modes: tuple[Mode, ...], val_fraction: floa
 def round_summary(rows: list[dict]) -> dict:
     """Outcome rates of a round's episodes (the driver's learning curve in the flat world)."""
     n = len(rows)
-    rate = {
-        k: round(sum(r["outcome"] == k for r in rows) / n, 4) if n else 0.0 for k in ("success", "collision", "timeout")
-    }
+    rate = {k: round(sum(r["outcome"] == k for r in rows) / n, 4) if n else 0.0 for k in OUTCOMES}
     return {"episodes": n, **{f"{k}_rate": v for k, v in rate.items()}, "steps": int(sum(r["steps"] for r in rows))}

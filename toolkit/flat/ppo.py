@@ -11,9 +11,10 @@ was held k steps, another mode takes over, or the episode ends at a timeout. The
 iterations fit only the critics, which imitation leaves untrained.
 
 A step here costs about a millisecond, so an hour gives millions of steps where the rendered trainer gets
-tens of thousands. What the flat world cannot give (docs/policies.md): views to lose (tracking-failure
-avoidance never fires and the normal reward's tracking term is never paid), and the image pixels of the
-average depth (eq. 15 averages bearings instead).
+tens of thousands. What the flat world gives differently (docs/policies.md): tracking-failure avoidance never
+fires (its network reads images); a tracking failure is the view's texture share below ``lost_share`` for
+``lost_steps`` steps (:meth:`toolkit.flat.world.FlatWorld.texture`, off by default), which pays the normal
+reward's tracking term and ends the episode; the average depth of eq. 15 averages bearings, not pixels.
 """
 
 from __future__ import annotations
@@ -113,18 +114,21 @@ def ppo_episode(
         else:
             action = ep.label(mode, ep.pose, wp)
         hit, ended = ep.advance(action)
+        lost = not hit and ep.lost
         if hit:
             outcome = "collision"
+        elif lost:
+            outcome = "tracking_failure"
         buf = bufs.get(mode)
         if buf is None or not buf.open:
             continue
         d, angle = relative_distance_angle(ep.pose.x, ep.pose.y, ep.pose.yaw, float(wp.xy[0]), float(wp.xy[1]))
         cur = Signals(d, angle, *ep.depth(ep.pose), 0)
         if mode is Mode.NORMAL:
-            terms = normal_reward(prev, cur, hit, False, rc)
-        else:
+            terms = normal_reward(prev, cur, hit, lost, rc)
+        else:  # eq. 14-20 have no tracking term; the lost track still ends the trajectory
             terms = collision_avoidance_reward(prev, cur, hit, rc)
-        terminal = hit or (d < rc.d_wp and not through_waypoints)
+        terminal = hit or lost or (d < rc.d_wp and not through_waypoints)
         cut = ended and not terminal and not through_waypoints
         buf.close(sum(terms.values()), terminal, cut, critic.value(mode, ep.inputs(mode, wp)) if cut else 0.0)
     buf = bufs.get(last)
@@ -166,7 +170,8 @@ def ppo_job(
         if scene not in worlds:
             worlds[scene] = FlatWorld(spec, dataset.robot, grid)
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
-        run = FlatEpisode(worlds[scene], policy, expert, start, ep.goal.position)
+        lost = (flat.lost_share, flat.lost_steps)
+        run = FlatEpisode(worlds[scene], policy, expert, start, ep.goal.position, lost)
         gen = torch.Generator().manual_seed(int(np.random.SeedSequence([seed, scene, episode]).generate_state(1)[0]))
         success_m = dataset.episodes.goal_radius
         bufs, row = ppo_episode(run, nets, modes, gen, flat.max_steps, success_m, flat.through_waypoints)

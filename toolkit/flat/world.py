@@ -20,9 +20,11 @@ from toolkit.rl.map_rays import OCCUPIED, MapRaysConfig, map_rays
 from toolkit.rl.scan import ScanConfig, bin_bearings
 from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
-from toolkit.scenes.spec import SceneSpec
+from toolkit.scenes.spec import Role, SceneSpec
 from toolkit.sim.kinematics import CollisionWorld, Pose2D
 
+POSTER_PROUD = 0.05  # m: a poster's face is at most this far in front of the wall it hangs on
+FLOOR_SAMPLE_MAX = 3.0  # m: the floor point judged lies between the view's lower edge and this (or the surface)
 RAYS_PER_BIN = 3  # sub-rays cast per scan bin (the scan keeps their minimum, as the pixels of a bin)
 MAP_RAYS_PER_DEG = 1.0  # rays that mark seen obstacle points on the map, per degree of view
 
@@ -35,6 +37,14 @@ class FlatWorld:
         self.collision = CollisionWorld(spec, robot.height)
         boxes = spec.obstacles(robot.height)
         self.z = np.array([b.z_range for b in boxes], float).reshape(-1, 2)
+        # what the texture bins read: which surfaces give ORB something (posters on walls, textured floors)
+        self.textured = np.array([not spec.material(b.material).featureless for b in boxes], bool)
+        posters = [b for b in spec.boxes if b.role is Role.POSTER]
+        self.posters = CollisionWorld(spec, robot.height, posters)
+        self.poster_z = np.array([b.z_range for b in posters], float).reshape(-1, 2)
+        floors = [b for b in spec.boxes if b.role is Role.FLOOR]
+        self.floors = CollisionWorld(spec, robot.height, floors)
+        self.floor_textured = np.array([not spec.material(b.material).featureless for b in floors], bool)
         cam = robot.camera
         self.tan_v = (cam.height / 2) / cam.fx  # tangent of half the vertical field of view
         self.seen = np.full(grid.shape, -1, np.int8)
@@ -46,30 +56,57 @@ class FlatWorld:
         f = self.robot.camera.mount_forward
         return pose.x + f * math.cos(pose.yaw), pose.y + f * math.sin(pose.yaw)
 
+    def _seen(self, t: np.ndarray, z: np.ndarray, band: tuple[float, float]) -> np.ndarray:
+        """Ray entries ``t`` (rays, boxes) where the camera sees the box's part within the height ``band`` (it
+        reaches into the view's vertical extent at that distance), inf elsewhere."""
+        h0 = self.robot.camera.mount_height
+        low, high = np.maximum(z[:, 0], band[0]), np.minimum(z[:, 1], band[1])
+        view_low, view_high = h0 - t * self.tan_v, h0 + t * self.tan_v
+        seen = np.isfinite(t) & (low < high) & (high > view_low) & (low < view_high)
+        return np.where(seen, t, np.inf)
+
     def cast(self, x: float, y: float, angles: np.ndarray, band: tuple[float, float], max_range: float) -> np.ndarray:
         """Per ray from (x, y) at world ``angles``: the distance to the first box the camera sees there within
         the height ``band`` (``max_range`` where none)."""
         t = self.collision.ray_entries(x, y, angles)
         if t.shape[1] == 0:
             return np.full(len(angles), max_range)
-        hit = np.isfinite(t)
-        # seen: the box's part within the height band reaches into the view's vertical extent at distance t
-        h0 = self.robot.camera.mount_height
-        low, high = np.maximum(self.z[:, 0], band[0]), np.minimum(self.z[:, 1], band[1])
-        view_low, view_high = h0 - t * self.tan_v, h0 + t * self.tan_v
-        seen = hit & (low < high) & (high > view_low) & (low < view_high)
-        d = np.where(seen, t, np.inf).min(axis=1)
-        return np.minimum(d, max_range)
+        return np.minimum(self._seen(t, self.z, band).min(axis=1), max_range)
+
+    def _scan_angles(self, pose: Pose2D, bins: int) -> np.ndarray:
+        """World angles of the scan's sub-rays: ``RAYS_PER_BIN`` per bin, bin by bin."""
+        half_bin = math.radians(self.robot.camera.hfov_deg) / bins / 2
+        offsets = np.linspace(-half_bin, half_bin, RAYS_PER_BIN + 2)[1:-1]
+        return pose.yaw + (bin_bearings(self.robot.camera, bins)[:, None] + offsets[None]).ravel()
 
     def scan(self, pose: Pose2D, cfg: ScanConfig) -> np.ndarray:
         """(bins,) in [0, 1]: :func:`toolkit.rl.scan.depth_scan` of the view at ``pose``."""
-        cam = self.robot.camera
-        half_bin = math.radians(cam.hfov_deg) / cfg.bins / 2
-        offsets = np.linspace(-half_bin, half_bin, RAYS_PER_BIN + 2)[1:-1]
-        angles = pose.yaw + (bin_bearings(cam, cfg.bins)[:, None] + offsets[None]).ravel()
         x, y = self.camera_xy(pose)
-        d = self.cast(x, y, angles, (cfg.min_height, self.robot.height), cfg.range_m)
+        d = self.cast(x, y, self._scan_angles(pose, cfg.bins), (cfg.min_height, self.robot.height), cfg.range_m)
         return (d.reshape(cfg.bins, RAYS_PER_BIN).min(axis=1) / cfg.range_m).astype(np.float32)
+
+    def texture(self, pose: Pose2D, cfg: ScanConfig) -> np.ndarray:
+        """(bins,) in [0, 1], the flat stand-in for :func:`toolkit.rl.scan.keypoint_texture`: per bin, the share
+        of its rays whose first surface seen (within the depth range) is textured, or a poster on it, or whose
+        floor in view before it is (the floor shows below a surface farther than where the view's lower edge
+        meets it)."""
+        x, y = self.camera_xy(pose)
+        angles = self._scan_angles(pose, cfg.bins)
+        far = self.robot.camera.far
+        t = self._seen(self.collision.ray_entries(x, y, angles), self.z, (0.01, 10.0))
+        first = t.argmin(axis=1)
+        t_first = t[np.arange(len(angles)), first]
+        flag = self.textured[first] & (t_first < far)
+        if len(self.poster_z):
+            tp = self._seen(self.posters.ray_entries(x, y, angles), self.poster_z, (0.01, 10.0)).min(axis=1)
+            flag |= (tp <= t_first + POSTER_PROUD) & (tp < far)
+        if len(self.floor_textured):
+            floor_near = self.robot.camera.mount_height / self.tan_v
+            s = (floor_near + np.minimum(t_first, FLOOR_SAMPLE_MAX)) / 2  # a floor point in view, if any
+            pts = np.stack([x + s * np.cos(angles), y + s * np.sin(angles)], 1)
+            on_textured = (self.floors.contains(pts) & self.floor_textured).any(axis=1)
+            flag |= (t_first > floor_near) & on_textured
+        return flag.reshape(cfg.bins, RAYS_PER_BIN).mean(axis=1).astype(np.float32)
 
     def d_min(self, pose: Pose2D, far: float) -> float:
         """The depth image's minimum (along the optical axis) over the obstacles in view, ``far`` where none."""

@@ -92,6 +92,14 @@ class FlatConfig(StrictModel):
     max_steps: int = Field(300, ge=1, le=100_000, description="steps before an episode times out")
     expert_noise: float = Field(0.1, ge=0, lt=1, description="round 0: share of steps with a random free action")
     workers: int = Field(2, ge=1, le=64, description="processes that drive a round's episodes")
+    lost_share: float = Field(
+        0.0,
+        ge=0,
+        le=1,
+        description="a tracking failure in the flat world: the view's texture share (the mean of its texture bins, "
+        "FlatWorld.texture) below this for lost_steps steps in a row ends the episode as one; 0: never",
+    )
+    lost_steps: int = Field(2, ge=1, le=100, description="steps of too little texture that lose the track")
     iterations: int = Field(
         0, ge=0, le=1_000_000, description="flat_ppo: PPO iterations (drive episodes_per_round, then update each mode)"
     )

@@ -149,11 +149,18 @@ def _mlp(in_dim: int, hidden: tuple[int, int], out_dim: int) -> nn.Sequential:
 
 class ModeNetwork(nn.Module):
     """Actor-critic of one mode: inputs as in ``MODE_INPUTS`` (plus ``rays`` nav-map rays when non-zero; with
-    ``scan`` bins of a depth range scan, no images: :mod:`toolkit.rl.scan`), one logit per action
+    ``scan`` bins of a depth range scan, no images, and ``texture`` bins of how textured the view is there:
+    :mod:`toolkit.rl.scan`), one logit per action
     (``n_actions``, by default those of ``MODE_ACTIONS``; ``PolicyConfig.actions`` can add one)."""
 
     def __init__(
-        self, mode: Mode, cfg: NetworkConfig | None = None, n_actions: int | None = None, rays: int = 0, scan: int = 0
+        self,
+        mode: Mode,
+        cfg: NetworkConfig | None = None,
+        n_actions: int | None = None,
+        rays: int = 0,
+        scan: int = 0,
+        texture: int = 0,
     ):
         super().__init__()
         cfg = cfg or NetworkConfig()
@@ -171,6 +178,9 @@ class ModeNetwork(nn.Module):
         dim += cfg.nonspatial_dim if rays else 0
         self.scan = nn.Sequential(nn.Linear(scan, cfg.nonspatial_dim), nn.ReLU()) if scan else None
         dim += cfg.nonspatial_dim if scan else 0
+        # the scan's texture bins (observation.scan.texture): last, so that a scan network widens by zero columns
+        self.texture = nn.Sequential(nn.Linear(texture, cfg.nonspatial_dim), nn.ReLU()) if texture else None
+        dim += cfg.nonspatial_dim if texture else 0
         self.n_actions = n_actions or len(MODE_ACTIONS[mode])
         self.actor = _mlp(dim, cfg.hidden, self.n_actions)
         self.critic = _mlp(dim, cfg.hidden, 1)
@@ -186,6 +196,8 @@ class ModeNetwork(nn.Module):
             parts.append(self.rays(x["rays"]))
         if self.scan is not None:
             parts.append(self.scan(x["scan"]))
+        if self.texture is not None:
+            parts.append(self.texture(x["texture"]))
         return torch.cat(parts, dim=1)
 
     def forward(self, x: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -58,10 +58,12 @@ def mode_inputs(
     cfg: ObservationConfig,
     rays: np.ndarray | None = None,
     scan: np.ndarray | None = None,
+    texture: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """The arrays (C, H, W) of the mode's spatial inputs and its non-spatial (o_dis, o_angle); ``rays``
     (:func:`toolkit.rl.map_rays.map_rays`) for a mode that ``cfg.map_rays`` gives them; ``scan``
-    (:func:`toolkit.rl.scan.depth_scan`) for a mode that ``cfg.scan`` gives it, in place of the images."""
+    (:func:`toolkit.rl.scan.depth_scan`) for a mode that ``cfg.scan`` gives it, in place of the images, and with
+    ``cfg.scan.texture`` its ``texture`` (:func:`toolkit.rl.scan.keypoint_texture`)."""
     spatial, nonspatial = MODE_INPUTS[mode]
     if cfg.scan.used_by(mode):
         if scan is None or len(scan) != cfg.scan.bins:
@@ -90,6 +92,11 @@ def mode_inputs(
         out["rays"] = np.asarray(rays, np.float32)
     if cfg.scan.used_by(mode):
         out["scan"] = np.asarray(scan, np.float32)
+        if cfg.scan.texture:
+            if texture is None or len(texture) != cfg.scan.bins:
+                got = None if texture is None else len(texture)
+                raise ValueError(f"mode {mode.value} reads a {cfg.scan.bins}-bin texture with its scan; got {got}")
+            out["texture"] = np.asarray(texture, np.float32)
     return out
 
 

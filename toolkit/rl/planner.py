@@ -40,7 +40,7 @@ from toolkit.rl.rewards import (
     normal_reward,
     tracking_failure_reward,
 )
-from toolkit.rl.scan import depth_scan
+from toolkit.rl.scan import depth_scan, keypoint_texture
 from toolkit.robot import Action, RobotConfig
 
 CHECKPOINT_FORMAT = "safenav-policy/1"
@@ -73,7 +73,9 @@ class PolicyConfig(StrictModel):
     def make_network(self, mode: Mode) -> ModeNetwork:
         """A fresh network of ``mode`` with this config's inputs and actions."""
         o = self.observation
-        return ModeNetwork(mode, self.network, len(self.actions(mode)), o.map_rays.used_by(mode), o.scan.used_by(mode))
+        scan = o.scan.used_by(mode)
+        texture = scan if o.scan.texture else 0
+        return ModeNetwork(mode, self.network, len(self.actions(mode)), o.map_rays.used_by(mode), scan, texture)
 
 
 @dataclass
@@ -105,6 +107,7 @@ class PolicyPlanner(LocalPlanner):
         self.shield = shield
         self.robot = robot or RobotConfig()  # the camera the depth scan is read with (observation.scan)
         self._scan: np.ndarray | None = None
+        self._texture: np.ndarray | None = None
         # the loop then passes the nav map every step
         self.needs_navmap = shield is not None or cfg.observation.map_rays.count > 0
         self._rays: np.ndarray | None = None
@@ -167,7 +170,9 @@ class PolicyPlanner(LocalPlanner):
     def _inputs(self, mode: Mode, obs: dict, perception, target) -> dict[str, np.ndarray]:
         uv = perception.features.uv if "fpm" in MODE_INPUTS[mode][0] else np.zeros((0, 2))
         o = self.cfg.observation
-        return mode_inputs(mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, o, self._rays, self._scan)
+        return mode_inputs(
+            mode, obs["rgb"], obs["depth"], uv, target, self.cfg.far, o, self._rays, self._scan, self._texture
+        )
 
     def _value(self, mode: Mode, x: dict[str, np.ndarray]) -> float:
         with torch.no_grad():
@@ -183,6 +188,9 @@ class PolicyPlanner(LocalPlanner):
             self._rays = map_rays(inp.navmap, inp.pose, self.cfg.observation.map_rays)
         if self.cfg.observation.scan.bins:
             self._scan = depth_scan(inp.obs["depth"], self.robot, self.cfg.observation.scan)
+            if self.cfg.observation.scan.texture:
+                f = p.features
+                self._texture = keypoint_texture(f.uv, f.depth, self.robot.camera, self.cfg.observation.scan)
         x = self._inputs(mode, inp.obs, p, target)
         prev = self._pending
         if prev is not None and prev.mode != mode and prev.mode in self.buffers:
@@ -355,20 +363,23 @@ def networks_from_checkpoint(ck: dict, cfg: PolicyConfig, widen: bool = False) -
 
 def _widened(stored: dict, fresh: dict) -> dict:
     """``stored`` with each actor tensor that has fewer output rows than ``fresh``'s filled up from ``fresh``;
-    and, for a network that ``fresh`` gives the nav-map rays the stored one lacks (``observation.map_rays``),
-    the rays layer taken from ``fresh`` and the first actor and critic layers widened by zero columns, so that
-    the widened network acts exactly as the stored one until the rays are learnt."""
+    and, for a network that ``fresh`` gives the nav-map rays (``observation.map_rays``) or the scan's texture
+    (``observation.scan.texture``) the stored one lacks, that layer taken from ``fresh`` and the first actor
+    and critic layers widened by zero columns, so that the widened network acts exactly as the stored one
+    until the new input is learnt."""
     out = dict(stored)
     for key, t in stored.items():
         want = fresh.get(key)
         if key.startswith("actor.") and want is not None and t.shape[1:] == want.shape[1:] and len(t) < len(want):
             out[key] = torch.cat([t.to(want.dtype), want[len(t) :]])
-    if any(k.startswith("rays.") for k in fresh) and not any(k.startswith("rays.") for k in stored):
-        out.update({k: v for k, v in fresh.items() if k.startswith("rays.")})
-        for key in ("actor.0.weight", "critic.0.weight"):
-            t, want = out[key], fresh[key]
-            if t.dim() == 2 and len(t) == len(want) and t.shape[1] < want.shape[1]:
-                out[key] = torch.cat([t.to(want.dtype), torch.zeros(len(t), want.shape[1] - t.shape[1])], dim=1)
+    for branch in ("rays.", "texture."):  # each is last among the features of the networks that lack it
+        if any(k.startswith(branch) for k in fresh) and not any(k.startswith(branch) for k in stored):
+            out.update({k: v for k, v in fresh.items() if k.startswith(branch)})
+            for key in ("actor.0.weight", "critic.0.weight"):
+                t, want = out[key], fresh[key]
+                if t.dim() == 2 and len(t) == len(want) and t.shape[1] < want.shape[1]:
+                    zeros = torch.zeros(len(t), want.shape[1] - t.shape[1])
+                    out[key] = torch.cat([t.to(want.dtype), zeros], dim=1)
     return out
 
 

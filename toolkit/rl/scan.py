@@ -42,6 +42,13 @@ class ScanConfig(StrictModel):
         (Mode.NORMAL, Mode.COLLISION_AVOIDANCE),
         description="the modes whose networks read the scan (and the nav-map rays, if on) instead of images",
     )
+    texture: bool = Field(
+        False,
+        description="also read, per bin, how textured the view is there: the frame's ORB keypoints with depth in "
+        "the bin's image columns / texture_full, at most 1 (the flat simulator: the share of the bin's rays whose "
+        "first surface seen, or the floor before it, has a textured material)",
+    )
+    texture_full: int = Field(10, ge=1, le=1000, description="keypoints with depth that make a bin fully textured")
 
     @field_validator("modes")
     @classmethod
@@ -72,6 +79,21 @@ def _pixel_geometry(hfov_deg: float, shape: tuple[int, int], bins: int) -> tuple
     half = math.radians(hfov_deg) / 2
     which = np.clip(((bearing + half) / (2 * half) * bins).astype(int), 0, bins - 1)
     return which.ravel(), np.sqrt(1 + xn**2).ravel(), yn.ravel()
+
+
+def keypoint_texture(uv: np.ndarray, depth: np.ndarray, camera: CameraConfig, cfg: ScanConfig) -> np.ndarray:
+    """(bins,) float32 in [0, 1]: per bin, the keypoints with depth (pixel ``uv``, (n, 2) at the camera's
+    resolution; ``depth`` (n,), 0 = none) whose column lies in it, / ``texture_full``, clipped to 1."""
+    out = np.zeros(cfg.bins, np.float32)
+    keep = np.asarray(depth) > 0
+    if cfg.bins == 0 or not keep.any():
+        return out
+    u = np.asarray(uv, np.float64)[keep, 0]
+    bearing = -np.arctan((u - (camera.width / 2 - 0.5)) / camera.fx)
+    half = math.radians(camera.hfov_deg) / 2
+    which = np.clip(((bearing + half) / (2 * half) * cfg.bins).astype(int), 0, cfg.bins - 1)
+    counts = np.bincount(which, minlength=cfg.bins)
+    return np.minimum(counts / cfg.texture_full, 1.0).astype(np.float32)
 
 
 def depth_scan(depth: np.ndarray, robot: RobotConfig, cfg: ScanConfig) -> np.ndarray:

@@ -151,7 +151,8 @@ def _curves(rows: list[dict], path: Path, window: int = 50) -> None:
 def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNetwork]]:
     """The policy config of a run (the modes of all its phases) and its starting networks: those of
     ``init_from`` (which must share the network and observation settings, except that a checkpoint without
-    ``map_rays`` may start one with them, and one without ``scan`` one whose scan modes then start fresh),
+    ``map_rays`` may start one with them, one without ``scan`` one whose scan modes then start fresh, and one
+    without the scan's ``texture`` one with it),
     fresh for modes it lacks."""
     networks = {}
     if cfg.init_from:
@@ -167,6 +168,11 @@ def initial_networks(cfg: TrainConfig) -> tuple[PolicyConfig, dict[Mode, ModeNet
         )
         if fresh:
             theirs_obs = theirs_obs.model_copy(update={"scan": cfg.policy.observation.scan})
+        # a checkpoint of scan networks without the texture bins can start a run that adds them (they widen)
+        ours_scan = cfg.policy.observation.scan
+        if theirs_obs.scan.bins and not theirs_obs.scan.texture and ours_scan.texture:
+            update = {"texture": True, "texture_full": ours_scan.texture_full}
+            theirs_obs = theirs_obs.model_copy(update={"scan": theirs_obs.scan.model_copy(update=update)})
         theirs = theirs.model_copy(update={"observation": theirs_obs})
         for part in ("network", "observation"):
             if getattr(theirs, part) != getattr(cfg.policy, part):

@@ -42,8 +42,10 @@ def integrate_arc(pose: Pose2D, v: float, omega: float, duration: float, n: int)
 class CollisionWorld:
     """Obstacle footprints (oriented rectangles) of a scene, for exact disc-vs-box tests."""
 
-    def __init__(self, spec: SceneSpec, robot_height: float):
-        boxes = spec.obstacles(robot_height)
+    def __init__(self, spec: SceneSpec, robot_height: float, boxes: list | None = None):
+        """The footprints of the obstacles a robot of ``robot_height`` can touch, or of ``boxes`` (e.g. the
+        posters, whose footprints a view's rays are cast against)."""
+        boxes = spec.obstacles(robot_height) if boxes is None else boxes
         self.centers = np.array([b.center[:2] for b in boxes], float).reshape(-1, 2)
         self.half = np.array([b.half_size[:2] for b in boxes], float).reshape(-1, 2)
         yaw = np.array([b.yaw for b in boxes], float)
@@ -54,6 +56,11 @@ class CollisionWorld:
         """Points (n, 2) in every box's frame: (n, boxes) coordinates along and across its yaw."""
         d = xy[:, None, :] - self.centers[None, :, :]
         return self.cos * d[..., 0] + self.sin * d[..., 1], -self.sin * d[..., 0] + self.cos * d[..., 1]
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        """(n, boxes) bool: whether each point lies within each footprint."""
+        u, w = self._local(np.atleast_2d(xy))
+        return (np.abs(u) <= self.half[:, 0]) & (np.abs(w) <= self.half[:, 1])
 
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Distance from each point (n, 2) to the nearest obstacle footprint (0 inside one)."""
