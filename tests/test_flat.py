@@ -372,3 +372,68 @@ def test_a_flat_ppo_phase_needs_iterations_and_scan_reading_learners():
     phase = PhaseConfig(name="p", kind="flat_ppo", act=("normal",), learn=("normal",), flat={"iterations": 1})
     with pytest.raises(ConfigError, match="read images"):
         check_phases(TrainConfig(name="x", dataset="d", phases=[phase]))
+
+
+def _plain_room(poster: bool = False) -> FlatWorld:
+    """A 6 x 4 m room with plain walls and floor; ``poster``: a textured poster 4.95 m ahead of ORIGIN."""
+    from toolkit.scenes.rooms import MATERIALS
+
+    room = box_room(width=6.0, depth=4.0, walls=("white",) * 4, floor="white")
+    boxes, materials = list(room.boxes), list(room.materials)
+    if poster:
+        boxes.append(
+            Box(name="poster", role=Role.POSTER, material="brick", center=(5.94, 2.0, 0.6), half_size=(0.01, 0.4, 0.3))
+        )
+        materials += [m for m in MATERIALS if m.name == "brick"]
+    spec = room.model_copy(update={"boxes": boxes, "materials": materials})
+    return FlatWorld(spec, ROBOT, compute_occupancy(spec, ROBOT.height))
+
+
+def test_the_flat_texture_bins_see_textured_surfaces_posters_and_floors_but_not_plain_ones():
+    cfg = ScanConfig(bins=24, texture=True)
+    assert not _plain_room().texture(ORIGIN, cfg).any()
+    with_poster = _plain_room(poster=True).texture(ORIGIN, cfg)
+    # the poster spans +-4.7 deg of the 57 deg view: the middle bins only
+    assert with_poster[10:14].min() > 0 and with_poster[:8].max() == 0 and with_poster[16:].max() == 0
+    textured = _one_box_world(2.0)  # brick walls, tiled floor
+    assert textured.texture(ORIGIN, cfg).min() == 1.0
+
+
+def test_keypoint_texture_counts_the_keypoints_with_depth_per_bin_up_to_full():
+    from toolkit.rl.scan import keypoint_texture
+
+    cfg = ScanConfig(bins=4, texture=True, texture_full=2)
+    cam = ROBOT.camera
+    uv = np.array([[0.0, 10.0], [1.0, 200.0], [5.0, 300.0], [639.0, 240.0], [330.0, 240.0], [330.0, 100.0]])
+    depth = np.array([1.0, 2.0, 0.0, 1.5, 1.0, 0.0])  # the third and the last have no depth: not counted
+    # bin 0 is the rightmost (the largest u); u = 330 is just right of the centre: bin 1
+    np.testing.assert_allclose(keypoint_texture(uv, depth, cam, cfg), [0.5, 0.5, 0.0, 1.0])
+
+
+def test_the_flat_world_loses_the_track_after_lost_steps_views_without_texture():
+    from toolkit.experts.safe import SafeExpertConfig
+    from toolkit.flat.dagger import FlatEpisode
+
+    policy = _scan_policy()
+    run = FlatEpisode(_plain_room(), policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), lost=(0.1, 2))
+    _, row = run.run(None, 60, 0.0, np.random.default_rng(0), 0.2)
+    assert row["outcome"] == "tracking_failure" and row["steps"] == 2
+    run = FlatEpisode(_plain_room(), policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0))  # lost_share 0: never
+    assert run.run(None, 60, 0.0, np.random.default_rng(0), 0.2)[1]["outcome"] == "success"
+
+
+def test_a_scan_checkpoint_without_texture_widens_into_a_texture_network_that_acts_the_same():
+    from toolkit.rl.planner import PolicyPlanner, networks_from_checkpoint
+
+    torch.manual_seed(0)
+    plain = _scan_policy()
+    nets = {m: plain.make_network(m) for m in plain.modes}
+    ck = PolicyPlanner(plain, nets).state_dict()
+    obs = plain.observation.model_copy(update={"scan": ScanConfig(bins=8, texture=True)})
+    textured = plain.model_copy(update={"observation": obs})
+    widened = networks_from_checkpoint(ck, textured, widen=True)
+    x = {"nonspatial": torch.randn(5, 2), "rays": torch.rand(5, 8), "scan": torch.rand(5, 8)}
+    for m in plain.modes:
+        before, _ = nets[m](x)
+        after, _ = widened[m]({**x, "texture": torch.rand(5, 8)})
+        torch.testing.assert_close(before, after)
