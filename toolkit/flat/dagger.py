@@ -32,7 +32,7 @@ from toolkit.experts.field import CostField
 from toolkit.experts.labels import WaypointFields
 from toolkit.experts.modes import ModeExperts
 from toolkit.experts.safe import SafeExpertConfig
-from toolkit.flat.world import FlatWorld
+from toolkit.flat.world import FlatViews, FlatWorld
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.path import Waypoint, local_waypoint
 from toolkit.rl.imitation import FlatConfig
@@ -96,8 +96,10 @@ class FlatEpisode:
         """``lost``: (texture share, steps) below which the view loses the track (``FlatConfig.lost_share``)."""
         self.world, self.policy, self.lost_share, self.lost_steps = world, policy, *lost
         robot = world.robot
-        experts_cfg = expert.experts.model_copy(update={"views": "map"})
-        self.experts = ModeExperts(world.grid, world.collision, robot, None, experts_cfg)
+        # the experts judge views by the flat texture where the world can lose the track, else not at all
+        views = FlatViews(world, policy.observation.scan) if self.lost_share > 0 else None
+        experts_cfg = expert.experts.model_copy(update={"views": "rendered" if views else "map"})
+        self.experts = ModeExperts(world.grid, world.collision, robot, None, experts_cfg, views)
         self.goal = np.asarray(goal, float)[:2]
         self.goal_field = CostField(world.grid, robot.radius, tuple(self.goal), None, expert.path)
         self.switch = ModeSwitch(policy.switch, tuple(m for m in policy.modes if m in FLAT_MODES))

@@ -154,3 +154,19 @@ class FlatWorld:
         v, w = self.robot.velocities(action)
         new, hit, _ = self.collision.move(pose, v, w, self.robot.action_duration, self.robot.radius)
         return new, hit
+
+
+class FlatViews:
+    """What the mode experts judge views by in the flat world (the part of
+    :class:`toolkit.experts.lattice.ViewCounts` they read): a view's feature count stands in as its texture share
+    (:meth:`FlatWorld.texture`) times ``full``, so the experts' ``blind`` of 150 features is a share of 0.15 at
+    the default 1000; no step swaps the picture (nothing is rendered to compare)."""
+
+    def __init__(self, world: FlatWorld, cfg: ScanConfig, full: float = 1000.0):
+        self.world, self.cfg, self.full = world, cfg, full
+
+    def render(self, x: float, y: float, yaw: float) -> float:
+        return float(self.world.texture(Pose2D(x, y, yaw), self.cfg).mean()) * self.full
+
+    def carried(self, pose: Pose2D, nxt: Pose2D) -> None:
+        return None
