@@ -437,3 +437,17 @@ def test_a_scan_checkpoint_without_texture_widens_into_a_texture_network_that_ac
         before, _ = nets[m](x)
         after, _ = widened[m]({**x, "texture": torch.rand(5, 8)})
         torch.testing.assert_close(before, after)
+
+
+def test_the_flat_experts_judge_views_by_the_texture_where_the_track_can_be_lost():
+    from toolkit.experts.safe import SafeExpertConfig
+    from toolkit.flat.dagger import FlatEpisode
+    from toolkit.flat.world import FlatViews
+
+    cfg = ScanConfig(bins=24, texture=True)
+    assert FlatViews(_plain_room(), cfg).render(ORIGIN.x, ORIGIN.y, ORIGIN.yaw) == 0.0
+    assert 0 < FlatViews(_plain_room(poster=True), cfg).render(ORIGIN.x, ORIGIN.y, ORIGIN.yaw) < 1000
+    policy = _scan_policy()
+    world = _plain_room(poster=True)
+    assert FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), lost=(0.1, 2)).experts.views is not None
+    assert FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0)).experts.views is None
