@@ -2,7 +2,8 @@
 # avoidance modes of policies/flat-ppo.yaml (widened with policy.observation.scan.texture, zero weights) cloned
 # again, 6 rounds, on experts that judge views by the flat texture (a step into a view whose texture share is
 # under 0.15 counts as blind, as the rendered experts skip views under 150 ORB features) in a world that loses
-# the track below a share of 0.1 for 2 steps (flat.lost_share; `safenav bench texture`).
+# the track below a share of 0.1 for 2 steps (flat.lost_share; `safenav bench texture`), and the held waypoint
+# from A* on the map of what the robot has seen (flat.waypoints: seen_map), as the navigation loop plans.
 # Why (docs/policies.md): PPO with the texture bins (policies/flat-ppo-texture.yaml) did not learn to avoid blank
 # views in 100 iterations (flat tracking failures 0.53 -> 0.47); the view-aware experts lose the track in 27 of
 # 100 held-out flat episodes where view-blind ones lose it in 49, and their labels say which views to avoid.
@@ -25,6 +26,6 @@ phases:
       val_fraction: 0.1
       augment: {flip: true}
       expert: {experts: {normal: search}}
-    flat: {scenes: 40, episodes_per_scene: 20, episodes_per_round: 150, max_steps: 500, expert_noise: 0.1, workers: 2, lost_share: 0.1, lost_steps: 2}
+    flat: {scenes: 40, episodes_per_scene: 20, episodes_per_round: 150, max_steps: 500, expert_noise: 0.1, workers: 2, lost_share: 0.1, lost_steps: 2, waypoints: seen_map}
 env: {max_episode_steps: 500}
 stack: {pose: ground_truth}

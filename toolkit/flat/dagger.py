@@ -34,6 +34,7 @@ from toolkit.experts.modes import ModeExperts
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.flat.world import FlatViews, FlatWorld
 from toolkit.geometry import relative_distance_angle
+from toolkit.planning.astar import plan_on_map
 from toolkit.planning.path import Waypoint, local_waypoint
 from toolkit.rl.imitation import FlatConfig
 from toolkit.rl.modes import Mode, ModeSwitch
@@ -48,6 +49,7 @@ from toolkit.sim.kinematics import Pose2D
 FLAT_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE)
 OUTCOMES = ("success", "collision", "tracking_failure", "timeout")
 NO_TRACKING_LOSS = 10**6  # N_track in the flat world: tracking-failure avoidance never fires
+SEEN_MAP_MARGIN = 0.05  # m beyond the radius that A* on the seen map inflates (StackConfig.inflation_margin)
 
 
 _SCENES: dict[tuple, tuple] = {}
@@ -92,9 +94,12 @@ class FlatEpisode:
         start: Pose2D,
         goal,
         lost: tuple[float, int] = (0.0, 2),
+        waypoints: str = "path",
     ):
-        """``lost``: (texture share, steps) below which the view loses the track (``FlatConfig.lost_share``)."""
+        """``lost``: (texture share, steps) below which the view loses the track (``FlatConfig.lost_share``);
+        ``waypoints``: ``FlatConfig.waypoints``."""
         self.world, self.policy, self.lost_share, self.lost_steps = world, policy, *lost
+        self.plan_on_seen = waypoints == "seen_map"
         robot = world.robot
         # the experts judge views by the flat texture where the world can lose the track, else not at all
         views = FlatViews(world, policy.observation.scan) if self.lost_share > 0 else None
@@ -107,7 +112,12 @@ class FlatEpisode:
         self.waypoint_fields = WaypointFields(world.grid, robot.radius)
 
     def waypoint(self, pose: Pose2D) -> Waypoint:
-        path = self.goal_field.path(pose.x, pose.y)
+        if self.plan_on_seen:  # the navigation loop's planner (StackConfig's defaults) on the seen map
+            g = self.world.grid
+            inflation = self.world.robot.radius + SEEN_MAP_MARGIN
+            path = plan_on_map(self.world.seen, g.origin, g.resolution, (pose.x, pose.y), self.goal, inflation).path
+        else:
+            path = self.goal_field.path(pose.x, pose.y)
         return local_waypoint(path, pose.x, pose.y, pose.yaw, self.goal)
 
     def label(self, mode: Mode, pose: Pose2D, wp: Waypoint) -> Action:
@@ -268,7 +278,8 @@ def drive_job(
             worlds[scene] = FlatWorld(spec, dataset.robot, grid)
         world = worlds[scene]
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
-        run = FlatEpisode(world, policy, expert, start, ep.goal.position, (flat.lost_share, flat.lost_steps))
+        lost = (flat.lost_share, flat.lost_steps)
+        run = FlatEpisode(world, policy, expert, start, ep.goal.position, lost, flat.waypoints)
         rng = np.random.default_rng([seed, scene, episode, k])
         got, row = run.run(
             nets, flat.max_steps, flat.expert_noise if nets is None else 0.0, rng, dataset.episodes.goal_radius

@@ -16,7 +16,7 @@ import math
 import numpy as np
 
 from toolkit.planning.local import NavMapView
-from toolkit.rl.map_rays import OCCUPIED, MapRaysConfig, map_rays
+from toolkit.rl.map_rays import FREE, OCCUPIED, MapRaysConfig, map_rays
 from toolkit.rl.scan import ScanConfig, bin_bearings
 from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
@@ -124,20 +124,36 @@ class FlatWorld:
         return float(d.min()), float(d.mean())
 
     def observe(self, pose: Pose2D, max_range: float = 3.0) -> None:
-        """Mark the obstacle points in view (within ``max_range``) as occupied on the seen map."""
+        """Mark the obstacle points in view (within ``max_range``) as occupied on the seen map, and the cells
+        the rays crossed before them as free."""
         cam = self.robot.camera
         half = math.radians(cam.hfov_deg) / 2
         angles = pose.yaw + np.linspace(-half, half, max(2, int(cam.hfov_deg * MAP_RAYS_PER_DEG)))
         x, y = self.camera_xy(pose)
         d = self.cast(x, y, angles, (0.05, self.robot.height), max_range + 1.0)
         keep = d < max_range
+        g = self.grid
+        # the free space the rays crossed (short of the surface, up to max_range), as the SLAM's map carves it
+        s = np.arange(0.0, max_range, g.resolution)
+        reach = np.minimum(d, max_range)[:, None] - 2 * g.resolution
+        inside = s[None, :] < reach
+        fx = (x + s[None, :] * np.cos(angles)[:, None])[inside]
+        fy = (y + s[None, :] * np.sin(angles)[:, None])[inside]
+        self._mark(fx, fy, FREE, keep_occupied=True)
         # a hair beyond the surface, inside the box: the cell the depth point lands in
         px, py = x + (d[keep] + 0.01) * np.cos(angles[keep]), y + (d[keep] + 0.01) * np.sin(angles[keep])
+        self._mark(px, py, OCCUPIED)
+
+    def _mark(self, px: np.ndarray, py: np.ndarray, value: int, keep_occupied: bool = False) -> None:
         g = self.grid
         rows = np.floor((py - g.origin[1]) / g.resolution).astype(int)
         cols = np.floor((px - g.origin[0]) / g.resolution).astype(int)
         ok = (rows >= 0) & (rows < g.shape[0]) & (cols >= 0) & (cols < g.shape[1])
-        self.seen[rows[ok], cols[ok]] = OCCUPIED
+        rows, cols = rows[ok], cols[ok]
+        if keep_occupied:
+            free = self.seen[rows, cols] != OCCUPIED
+            rows, cols = rows[free], cols[free]
+        self.seen[rows, cols] = value
 
     def rays(self, pose: Pose2D, cfg: MapRaysConfig) -> np.ndarray:
         """:func:`toolkit.rl.map_rays.map_rays` on the seen map (a window around the robot)."""

@@ -92,6 +92,13 @@ class FlatConfig(StrictModel):
     max_steps: int = Field(300, ge=1, le=100_000, description="steps before an episode times out")
     expert_noise: float = Field(0.1, ge=0, lt=1, description="round 0: share of steps with a random free action")
     workers: int = Field(2, ge=1, le=64, description="processes that drive a round's episodes")
+    waypoints: str = Field(
+        "path",
+        pattern="^(path|seen_map)$",
+        description="where the held waypoint comes from: path, the ground-truth path to the goal (keeping 0.1 m "
+        "beyond the radius); seen_map, A* on the map of what the robot has seen (occupied, free where its rays "
+        "crossed, unknown at cost 2, inflated by the radius + 0.05 m), as the navigation loop plans on its own map",
+    )
     lost_share: float = Field(
         0.0,
         ge=0,

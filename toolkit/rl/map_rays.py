@@ -24,6 +24,7 @@ from toolkit.planning.local import NavMapView
 from toolkit.rl.modes import Mode, modes_with_waypoint
 
 OCCUPIED = 100
+FREE = 0  # the nav map's values: -1 unknown, 0 free, 100 occupied
 
 
 class MapRaysConfig(StrictModel):
