@@ -1,6 +1,6 @@
 # DAgger in the flat world with the texture bins and a track to lose: the geometric normal and collision-
 # avoidance modes of policies/flat-ppo.yaml (widened with policy.observation.scan.texture, zero weights) cloned
-# again, 6 rounds, on experts that judge views by the flat texture (a step into a view whose texture share is
+# again, 4 rounds, on experts that judge views by the flat texture (a step into a view whose texture share is
 # under 0.15 counts as blind, as the rendered experts skip views under 150 ORB features) in a world that loses
 # the track below a share of 0.1 for 2 steps (flat.lost_share; `safenav bench texture`), and the held waypoint
 # from A* on the map of what the robot has seen (flat.waypoints: seen_map), as the navigation loop plans.
@@ -19,7 +19,7 @@ phases:
     act: [normal, collision_avoidance, tracking_failure_avoidance]
     learn: [normal, collision_avoidance]
     imitation:
-      rounds: 6
+      rounds: 4
       epochs: 4
       batch_size: 256
       lr: 0.001

@@ -1,4 +1,4 @@
-# policies/flat-ppo.yaml continued for 100 more iterations with the held waypoint from A* on the map of what
+# policies/flat-ppo.yaml continued for 60 more iterations with the held waypoint from A* on the map of what
 # the robot has seen (flat.waypoints: seen_map: occupied where its rays hit, free where they crossed, unknown at
 # cost 2, inflated by the radius + 0.05 m), as the navigation loop plans on its own map, instead of the
 # ground-truth path. Why (docs/policies.md): on 100 held-out flat episodes Flat-PPO reaches 79 goals with
@@ -23,7 +23,7 @@ phases:
       scenes_per_round: 8
       max_steps: 500
       workers: 2
-      iterations: 100
+      iterations: 60
       value_warmup: 2
       waypoints: seen_map
 env: {max_episode_steps: 500}
