@@ -25,6 +25,7 @@ lint: setup
 bench: setup
 	$(BIN)/safenav generate datasets/demo.yaml
 	@for b in render slam plan train record trackability ppo-cartpole flat; do $(BIN)/safenav bench $$b; done
+	$(BIN)/safenav bench texture --dataset data/demo --split train --episodes 2
 
 clean:
 	rm -rf out data/demo .pytest_cache

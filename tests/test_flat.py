@@ -451,3 +451,19 @@ def test_the_flat_experts_judge_views_by_the_texture_where_the_track_can_be_lost
     world = _plain_room(poster=True)
     assert FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), lost=(0.1, 2)).experts.views is not None
     assert FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0)).experts.views is None
+
+
+def test_bench_texture_compares_the_flat_texture_with_rendered_keypoints(tmp_path):
+    import argparse
+
+    from toolkit.bench.texture import run as bench_texture
+
+    root = make_tiny_dataset(tmp_path, episodes=2)
+    args = argparse.Namespace(dataset=str(root), split="test", episodes=2, steps=4, bins=12)
+    out = bench_texture(args)
+    assert out["bench"] == "texture" and 2 <= out["frames"] <= 8
+    # every surface of the tiny apartments is textured: the flat bins read 1, and so do most rendered ones
+    assert (
+        out["bin_agreement_at_0.5"] > 0.6
+        and sum(r["frames"] for r in out["features_by_flat_share"].values()) == out["frames"]
+    )
