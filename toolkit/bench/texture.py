@@ -29,6 +29,13 @@ from toolkit.slam.features import ORBExtractor
 SHARE_EDGES = (0.0, 0.1, 0.2, 0.3, 0.5, 0.75, 1.01)
 
 
+def _pearson(a: np.ndarray, b: np.ndarray) -> float | None:
+    """Pearson's r, None where either side is constant (all views equally textured)."""
+    if np.std(a) == 0 or np.std(b) == 0:
+        return None
+    return round(float(np.corrcoef(a, b)[0, 1]), 3)
+
+
 def add_parser(sub) -> None:
     p = sub.add_parser("texture", help="flat-world texture bins against the rendered frames' ORB keypoints")
     p.add_argument("--dataset", default="data/pointnav-safenav", help="a generated dataset (rendered scenes)")
@@ -83,7 +90,7 @@ def run(args: argparse.Namespace) -> dict:
         "frames": len(feats),
         "bin_mean_abs_error": round(float(np.abs(flat - loop).mean()), 3),
         "bin_agreement_at_0.5": round(float(((flat >= 0.5) == (loop >= 0.5)).mean()), 3),
-        "share_pearson_r": round(float(np.corrcoef(share, loop.mean(axis=1))[0, 1]), 3),
-        "share_vs_features_pearson_r": round(float(np.corrcoef(share, feats)[0, 1]), 3),
+        "share_pearson_r": _pearson(share, loop.mean(axis=1)),
+        "share_vs_features_pearson_r": _pearson(share, feats),
         "features_by_flat_share": rows,
     }
