@@ -53,15 +53,16 @@ SEEN_MAP_MARGIN = 0.05  # m beyond the radius that A* on the seen map inflates (
 
 
 _SCENES: dict[tuple, tuple] = {}
+SCENES_KEPT = 256  # generated apartments kept per process (~0.5 MB each): PPO iterations draw them again and again
 
 
 def flat_scene(dataset: DatasetConfig, index: int, episodes: int) -> tuple:
     """(spec, ground-truth grid, episodes) of training apartment ``index`` of the dataset's train stream (the
     apartments the dataset's train split holds, and as many more as asked: the val and test streams are
-    others), generated without rendering; the last few are kept in this process."""
+    others), generated without rendering; the last ``SCENES_KEPT`` are kept in this process."""
     key = (dataset.seed, index, episodes)
     if key not in _SCENES:
-        while len(_SCENES) >= 4:
+        while len(_SCENES) >= SCENES_KEPT:
             _SCENES.pop(next(iter(_SCENES)))
         seed = scene_seed(dataset.seed, "train", index)
         rng = np.random.default_rng(seed)
