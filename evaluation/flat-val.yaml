@@ -8,6 +8,8 @@
 # features instead of Table 1's 280 (Flat-DAgger's tracking failures all came after sparse views).
 # Flat-DAgger CA-back (policies/flat-dagger-ca-back.yaml): collision avoidance with <move backwards>, longer cloning.
 # Flat-PPO (policies/flat-ppo.yaml): Flat-DAgger's two geometric modes after the paper's PPO in the flat world.
+# Flat-PPO-seen (policies/flat-ppo-seen.yaml): Flat-PPO continued for 60 iterations with waypoints from A* on the
+# map the robot has seen, as the loop plans.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -21,7 +23,8 @@ methods:
   - {name: Flat-DAgger th_points 500, planner: policy, checkpoint: policies/trained/flat-dagger/policy.pt, train_config: policies/flat-dagger.yaml, deterministic: true, learning: true, switch: {th_points: 500}}
   - {name: Flat-DAgger CA-back, planner: policy, checkpoint: policies/trained/flat-dagger-ca-back/policy.pt, train_config: policies/flat-dagger-ca-back.yaml, deterministic: true, learning: true}
   - {name: Flat-PPO, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO]]
+  - {name: Flat-PPO-seen, planner: policy, checkpoint: policies/trained/flat-ppo-seen/policy.pt, train_config: policies/flat-ppo-seen.yaml, deterministic: true, learning: true}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
