@@ -467,3 +467,28 @@ def test_bench_texture_compares_the_flat_texture_with_rendered_keypoints(tmp_pat
         out["bin_agreement_at_0.5"] > 0.6
         and sum(r["frames"] for r in out["features_by_flat_share"].values()) == out["frames"]
     )
+
+
+def test_bench_flat_policy_drives_a_checkpoint_on_apartments_it_was_not_trained_on(tmp_path):
+    import argparse
+
+    from toolkit.bench.flat import run_policy
+    from toolkit.rl.planner import PolicyPlanner
+
+    torch.manual_seed(0)
+    policy = _scan_policy()
+    PolicyPlanner(policy, {m: policy.make_network(m) for m in policy.modes}).save(tmp_path / "p.pt")
+    args = argparse.Namespace(
+        checkpoint=str(tmp_path / "p.pt"),
+        config="datasets/pointnav-safenav.yaml",
+        first=300,
+        scenes=1,
+        episodes=3,
+        max_steps=30,
+        waypoints="seen_map",
+        lost_share=0.0,
+    )
+    out = run_policy(args)
+    assert out["episodes"] == 3 and out["apartments"] == [300, 300]
+    assert out["success"] + out["collision"] + out["tracking_failure"] + out["timeout"] == 3
+    assert out["tracking_failure"] == 0  # lost_share 0: the flat world never loses the track

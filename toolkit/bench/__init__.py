@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, Callable[[argparse.Namespace], dict]] = {
     "reliability": reliability.run,
     "executors": executors.run,
     "flat": flat.run,
+    "flat-policy": flat.run_policy,
     "texture": texture.run,
 }
 
@@ -33,4 +34,5 @@ def add_bench_parsers(sub) -> None:
     reliability.add_parser(sub)
     executors.add_parser(sub)
     flat.add_parser(sub)
+    flat.add_policy_parser(sub)
     texture.add_parser(sub)

@@ -55,3 +55,64 @@ def run(args: argparse.Namespace) -> dict:
         out[f"{driver}_steps_per_s"] = round(steps / max(seconds, 1e-9), 1)
         out[f"{driver}_labelled_frames_per_s"] = round(frames / max(seconds, 1e-9), 1)
     return out
+
+
+def add_policy_parser(sub) -> None:
+    p = sub.add_parser(
+        "flat-policy", help="a checkpoint's flat-world outcomes on training-stream apartments it was not trained on"
+    )
+    p.add_argument("checkpoint", help="a policy.pt whose modes read the scan")
+    p.add_argument("--config", default="datasets/pointnav-safenav.yaml", help="dataset config of the apartments")
+    p.add_argument("--first", type=int, default=300, help="the first apartment index (flat runs train on 0-199)")
+    p.add_argument("--scenes", type=int, default=10)
+    p.add_argument("--episodes", type=int, default=10, help="episodes per apartment")
+    p.add_argument("--max-steps", type=int, default=500)
+    p.add_argument("--waypoints", default="path", choices=("path", "seen_map"), help="FlatConfig.waypoints")
+    p.add_argument("--lost-share", type=float, default=0.0, help="FlatConfig.lost_share (0: no tracking loss)")
+
+
+def run_policy(args: argparse.Namespace) -> dict:
+    """Drive the checkpoint's scan-reading modes (most likely action; the other flat modes by their experts)."""
+    import collections
+
+    import torch
+
+    from toolkit.flat.dagger import FLAT_MODES
+    from toolkit.rl.planner import networks_from_checkpoint, read_checkpoint
+
+    torch.set_num_threads(1)
+    dataset = load_yaml_model(args.config, DatasetConfig)
+    ck = read_checkpoint(args.checkpoint)
+    policy = PolicyConfig.model_validate(ck["config"])
+    nets = {
+        m: n.float().eval()
+        for m, n in networks_from_checkpoint(ck, policy).items()
+        if m in FLAT_MODES and policy.observation.scan.used_by(m)
+    }
+    expert = SafeExpertConfig.model_validate({"experts": {"normal": "search"}})
+    outcomes: collections.Counter = collections.Counter()
+    by_mode: collections.Counter = collections.Counter()
+    t0, steps = time.perf_counter(), 0
+    for index in range(args.first, args.first + args.scenes):
+        spec, grid, episodes = flat_scene(dataset, index, args.episodes)
+        world = FlatWorld(spec, dataset.robot, grid)
+        for ep in episodes:
+            start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
+            run_ = FlatEpisode(world, policy, expert, start, ep.goal.position, (args.lost_share, 2), args.waypoints)
+            trace: list = []
+            _, row = run_.run(nets, args.max_steps, 0.0, np.random.default_rng(0), dataset.episodes.goal_radius, trace)
+            outcomes[row["outcome"]] += 1
+            steps += row["steps"]
+            if row["outcome"] != "success" and trace:
+                by_mode[f"{row['outcome']}_in_{trace[-1][1].value}"] += 1
+    return {
+        "bench": "flat-policy",
+        "checkpoint": args.checkpoint,
+        "apartments": [args.first, args.first + args.scenes - 1],
+        "episodes": sum(outcomes.values()),
+        "waypoints": args.waypoints,
+        "lost_share": args.lost_share,
+        **{k: outcomes[k] for k in ("success", "collision", "tracking_failure", "timeout")},
+        "failures_by_last_mode": dict(sorted(by_mode.items())),
+        "steps_per_s": round(steps / (time.perf_counter() - t0), 1),
+    }
