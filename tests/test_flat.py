@@ -487,6 +487,7 @@ def test_bench_flat_policy_drives_a_checkpoint_on_apartments_it_was_not_trained_
         max_steps=30,
         waypoints="seen_map",
         lost_share=0.0,
+        experts=False,
     )
     out = run_policy(args)
     assert out["episodes"] == 3 and out["apartments"] == [300, 300]

@@ -69,6 +69,9 @@ def add_policy_parser(sub) -> None:
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--waypoints", default="path", choices=("path", "seen_map"), help="FlatConfig.waypoints")
     p.add_argument("--lost-share", type=float, default=0.0, help="FlatConfig.lost_share (0: no tracking loss)")
+    p.add_argument(
+        "--experts", action="store_true", help="the mode experts drive instead (the checkpoint gives the inputs)"
+    )
 
 
 def run_policy(args: argparse.Namespace) -> dict:
@@ -100,7 +103,8 @@ def run_policy(args: argparse.Namespace) -> dict:
             start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
             run_ = FlatEpisode(world, policy, expert, start, ep.goal.position, (args.lost_share, 2), args.waypoints)
             trace: list = []
-            _, row = run_.run(nets, args.max_steps, 0.0, np.random.default_rng(0), dataset.episodes.goal_radius, trace)
+            driver, success_m = None if args.experts else nets, dataset.episodes.goal_radius
+            _, row = run_.run(driver, args.max_steps, 0.0, np.random.default_rng(0), success_m, trace)
             outcomes[row["outcome"]] += 1
             steps += row["steps"]
             if row["outcome"] != "success" and trace:
@@ -108,6 +112,7 @@ def run_policy(args: argparse.Namespace) -> dict:
     return {
         "bench": "flat-policy",
         "checkpoint": args.checkpoint,
+        "driver": "experts" if args.experts else "networks",
         "apartments": [args.first, args.first + args.scenes - 1],
         "episodes": sum(outcomes.values()),
         "waypoints": args.waypoints,
