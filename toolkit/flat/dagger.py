@@ -36,6 +36,7 @@ from toolkit.flat.world import FlatViews, FlatWorld
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.astar import plan_on_map
 from toolkit.planning.path import Waypoint, local_waypoint
+from toolkit.planning.stack import StackConfig
 from toolkit.rl.imitation import FlatConfig
 from toolkit.rl.modes import Mode, ModeSwitch
 from toolkit.rl.networks import ModeNetwork
@@ -49,7 +50,7 @@ from toolkit.sim.kinematics import Pose2D
 FLAT_MODES = (Mode.NORMAL, Mode.COLLISION_AVOIDANCE)
 OUTCOMES = ("success", "collision", "tracking_failure", "timeout")
 NO_TRACKING_LOSS = 10**6  # N_track in the flat world: tracking-failure avoidance never fires
-SEEN_MAP_MARGIN = 0.05  # m beyond the radius that A* on the seen map inflates (StackConfig.inflation_margin)
+SEEN_MAP_PLANNER = StackConfig()  # A* on the seen map plans as the navigation loop does by default
 
 
 _SCENES: dict[tuple, tuple] = {}
@@ -114,9 +115,12 @@ class FlatEpisode:
 
     def waypoint(self, pose: Pose2D) -> Waypoint:
         if self.plan_on_seen:  # the navigation loop's planner (StackConfig's defaults) on the seen map
-            g = self.world.grid
-            inflation = self.world.robot.radius + SEEN_MAP_MARGIN
-            path = plan_on_map(self.world.seen, g.origin, g.resolution, (pose.x, pose.y), self.goal, inflation).path
+            g, stack = self.world.grid, SEEN_MAP_PLANNER
+            inflation = self.world.robot.radius + stack.inflation_margin
+            xy = (pose.x, pose.y)
+            path = plan_on_map(
+                self.world.seen, g.origin, g.resolution, xy, self.goal, inflation, stack.unknown_cost
+            ).path
         else:
             path = self.goal_field.path(pose.x, pose.y)
         return local_waypoint(path, pose.x, pose.y, pose.yaw, self.goal)

@@ -40,6 +40,7 @@ from toolkit.rl.observations import batch
 from toolkit.rl.planner import PolicyConfig
 from toolkit.rl.ppo import RolloutBuffer
 from toolkit.rl.rewards import Signals, collision_avoidance_reward, normal_reward
+from toolkit.rl.rollouts import weights_bytes
 from toolkit.sim.kinematics import Pose2D
 
 
@@ -179,12 +180,6 @@ def ppo_job(
             out[m].extend(bufs[m])
         rows.append({"scene": scene, "episode": episode, "geodesic": ep.info.geodesic_distance, **row})
     return {"buffers": {m.value: b for m, b in out.items()}, "rows": rows}
-
-
-def weights_bytes(nets: dict[Mode, ModeNetwork]) -> bytes:
-    buf = io.BytesIO()
-    torch.save({m.value: net.state_dict() for m, net in nets.items()}, buf)
-    return buf.getvalue()
 
 
 def split_picks(picks: list[tuple[int, int]], jobs: int) -> list[list[tuple[int, int]]]:

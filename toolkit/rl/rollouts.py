@@ -138,7 +138,8 @@ def _init_worker(parent_pid: int, workers_lock: str | None, cfg_json: dict, poli
     _RUNNER = TaskRunner(source, policy_cfg, nets, cfg.stack)
 
 
-def _weights_bytes(networks: dict) -> bytes:
+def weights_bytes(networks: dict) -> bytes:
+    """The networks' state dicts by mode name, serialised for worker processes."""
     buf = io.BytesIO()
     torch.save({m.value: net.state_dict() for m, net in networks.items()}, buf)
     return buf.getvalue()
@@ -167,7 +168,7 @@ class RolloutWorkers:
     def run(self, specs: list[TaskSpec]) -> list[TaskResult]:
         if self.pool is None:
             return [self.runner.run(s) for s in specs]
-        weights = _weights_bytes(self.runner.planner.networks)
+        weights = weights_bytes(self.runner.planner.networks)
         return self.pool.starmap(_run_in_worker, [(weights, s) for s in specs])
 
     def close(self) -> None:
