@@ -8,7 +8,7 @@ import torch
 from conftest import make_tiny_dataset
 
 from toolkit.flat.world import FlatWorld
-from toolkit.rl.imitation import AugmentConfig, augment_batch
+from toolkit.rl.imitation import AugmentConfig, FlatConfig, augment_batch
 from toolkit.rl.map_rays import MapRaysConfig
 from toolkit.rl.modes import Mode
 from toolkit.rl.scan import ScanConfig, bin_bearings, depth_scan
@@ -415,7 +415,7 @@ def test_the_flat_world_loses_the_track_after_lost_steps_views_without_texture()
     from toolkit.flat.dagger import FlatEpisode
 
     policy = _scan_policy()
-    run = FlatEpisode(_plain_room(), policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), lost=(0.1, 2))
+    run = FlatEpisode(_plain_room(), policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), FlatConfig(lost_share=0.1))
     _, row = run.run(None, 60, 0.0, np.random.default_rng(0), 0.2)
     assert row["outcome"] == "tracking_failure" and row["steps"] == 2
     run = FlatEpisode(_plain_room(), policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0))  # lost_share 0: never
@@ -449,7 +449,10 @@ def test_the_flat_experts_judge_views_by_the_texture_where_the_track_can_be_lost
     assert 0 < FlatViews(_plain_room(poster=True), cfg).render(ORIGIN.x, ORIGIN.y, ORIGIN.yaw) < 1000
     policy = _scan_policy()
     world = _plain_room(poster=True)
-    assert FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), lost=(0.1, 2)).experts.views is not None
+    assert (
+        FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0), FlatConfig(lost_share=0.1)).experts.views
+        is not None
+    )
     assert FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (4.5, 2.0)).experts.views is None
 
 
@@ -472,24 +475,81 @@ def test_bench_texture_compares_the_flat_texture_with_rendered_keypoints(tmp_pat
 def test_bench_flat_policy_drives_a_checkpoint_on_apartments_it_was_not_trained_on(tmp_path):
     import argparse
 
-    from toolkit.bench.flat import run_policy
+    from toolkit.bench.flat import add_policy_parser, run_policy
     from toolkit.rl.planner import PolicyPlanner
 
     torch.manual_seed(0)
     policy = _scan_policy()
     PolicyPlanner(policy, {m: policy.make_network(m) for m in policy.modes}).save(tmp_path / "p.pt")
-    args = argparse.Namespace(
-        checkpoint=str(tmp_path / "p.pt"),
-        config="datasets/pointnav-safenav.yaml",
-        first=300,
-        scenes=1,
-        episodes=3,
-        max_steps=30,
-        waypoints="seen_map",
-        lost_share=0.0,
-        experts=False,
-    )
+    parser = argparse.ArgumentParser()
+    add_policy_parser(parser.add_subparsers(dest="bench"))
+    common = [
+        str(tmp_path / "p.pt"),
+        "--scenes",
+        "1",
+        "--episodes",
+        "3",
+        "--max-steps",
+        "30",
+        "--waypoints",
+        "seen_map",
+    ]
+    args = parser.parse_args(["flat-policy", *common])
     out = run_policy(args)
     assert out["episodes"] == 3 and out["apartments"] == [300, 300]
     assert out["success"] + out["collision"] + out["tracking_failure"] + out["timeout"] == 3
     assert out["tracking_failure"] == 0  # lost_share 0: the flat world never loses the track
+    seen = run_policy(parser.parse_args(["flat-policy", *common, "--experts", "--expert-knowledge", "seen"]))
+    assert seen["driver"] == "experts" and seen["expert_knowledge"] == "seen" and seen["episodes"] == 3
+
+
+def test_experts_that_know_the_seen_map_meet_an_obstacle_only_once_the_camera_has_seen_it():
+    from toolkit.flat.known import SeenKnowledge
+
+    world = _one_box_world(1.0)  # its near face 0.8 m ahead of the base centre
+    g = world.grid
+    known = SeenKnowledge(world.seen, g.resolution, g.origin, ROBOT.radius)
+    near = Pose2D(ORIGIN.x + 0.55, ORIGIN.y, 0.0)  # 0.07 m of gap: a forward step hits the box
+    v, w = ROBOT.velocities(Action.FORWARD)
+
+    def known_hit() -> bool:
+        _, collision = known.around(near.x, near.y)
+        return collision.move(near, v, w, ROBOT.action_duration, ROBOT.radius)[1]
+
+    assert world.step(near, Action.FORWARD)[1]
+    assert not known_hit()  # nothing seen yet: the experts would drive on
+    world.observe(ORIGIN)
+    assert known_hit()
+    grid, collision = known.around(near.x, near.y)
+    xs, ys = np.broadcast_arrays(*grid.cell_centers())
+    pts = np.stack([xs.ravel(), ys.ravel()], 1)
+    exact = collision.clearance(pts)
+    assert np.all(np.abs(grid.clearance.ravel() - exact) < g.resolution)  # the grid's paths see the same cells
+    # hidden_extent: the unknown cells just behind the seen face count as the box, the free ones before it not
+    behind = SeenKnowledge(world.seen, g.resolution, g.origin, ROBOT.radius, hidden_m=0.2)
+    face = ORIGIN.x + 0.8
+    for dx, blocked in ((0.1, True), (-0.1, False)):
+        pt = np.array([[face + dx, ORIGIN.y]])
+        assert (behind.around(near.x, near.y)[1].clearance(pt)[0] < 1e-9) == blocked
+        assert known.around(near.x, near.y)[1].clearance(pt)[0] > 0.02  # without it, only the face is there
+
+
+def test_seen_map_experts_reach_a_goal_and_meet_the_side_of_a_box_they_never_saw():
+    from toolkit.experts.safe import SafeExpertConfig
+    from toolkit.flat.dagger import FlatEpisode
+
+    expert = SafeExpertConfig.model_validate({"experts": {"normal": "search"}})
+
+    def drive(goal, knowledge: str) -> tuple[list, dict]:
+        world = _one_box_world(1.0)
+        flat = FlatConfig(waypoints="seen_map", expert_knowledge=knowledge)
+        run = FlatEpisode(world, _scan_policy(), expert, ORIGIN, goal, flat)
+        return run.run(None, 300, 0.0, np.random.default_rng(0), 0.2)
+
+    frames, row = drive((ORIGIN.x + 2.0, ORIGIN.y + 1.2), "seen")
+    assert row["outcome"] == "success" and frames
+    # straight behind the box: they pass its seen front face and turn into its side, which the camera, facing
+    # ahead, never saw -- what the ground-truth experts know and a clone's inputs do not hold
+    behind = (ORIGIN.x + 2.0, ORIGIN.y)
+    assert drive(behind, "world")[1]["outcome"] == "success"
+    assert drive(behind, "seen")[1]["outcome"] == "collision"

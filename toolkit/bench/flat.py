@@ -13,6 +13,7 @@ from toolkit.episodes.dataset import DatasetConfig
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.flat.dagger import FlatEpisode, flat_scene
 from toolkit.flat.world import FlatWorld
+from toolkit.rl.imitation import FlatConfig
 from toolkit.rl.map_rays import MapRaysConfig
 from toolkit.rl.observations import ObservationConfig
 from toolkit.rl.planner import PolicyConfig
@@ -68,6 +69,8 @@ def add_policy_parser(sub) -> None:
     p.add_argument("--episodes", type=int, default=10, help="episodes per apartment")
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--waypoints", default="path", choices=("path", "seen_map"), help="FlatConfig.waypoints")
+    p.add_argument("--expert-knowledge", default="world", choices=("world", "seen"), help="FlatConfig.expert_knowledge")
+    p.add_argument("--hidden-extent", type=float, default=0.0, help="FlatConfig.hidden_extent, m")
     p.add_argument("--lost-share", type=float, default=0.0, help="FlatConfig.lost_share (0: no tracking loss)")
     p.add_argument(
         "--experts", action="store_true", help="the mode experts drive instead (the checkpoint gives the inputs)"
@@ -93,6 +96,12 @@ def run_policy(args: argparse.Namespace) -> dict:
         if m in FLAT_MODES and policy.observation.scan.used_by(m)
     }
     expert = SafeExpertConfig.model_validate({"experts": {"normal": "search"}})
+    flat = FlatConfig(
+        waypoints=args.waypoints,
+        lost_share=args.lost_share,
+        expert_knowledge=args.expert_knowledge,
+        hidden_extent=args.hidden_extent,
+    )
     outcomes: collections.Counter = collections.Counter()
     by_mode: collections.Counter = collections.Counter()
     t0, steps = time.perf_counter(), 0
@@ -101,7 +110,7 @@ def run_policy(args: argparse.Namespace) -> dict:
         world = FlatWorld(spec, dataset.robot, grid)
         for ep in episodes:
             start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
-            run_ = FlatEpisode(world, policy, expert, start, ep.goal.position, (args.lost_share, 2), args.waypoints)
+            run_ = FlatEpisode(world, policy, expert, start, ep.goal.position, flat)
             trace: list = []
             driver, success_m = None if args.experts else nets, dataset.episodes.goal_radius
             _, row = run_.run(driver, args.max_steps, 0.0, np.random.default_rng(0), success_m, trace)
@@ -117,6 +126,8 @@ def run_policy(args: argparse.Namespace) -> dict:
         "episodes": sum(outcomes.values()),
         "waypoints": args.waypoints,
         "lost_share": args.lost_share,
+        "expert_knowledge": args.expert_knowledge,
+        "hidden_extent": args.hidden_extent,
         **{k: outcomes[k] for k in ("success", "collision", "tracking_failure", "timeout")},
         "failures_by_last_mode": dict(sorted(by_mode.items())),
         "steps_per_s": round(steps / (time.perf_counter() - t0), 1),

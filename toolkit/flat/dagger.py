@@ -32,6 +32,7 @@ from toolkit.experts.field import CostField
 from toolkit.experts.labels import WaypointFields
 from toolkit.experts.modes import ModeExperts
 from toolkit.experts.safe import SafeExpertConfig
+from toolkit.flat.known import SeenKnowledge
 from toolkit.flat.world import FlatViews, FlatWorld
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.astar import plan_on_map
@@ -95,18 +96,23 @@ class FlatEpisode:
         expert: SafeExpertConfig,
         start: Pose2D,
         goal,
-        lost: tuple[float, int] = (0.0, 2),
-        waypoints: str = "path",
+        flat: FlatConfig | None = None,
     ):
-        """``lost``: (texture share, steps) below which the view loses the track (``FlatConfig.lost_share``);
-        ``waypoints``: ``FlatConfig.waypoints``."""
-        self.world, self.policy, self.lost_share, self.lost_steps = world, policy, *lost
-        self.plan_on_seen = waypoints == "seen_map"
+        """``flat``: the flat world's settings the episode reads (``lost_share``, ``lost_steps``, ``waypoints``,
+        ``expert_knowledge``, ``hidden_extent``; default: FlatConfig's)."""
+        flat = flat or FlatConfig()
+        self.world, self.policy, self.lost_share, self.lost_steps = world, policy, flat.lost_share, flat.lost_steps
+        self.plan_on_seen = flat.waypoints == "seen_map"
+        g = world.grid
+        self.known = None
+        if flat.expert_knowledge == "seen":
+            self.known = SeenKnowledge(world.seen, g.resolution, g.origin, world.robot.radius, flat.hidden_extent)
         robot = world.robot
         # the experts judge views by the flat texture where the world can lose the track, else not at all
         views = FlatViews(world, policy.observation.scan) if self.lost_share > 0 else None
         experts_cfg = expert.experts.model_copy(update={"views": "rendered" if views else "map"})
         self.experts = ModeExperts(world.grid, world.collision, robot, None, experts_cfg, views)
+        self.experts_args = (robot, None, experts_cfg, views)
         self.goal = np.asarray(goal, float)[:2]
         self.goal_field = CostField(world.grid, robot.radius, tuple(self.goal), None, expert.path)
         self.switch = ModeSwitch(policy.switch, tuple(m for m in policy.modes if m in FLAT_MODES))
@@ -126,6 +132,13 @@ class FlatEpisode:
         return local_waypoint(path, pose.x, pose.y, pose.yaw, self.goal)
 
     def label(self, mode: Mode, pose: Pose2D, wp: Waypoint) -> Action:
+        if self.known is not None:  # the experts know what the robot has seen, and search towards the waypoint
+            grid, collision = self.known.around(pose.x, pose.y)
+            experts = ModeExperts(grid, collision, *self.experts_args)
+            field = self.known.field_to(grid, wp.xy)
+            if mode is Mode.NORMAL:
+                return experts.normal(pose, field)
+            return experts.collision_avoidance(pose, field)
         if mode is Mode.NORMAL:
             field = self.goal_field if wp.is_goal else self.waypoint_fields.to(wp.xy, pose.x, pose.y)
             return self.experts.normal(pose, field)
@@ -283,8 +296,7 @@ def drive_job(
             worlds[scene] = FlatWorld(spec, dataset.robot, grid)
         world = worlds[scene]
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
-        lost = (flat.lost_share, flat.lost_steps)
-        run = FlatEpisode(world, policy, expert, start, ep.goal.position, lost, flat.waypoints)
+        run = FlatEpisode(world, policy, expert, start, ep.goal.position, flat)
         rng = np.random.default_rng([seed, scene, episode, k])
         got, row = run.run(
             nets, flat.max_steps, flat.expert_noise if nets is None else 0.0, rng, dataset.episodes.goal_radius

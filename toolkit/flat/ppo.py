@@ -171,8 +171,7 @@ def ppo_job(
         if scene not in worlds:
             worlds[scene] = FlatWorld(spec, dataset.robot, grid)
         start = Pose2D(float(ep.start_position[0]), float(ep.start_position[1]), float(ep.start_yaw))
-        lost = (flat.lost_share, flat.lost_steps)
-        run = FlatEpisode(worlds[scene], policy, expert, start, ep.goal.position, lost, flat.waypoints)
+        run = FlatEpisode(worlds[scene], policy, expert, start, ep.goal.position, flat)
         gen = torch.Generator().manual_seed(int(np.random.SeedSequence([seed, scene, episode]).generate_state(1)[0]))
         success_m = dataset.episodes.goal_radius
         bufs, row = ppo_episode(run, nets, modes, gen, flat.max_steps, success_m, flat.through_waypoints)

@@ -99,6 +99,20 @@ class FlatConfig(StrictModel):
         "beyond the radius); seen_map, A* on the map of what the robot has seen (occupied, free where its rays "
         "crossed, unknown at cost 2, inflated by the radius + 0.05 m), as the navigation loop plans on its own map",
     )
+    expert_knowledge: str = Field(
+        "world",
+        pattern="^(world|seen)$",
+        description="what the mode experts search over: world, the scene's ground-truth obstacles (privileged: they "
+        "turn from walls the camera has not seen); seen, the seen map's occupied cells within 2 m, unknown as free, "
+        "their paths to the held waypoint (toolkit.flat.known)",
+    )
+    hidden_extent: float = Field(
+        0.0,
+        ge=0,
+        le=2.0,
+        description="expert_knowledge seen: unknown cells within this of a seen obstacle count as one (its side "
+        "behind the face the camera saw), m; 0: unknown is free",
+    )
     lost_share: float = Field(
         0.0,
         ge=0,

@@ -52,6 +52,16 @@ class CollisionWorld:
         self.cos, self.sin = np.cos(yaw), np.sin(yaw)
         self.names = [b.name for b in boxes]
 
+    @classmethod
+    def from_squares(cls, centers: np.ndarray, half: float) -> CollisionWorld:
+        """Axis-aligned square footprints of half-side ``half`` at ``centers`` (n, 2): e.g. a map's occupied cells."""
+        world = cls.__new__(cls)
+        world.centers = np.asarray(centers, float).reshape(-1, 2)
+        world.half = np.full_like(world.centers, half)
+        world.cos, world.sin = np.ones(len(world.centers)), np.zeros(len(world.centers))
+        world.names = [f"cell_{k}" for k in range(len(world.centers))]
+        return world
+
     def _local(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Points (n, 2) in every box's frame: (n, boxes) coordinates along and across its yaw."""
         d = xy[:, None, :] - self.centers[None, :, :]
