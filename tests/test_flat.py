@@ -525,13 +525,6 @@ def test_experts_that_know_the_seen_map_meet_an_obstacle_only_once_the_camera_ha
     pts = np.stack([xs.ravel(), ys.ravel()], 1)
     exact = collision.clearance(pts)
     assert np.all(np.abs(grid.clearance.ravel() - exact) < g.resolution)  # the grid's paths see the same cells
-    # hidden_extent: the unknown cells just behind the seen face count as the box, the free ones before it not
-    behind = SeenKnowledge(world.seen, g.resolution, g.origin, ROBOT.radius, hidden_m=0.2)
-    face = ORIGIN.x + 0.8
-    for dx, blocked in ((0.1, True), (-0.1, False)):
-        pt = np.array([[face + dx, ORIGIN.y]])
-        assert (behind.around(near.x, near.y)[1].clearance(pt)[0] < 1e-9) == blocked
-        assert known.around(near.x, near.y)[1].clearance(pt)[0] > 0.02  # without it, only the face is there
 
 
 def test_seen_map_experts_reach_a_goal_and_meet_the_side_of_a_box_they_never_saw():

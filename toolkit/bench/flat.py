@@ -70,7 +70,6 @@ def add_policy_parser(sub) -> None:
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--waypoints", default="path", choices=("path", "seen_map"), help="FlatConfig.waypoints")
     p.add_argument("--expert-knowledge", default="world", choices=("world", "seen"), help="FlatConfig.expert_knowledge")
-    p.add_argument("--hidden-extent", type=float, default=0.0, help="FlatConfig.hidden_extent, m")
     p.add_argument("--lost-share", type=float, default=0.0, help="FlatConfig.lost_share (0: no tracking loss)")
     p.add_argument(
         "--experts", action="store_true", help="the mode experts drive instead (the checkpoint gives the inputs)"
@@ -100,7 +99,6 @@ def run_policy(args: argparse.Namespace) -> dict:
         waypoints=args.waypoints,
         lost_share=args.lost_share,
         expert_knowledge=args.expert_knowledge,
-        hidden_extent=args.hidden_extent,
     )
     outcomes: collections.Counter = collections.Counter()
     by_mode: collections.Counter = collections.Counter()
@@ -127,7 +125,6 @@ def run_policy(args: argparse.Namespace) -> dict:
         "waypoints": args.waypoints,
         "lost_share": args.lost_share,
         "expert_knowledge": args.expert_knowledge,
-        "hidden_extent": args.hidden_extent,
         **{k: outcomes[k] for k in ("success", "collision", "tracking_failure", "timeout")},
         "failures_by_last_mode": dict(sorted(by_mode.items())),
         "steps_per_s": round(steps / (time.perf_counter() - t0), 1),

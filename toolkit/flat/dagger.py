@@ -99,14 +99,14 @@ class FlatEpisode:
         flat: FlatConfig | None = None,
     ):
         """``flat``: the flat world's settings the episode reads (``lost_share``, ``lost_steps``, ``waypoints``,
-        ``expert_knowledge``, ``hidden_extent``; default: FlatConfig's)."""
+        ``expert_knowledge``; default: FlatConfig's)."""
         flat = flat or FlatConfig()
         self.world, self.policy, self.lost_share, self.lost_steps = world, policy, flat.lost_share, flat.lost_steps
         self.plan_on_seen = flat.waypoints == "seen_map"
         g = world.grid
         self.known = None
         if flat.expert_knowledge == "seen":
-            self.known = SeenKnowledge(world.seen, g.resolution, g.origin, world.robot.radius, flat.hidden_extent)
+            self.known = SeenKnowledge(world.seen, g.resolution, g.origin, world.robot.radius)
         robot = world.robot
         # the experts judge views by the flat texture where the world can lose the track, else not at all
         views = FlatViews(world, policy.observation.scan) if self.lost_share > 0 else None

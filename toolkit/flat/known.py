@@ -27,13 +27,9 @@ CONTACT_M = 1.6  # obstacle cells kept for the experts' kinematics: collision av
 class SeenKnowledge:
     """The seen map of a :class:`~toolkit.flat.world.FlatWorld`, cut around the robot into the experts' world."""
 
-    def __init__(
-        self, seen: np.ndarray, resolution: float, origin: tuple[float, float], radius: float, hidden_m: float = 0.0
-    ):
-        """``seen``: the world's seen map (read at each call: it grows as the robot drives); ``hidden_m``
-        (``FlatConfig.hidden_extent``): unknown cells within this of a seen obstacle count as one."""
+    def __init__(self, seen: np.ndarray, resolution: float, origin: tuple[float, float], radius: float):
+        """``seen``: the world's seen map (read at each call: it grows as the robot drives)."""
         self.seen, self.resolution, self.origin, self.radius = seen, resolution, origin, radius
-        self.hidden_m = hidden_m
 
     def around(self, x: float, y: float, half: float = KNOWN_WINDOW_M) -> tuple[OccupancyGrid, CollisionWorld]:
         """(clearance grid, obstacle footprints) of the seen occupied cells within ``half`` metres of (x, y)."""
@@ -45,14 +41,6 @@ class SeenKnowledge:
         window = self.seen[r0 : r + n + 1, c0 : c + n + 1]
         origin = (self.origin[0] + c0 * res, self.origin[1] + r0 * res)
         occupied = window == OCCUPIED
-        if self.hidden_m > 0 and occupied.any():
-            # an obstacle goes on where the camera has not looked (a box's side behind its seen face); the
-            # body's own footprint is known to be free
-            xs = origin[0] + (np.arange(window.shape[1]) + 0.5) * res
-            ys = origin[1] + (np.arange(window.shape[0]) + 0.5) * res
-            body = np.hypot(xs[None, :] - x, ys[:, None] - y) <= self.radius + res
-            near = distance_transform_edt(~occupied) * res <= self.hidden_m
-            occupied = occupied | ((window < 0) & near & ~body)
         if occupied.any():
             # distance between cell centres, less half a cell: from a cell's centre to the occupied square's edge
             clearance = np.maximum(distance_transform_edt(~occupied) * res - res / 2, 0.0)

@@ -106,13 +106,6 @@ class FlatConfig(StrictModel):
         "turn from walls the camera has not seen); seen, the seen map's occupied cells within 2 m, unknown as free, "
         "their paths to the held waypoint (toolkit.flat.known)",
     )
-    hidden_extent: float = Field(
-        0.0,
-        ge=0,
-        le=2.0,
-        description="expert_knowledge seen: unknown cells within this of a seen obstacle count as one (its side "
-        "behind the face the camera saw), m; 0: unknown is free",
-    )
     lost_share: float = Field(
         0.0,
         ge=0,
