@@ -546,3 +546,28 @@ def test_seen_map_experts_reach_a_goal_and_meet_the_side_of_a_box_they_never_saw
     behind = (ORIGIN.x + 2.0, ORIGIN.y)
     assert drive(behind, "world")[1]["outcome"] == "success"
     assert drive(behind, "seen")[1]["outcome"] == "collision"
+
+
+class _AlwaysForward(torch.nn.Module):
+    """A mode network that always prefers forward (then left, then right)."""
+
+    def forward(self, x: dict) -> tuple[torch.Tensor, torch.Tensor]:
+        n = next(iter(x.values())).shape[0]
+        return torch.tensor([[3.0, 2.0, 1.0]]).repeat(n, 1), torch.zeros(n)
+
+
+def test_the_shield_on_the_seen_map_turns_a_network_from_a_box_it_has_seen():
+    from toolkit.experts.safe import SafeExpertConfig
+    from toolkit.flat.dagger import FlatEpisode
+    from toolkit.planning.shield import ActionShield, ShieldConfig
+
+    policy = _scan_policy()
+    nets = {m: _AlwaysForward() for m in (Mode.NORMAL, Mode.COLLISION_AVOIDANCE)}
+    world = _one_box_world(1.0)  # straight ahead
+    run = FlatEpisode(world, policy, SafeExpertConfig(), ORIGIN, (ORIGIN.x + 2.0, ORIGIN.y))
+    assert run.run(nets, 20, 0.0, np.random.default_rng(0), 0.2)[1]["outcome"] == "collision"
+    shield = ActionShield(ROBOT, ShieldConfig(enabled=True, steps=3, margin=0.02))
+    trace: list = []
+    _, row = run.run(nets, 20, 0.0, np.random.default_rng(0), 0.2, trace, shield)
+    assert row["outcome"] == "timeout" and shield.overrides > 0  # past the box (later, a wall: it only goes forward)
+    assert {a for _, _, a, _ in trace} >= {Action.FORWARD, Action.TURN_LEFT}

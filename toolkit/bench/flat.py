@@ -13,6 +13,7 @@ from toolkit.episodes.dataset import DatasetConfig
 from toolkit.experts.safe import SafeExpertConfig
 from toolkit.flat.dagger import FlatEpisode, flat_scene
 from toolkit.flat.world import FlatWorld
+from toolkit.planning.shield import ActionShield, ShieldConfig
 from toolkit.rl.imitation import FlatConfig
 from toolkit.rl.map_rays import MapRaysConfig
 from toolkit.rl.observations import ObservationConfig
@@ -70,6 +71,11 @@ def add_policy_parser(sub) -> None:
     p.add_argument("--max-steps", type=int, default=500)
     p.add_argument("--waypoints", default="path", choices=("path", "seen_map"), help="FlatConfig.waypoints")
     p.add_argument("--expert-knowledge", default="world", choices=("world", "seen"), help="FlatConfig.expert_knowledge")
+    p.add_argument(
+        "--shield-steps", type=int, default=0, help="the nav-map shield on the seen map: ShieldConfig.steps (0: off)"
+    )
+    p.add_argument("--shield-margin", type=float, default=0.02, help="ShieldConfig.margin, m")
+    p.add_argument("--shield-escape", action="store_true", help="ShieldConfig.escape")
     p.add_argument("--lost-share", type=float, default=0.0, help="FlatConfig.lost_share (0: no tracking loss)")
     p.add_argument(
         "--experts", action="store_true", help="the mode experts drive instead (the checkpoint gives the inputs)"
@@ -100,6 +106,10 @@ def run_policy(args: argparse.Namespace) -> dict:
         lost_share=args.lost_share,
         expert_knowledge=args.expert_knowledge,
     )
+    shield = None
+    if args.shield_steps:
+        cfg = ShieldConfig(enabled=True, steps=args.shield_steps, margin=args.shield_margin, escape=args.shield_escape)
+        shield = ActionShield(dataset.robot, cfg)
     outcomes: collections.Counter = collections.Counter()
     by_mode: collections.Counter = collections.Counter()
     t0, steps = time.perf_counter(), 0
@@ -111,7 +121,7 @@ def run_policy(args: argparse.Namespace) -> dict:
             run_ = FlatEpisode(world, policy, expert, start, ep.goal.position, flat)
             trace: list = []
             driver, success_m = None if args.experts else nets, dataset.episodes.goal_radius
-            _, row = run_.run(driver, args.max_steps, 0.0, np.random.default_rng(0), success_m, trace)
+            _, row = run_.run(driver, args.max_steps, 0.0, np.random.default_rng(0), success_m, trace, shield)
             outcomes[row["outcome"]] += 1
             steps += row["steps"]
             if row["outcome"] != "success" and trace:
@@ -125,6 +135,9 @@ def run_policy(args: argparse.Namespace) -> dict:
         "waypoints": args.waypoints,
         "lost_share": args.lost_share,
         "expert_knowledge": args.expert_knowledge,
+        "shield": {"steps": args.shield_steps, "margin": args.shield_margin, "escape": args.shield_escape}
+        if args.shield_steps
+        else None,
         **{k: outcomes[k] for k in ("success", "collision", "tracking_failure", "timeout")},
         "failures_by_last_mode": dict(sorted(by_mode.items())),
         "steps_per_s": round(steps / (time.perf_counter() - t0), 1),

@@ -36,7 +36,9 @@ from toolkit.flat.known import SeenKnowledge
 from toolkit.flat.world import FlatViews, FlatWorld
 from toolkit.geometry import relative_distance_angle
 from toolkit.planning.astar import plan_on_map
+from toolkit.planning.local import NavMapView
 from toolkit.planning.path import Waypoint, local_waypoint
+from toolkit.planning.shield import ActionShield
 from toolkit.planning.stack import StackConfig
 from toolkit.rl.imitation import FlatConfig
 from toolkit.rl.modes import Mode, ModeSwitch
@@ -226,11 +228,13 @@ class FlatEpisode:
         rng: np.random.Generator,
         success_m: float,
         trace: list | None = None,
+        shield: ActionShield | None = None,
     ) -> tuple[list[tuple[Mode, dict, int]], dict]:
         """Drive until success, collision or ``max_steps``: the experts when ``nets`` is None (with ``noise``),
         else the networks (most likely action) of the modes they hold and the experts of the others (modes
         that read images, which the flat world cannot render). Returns (mode, inputs, label index) per
-        labelled frame and the outcome row; ``trace`` gets (pose, mode, action, expert label) per step."""
+        labelled frame and the outcome row; ``trace`` gets (pose, mode, action, expert label) per step;
+        ``shield`` checks the networks' actions against the seen map, as the loop's against its nav map."""
         self.reset()
         frames: list[tuple[Mode, dict, int]] = []
         while True:
@@ -253,7 +257,13 @@ class FlatEpisode:
             else:
                 with torch.no_grad():
                     logits, _ = nets[mode](batch([x]))
-                action = actions[int(logits[0].argmax())]
+                ranked = [actions[int(i)] for i in torch.argsort(logits[0], descending=True)]
+                action = ranked[0]
+                if shield is not None:
+                    g = self.world.grid
+                    action = shield.choose(
+                        NavMapView(self.world.seen, g.origin, g.resolution), (pose.x, pose.y, pose.yaw), ranked
+                    )
             if trace is not None:
                 trace.append((pose, mode, action, label))
             hit, _ = self.advance(action)
