@@ -10,7 +10,7 @@
 # Flat-PPO (policies/flat-ppo.yaml): Flat-DAgger's two geometric modes after the paper's PPO in the flat world.
 # Flat-PPO-seen (policies/flat-ppo-seen.yaml): Flat-PPO continued for 60 iterations with waypoints from A* on the
 # map the robot has seen, as the loop plans.
-# + shield 8 (session 20): the same checkpoints, each action checked by the nav-map shield over 8 repeats of
+# + shield 8 (session 20): Flat-PPO's checkpoint, each action checked by the nav-map shield over 8 repeats of
 # it (toolkit/planning/shield.py; on 100 held-out flat episodes with seen-map waypoints it lifted Flat-PPO-seen
 # from 38 goals to 65 and Flat-PPO from 31 to 62 at 5 repeats: safenav bench flat-policy --shield-steps).
 # BC-labels-more + shield 8: the pixel clone, which keeps the track (TFR 0.04) and collides (CR 0.70), shielded.
@@ -30,8 +30,7 @@ methods:
   - {name: Flat-PPO-seen, planner: policy, checkpoint: policies/trained/flat-ppo-seen/policy.pt, train_config: policies/flat-ppo-seen.yaml, deterministic: true, learning: true}
   - {name: Flat-PPO + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: BC-labels-more + shield 8, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
-  - {name: Flat-PPO-seen + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen/policy.pt, train_config: policies/flat-ppo-seen.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [Flat-PPO-seen, Flat-PPO-seen + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8]]
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
