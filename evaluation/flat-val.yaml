@@ -14,6 +14,9 @@
 # it (toolkit/planning/shield.py; on 100 held-out flat episodes with seen-map waypoints it lifted Flat-PPO-seen
 # from 38 goals to 65 and Flat-PPO from 31 to 62 at 5 repeats: safenav bench flat-policy --shield-steps).
 # BC-labels-more + shield 8: the pixel clone, which keeps the track (TFR 0.04) and collides (CR 0.70), shielded.
+# + view 280 (session 21): the shield's view check too (view_points 280 = Table 1's th_points, view_steps 2): an
+# action after two repeats of which fewer than 280 of the tracker's landmarks would be in view is replaced
+# (Flat-PPO + shield 8 lost the track in 19 of 50 runs, most within 1-3 frames of the view turning sparse).
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -30,7 +33,8 @@ methods:
   - {name: Flat-PPO-seen, planner: policy, checkpoint: policies/trained/flat-ppo-seen/policy.pt, train_config: policies/flat-ppo-seen.yaml, deterministic: true, learning: true}
   - {name: Flat-PPO + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: BC-labels-more + shield 8, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8]]
+  - {name: Flat-PPO + shield 8 + view 280, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, view_points: 280, view_steps: 2}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

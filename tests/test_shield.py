@@ -102,3 +102,53 @@ def test_a_shielded_policy_escapes_backward_only_while_it_is_not_learning():
     learning = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()}, collect=(Mode.NORMAL,), shield=guard)
     with pytest.raises(ValueError, match="escape is for evaluation"):
         _act(learning, _map(wall_x=1.20))
+
+
+def _cluster(bearing_deg: float, n: int = 40, dist: float = 3.0) -> np.ndarray:
+    """``n`` landmarks in a 0.2 m patch ``dist`` ahead of the camera at ``bearing_deg`` (left +) from (1, 2.5, 0)."""
+    rng = np.random.default_rng(0)
+    b = np.radians(bearing_deg)
+    centre = np.array([1.0 + dist * np.cos(b), 2.5 + dist * np.sin(b), 0.4])
+    return centre + rng.uniform(-0.1, 0.1, (n, 3))
+
+
+def test_the_view_check_keeps_the_action_after_which_the_landmarks_stay_in_view():
+    shield = ActionShield(RobotConfig(), ShieldConfig(margin=0.02, view_points=30, view_steps=2))
+    pose, marks = (1.0, 2.5, 0.0), _cluster(22.0)  # near the left edge of the 57 deg view
+    assert shield.in_view(pose, Action.TURN_LEFT, marks) == 40
+    assert shield.in_view(pose, Action.FORWARD, marks) == 40
+    assert shield.in_view(pose, Action.TURN_RIGHT, marks) == 0  # 24 deg to the right: out of view
+    ranked = [Action.TURN_RIGHT, Action.FORWARD, Action.TURN_LEFT]
+    assert shield.choose(_map(), pose, ranked, marks) == Action.FORWARD
+    assert (shield.view_overrides, shield.overrides) == (1, 1)
+    assert shield.choose(_map(), pose, ranked) == Action.TURN_RIGHT  # no landmarks given: no view check
+    # the body comes first: with the wall ahead only the turns keep margin, and of those the left keeps the view
+    assert shield.choose(_map(wall_x=1.30), pose, [Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT], marks) == (
+        Action.TURN_LEFT
+    )
+    # where no action keeps the view, the one that keeps the most of it
+    few = ActionShield(RobotConfig(), ShieldConfig(view_points=100))
+    assert few.choose(_map(), pose, ranked, marks) == Action.FORWARD
+
+
+def test_a_policy_with_the_view_check_asks_the_loop_for_landmarks():
+    cfg = PolicyConfig(modes=(Mode.NORMAL,))
+    guard = ActionShield(RobotConfig(), ShieldConfig(enabled=True, view_points=30))
+    planner = PolicyPlanner(cfg, {Mode.NORMAL: _Left()}, shield=guard)
+    assert planner.needs_landmarks
+    depth = np.full((480, 640), 2.0, np.float32)
+    obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": depth}
+    perception = SimpleNamespace(n_features=500, features=SimpleNamespace(uv=np.zeros((0, 2))))
+    wp = Waypoint(np.array([1.6, 2.5]), 0.6, 0.0, False)
+    inp = LocalPlannerInput(obs, (1.0, 2.5, 0.0), wp, _map(), perception, landmarks=_cluster(-22.0))
+    assert planner.act(inp) == Action.FORWARD  # its first choice, left, would turn the landmarks out of view
+    assert planner.stats()["shield_view_overrides"] == 1
+    assert not PolicyPlanner(cfg, {Mode.NORMAL: _Left()}, shield=ActionShield(RobotConfig(), ShieldConfig())).needs_landmarks
+
+
+class _Left(torch.nn.Module):
+    """A mode network that always prefers left, then forward, then right."""
+
+    def forward(self, x):
+        n = next(iter(x.values())).shape[0]
+        return torch.tensor([[2.0, 3.0, 1.0]]).repeat(n, 1), torch.zeros(n)

@@ -118,7 +118,12 @@ _NOT_IN_PART_KEY = (
 
 # method options added after parts were committed, left out of the key while they hold the default that
 # keeps the behaviour from before they existed (committed parts stay valid; setting one reruns the part)
-_LATER_METHOD_DEFAULTS = {("shield", "escape"): False, ("switch",): None}
+_LATER_METHOD_DEFAULTS = {
+    ("shield", "escape"): False,
+    ("shield", "view_points"): 0,
+    ("shield", "view_steps"): 2,
+    ("switch",): None,
+}
 
 
 def _stable_method(method_json: dict) -> dict:

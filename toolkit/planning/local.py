@@ -36,6 +36,7 @@ class LocalPlannerInput:
     perception: Any = None  # the stack's Perception of this frame (features, tracking state)
     velocity: tuple[float, float] = (0.0, 0.0)  # the last commanded (v, omega)
     goal: tuple[float, float] | None = None  # the PointGoal in the map frame (end-to-end policies)
+    landmarks: np.ndarray | None = None  # map-frame points the tracker can match (planners with needs_landmarks)
 
 
 @dataclass

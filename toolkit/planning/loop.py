@@ -127,7 +127,8 @@ def run_episode(
             no_path_plans += last_plan_failed
         if nav is None and getattr(planner, "needs_navmap", False):
             nav = stack.map_view(p.pose[:2], stack.goal)
-        inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal))
+        marks = stack.landmarks(p) if getattr(planner, "needs_landmarks", False) else None
+        inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal), marks)
         action = planner.act(inp)
         if planner.action_mode == "velocity":
             velocity = tuple(float(a) for a in action)

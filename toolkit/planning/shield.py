@@ -8,6 +8,13 @@ camera's view (the paper's own Fig. 14b limitation, where it suggests memory). T
 that memory: walls seen on the way in are on it. The shield uses only what the robot has (its
 estimated pose and map), never the ground truth, and changes nothing where the map shows no obstacle
 within reach of the next ``steps`` actions.
+
+The view check (``view_points``, also off by default) does for the SLAM what the margin does for the body:
+an action is replaced when, after ``view_steps`` repeats of it, fewer than ``view_points`` of the points the
+tracker can match (this frame's keypoints with depth and Nav-SLAM's local map, :meth:`NavStack.landmarks`)
+would fall in the camera's view. Why: the geometric normal mode reads no texture, and in the val runs it
+lost the track within 1-3 frames of the view turning sparse, before tracking-failure avoidance could act
+(evaluation/flat-val.yaml, session 21); the landmarks say which way the texture the SLAM knows lies.
 """
 
 from __future__ import annotations
@@ -18,9 +25,13 @@ import numpy as np
 from pydantic import Field
 
 from toolkit.config import StrictModel
+from toolkit.geometry import se2_to_matrix
 from toolkit.planning.local import NavMapView
 from toolkit.robot import Action, RobotConfig
+from toolkit.se3 import inv, transform
 from toolkit.sim.kinematics import Pose2D, integrate_arc
+from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.config import TrackingConfig
 
 SUBSTEP_M = 0.02  # swept-body sampling along an action's arc
 
@@ -39,6 +50,14 @@ class ShieldConfig(StrictModel):
         "action, which the normal and collision-avoidance modes do not have: their turns also drive 0.05 m "
         "forward, so facing a wall closely every one of their actions closes the gap)",
     )
+    view_points: int = Field(
+        0,
+        ge=0,
+        description="replace actions after whose view_steps repeats fewer of the tracker's landmarks (this frame's "
+        "keypoints with depth, Nav-SLAM's local map) would be in view; where no action that keeps margin passes, "
+        "the one that keeps the most in view (0: off; Table 1's th_points is 280)",
+    )
+    view_steps: int = Field(2, ge=1, le=10, description="repeats of the action whose end view is checked")
 
 
 class ActionShield:
@@ -46,16 +65,23 @@ class ActionShield:
 
     def __init__(self, robot: RobotConfig, cfg: ShieldConfig):
         self.robot, self.cfg = robot, cfg
+        self.camera = PinholeCamera.from_config(robot.camera)
+        self.T_base_camera = robot.T_base_camera
         self.overrides = 0  # actions replaced in the current episode
         self.escapes = 0  # of which backward steps out of a trap (``escape``)
+        self.view_overrides = 0  # of which replaced for the view (``view_points``)
+
+    @property
+    def needs_landmarks(self) -> bool:
+        return self.cfg.view_points > 0
 
     def reset(self) -> None:
-        self.overrides = self.escapes = 0
+        self.overrides = self.escapes = self.view_overrides = 0
 
-    def swept(self, pose: tuple[float, float, float], action: Action) -> np.ndarray:
-        """(n, 3) poses along ``steps`` repeats of ``action`` from ``pose``."""
+    def swept(self, pose: tuple[float, float, float], action: Action, steps: int | None = None) -> np.ndarray:
+        """(n, 3) poses along ``steps`` (default ``cfg.steps``) repeats of ``action`` from ``pose``."""
         v, w = self.robot.velocities(action)
-        duration = self.robot.action_duration * self.cfg.steps
+        duration = self.robot.action_duration * (steps or self.cfg.steps)
         n = max(1, math.ceil(abs(v) * duration / SUBSTEP_M), math.ceil(abs(w) * duration / 0.1))
         return integrate_arc(Pose2D(*pose), v, w, duration, n)
 
@@ -73,15 +99,42 @@ class ActionShield:
         d = field[rows[inside], cols[inside]] - nav.resolution / 2
         return float(d.min()) - self.robot.radius
 
-    def choose(self, nav: NavMapView | None, pose: tuple[float, float, float], ranked: list[Action]) -> Action:
-        """The first of ``ranked`` (the policy's preference order) that keeps ``margin``; where none does,
-        the one that keeps the most (with ``escape``, backward where it keeps more than any of them, even when
-        ``ranked`` lacks it); without a map, the first."""
-        if nav is None or not ranked:
-            return ranked[0]
-        gaps = [self.free_space(nav, pose, a) for a in ranked]
+    def in_view(self, pose: tuple[float, float, float], action: Action, landmarks: np.ndarray) -> int:
+        """How many of ``landmarks`` (n, 3 map-frame points) the camera sees after ``view_steps`` repeats of
+        ``action`` from ``pose`` (in front within the tracker's depth range and inside the image; no occlusion)."""
+        if len(landmarks) == 0:
+            return 0
+        end = self.swept(pose, action, self.cfg.view_steps)[-1]
+        pc = transform(inv(se2_to_matrix(*end) @ self.T_base_camera), landmarks)
+        t = TrackingConfig()
+        front = pc[(pc[:, 2] > t.min_depth) & (pc[:, 2] < t.max_depth)]
+        uv = self.camera.project(front)
+        cam = self.camera
+        inside = (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
+        return int(inside.sum())
+
+    def choose(
+        self,
+        nav: NavMapView | None,
+        pose: tuple[float, float, float],
+        ranked: list[Action],
+        landmarks: np.ndarray | None = None,
+    ) -> Action:
+        """The first of ``ranked`` (the policy's preference order) that keeps ``margin`` (and, with
+        ``view_points`` and ``landmarks``, keeps that many in view); where none keeps margin, the one that keeps
+        the most (with ``escape``, backward where it keeps more than any of them, even when ``ranked`` lacks it);
+        where some keep margin but none the view, the one of them with the most in view; without a map, the
+        margin is not checked."""
+        if not ranked:
+            raise ValueError("the shield needs at least one action to choose from")
+        gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
+        if keep and self.needs_landmarks and landmarks is not None:
+            seen = [self.in_view(pose, a, landmarks) for a in keep]
+            sighted = [a for a, n in zip(keep, seen, strict=True) if n >= self.cfg.view_points]
+            chosen = sighted[0] if sighted else keep[int(np.argmax(seen))]
+            self.view_overrides += chosen != keep[0]
         trapped = not keep and self.cfg.escape and Action.BACKWARD not in ranked
         if trapped and self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
             chosen = Action.BACKWARD

@@ -31,11 +31,14 @@ from toolkit.planning.astar import plan_on_map
 from toolkit.planning.local import NavMapView
 from toolkit.planning.path import WAYPOINT_DISTANCE, Waypoint, local_waypoint
 from toolkit.robot import RobotConfig
+from toolkit.se3 import transform
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.features import Features, ORBExtractor
 from toolkit.slam.navmap import DepthFrame, NavMap
 from toolkit.slam.system import NavSLAM, TrackingState, TrackResult
+
+LANDMARK_VOXEL_M = 0.05
 
 
 class StackConfig(StrictModel):
@@ -167,6 +170,21 @@ class NavStack:
             return p.slam.T_world_camera
         x, y, yaw = p.pose
         return se2_to_matrix(x, y, yaw) @ self.T_base_camera
+
+    def landmarks(self, p: Perception) -> np.ndarray:
+        """Map-frame points (n, 3) the tracker could match in the next frames: this frame's keypoints with depth
+        at its pose and, with Nav-SLAM, the points of its local map (one per 5 cm voxel: a keypoint on a map
+        point counts once). What the shield's view check projects (:mod:`toolkit.planning.shield`)."""
+        f = p.features
+        ok = f.depth > 0
+        points = transform(self.T_map_camera(p), self.camera.backproject(f.uv[ok], f.depth[ok]))
+        local = getattr(self.slam, "local_map_points", None)  # ORB-SLAM3's map is not open to us
+        if local is not None:
+            points = np.vstack([points, local()])
+        if len(points) == 0:
+            return points.reshape(0, 3)
+        _, first = np.unique(np.floor(points / LANDMARK_VOXEL_M).astype(np.int64), axis=0, return_index=True)
+        return points[np.sort(first)]
 
     def map_view(self, *points) -> NavMapView | None:
         """The observed part of the nav map around the given points (None before the first keyframe)."""

@@ -110,6 +110,7 @@ class PolicyPlanner(LocalPlanner):
         self._texture: np.ndarray | None = None
         # the loop then passes the nav map every step
         self.needs_navmap = shield is not None or cfg.observation.map_rays.count > 0
+        self.needs_landmarks = shield is not None and shield.needs_landmarks
         self._rays: np.ndarray | None = None
         self.networks = networks or {m: cfg.make_network(m) for m in cfg.modes}
         missing = [m.value for m in cfg.modes if m not in self.networks]
@@ -145,6 +146,8 @@ class PolicyPlanner(LocalPlanner):
         if self.shield is not None:
             out["shield_overrides"] = self.shield.overrides
             out["shield_escapes"] = self.shield.escapes
+            if self.shield.needs_landmarks:
+                out["shield_view_overrides"] = self.shield.view_overrides
         return out
 
     def step_info(self) -> dict[str, Any]:
@@ -206,7 +209,7 @@ class PolicyPlanner(LocalPlanner):
         action = actions[a]
         if self.shield is not None:  # the policy's choice first, then the rest by probability
             order = [a] + [int(i) for i in torch.argsort(probs, descending=True) if int(i) != a]
-            action = self.shield.choose(inp.navmap, inp.pose, [actions[i] for i in order])
+            action = self.shield.choose(inp.navmap, inp.pose, [actions[i] for i in order], inp.landmarks)
             if action not in actions and buf is not None:  # an escape: an action outside the mode's policy
                 raise ValueError("shield.escape is for evaluation: a learning mode cannot take an action it lacks")
             a = actions.index(action) if action in actions else a
