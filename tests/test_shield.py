@@ -143,7 +143,8 @@ def test_a_policy_with_the_view_check_asks_the_loop_for_landmarks():
     inp = LocalPlannerInput(obs, (1.0, 2.5, 0.0), wp, _map(), perception, landmarks=_cluster(-22.0))
     assert planner.act(inp) == Action.FORWARD  # its first choice, left, would turn the landmarks out of view
     assert planner.stats()["shield_view_overrides"] == 1
-    assert not PolicyPlanner(cfg, {Mode.NORMAL: _Left()}, shield=ActionShield(RobotConfig(), ShieldConfig())).needs_landmarks
+    margin_only = ActionShield(RobotConfig(), ShieldConfig())
+    assert not PolicyPlanner(cfg, {Mode.NORMAL: _Left()}, shield=margin_only).needs_landmarks
 
 
 class _Left(torch.nn.Module):
