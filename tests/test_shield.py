@@ -131,6 +131,20 @@ def test_the_view_check_keeps_the_action_after_which_the_landmarks_stay_in_view(
     assert few.choose(_map(), pose, ranked, marks) == Action.FORWARD
 
 
+def test_the_view_overrules_the_margins_look_ahead_but_never_its_next_step():
+    grid = np.zeros((100, 100), np.int8)
+    grid[int(2.95 / RES), :] = 100  # a wall 0.45 m to the left: 8 left turns would reach it, one would not
+    nav, pose, marks = NavMapView(grid, (0.0, 0.0), RES), (1.0, 2.5, 0.0), _cluster(26.0, dist=1.0)
+    shield = ActionShield(RobotConfig(), ShieldConfig(margin=0.02, steps=8, view_points=30))
+    assert shield.free_space(nav, pose, Action.TURN_LEFT) < 0.02 < shield.free_space(nav, pose, Action.TURN_LEFT, 1)
+    assert [shield.in_view(pose, a, marks) for a in (Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT)] == [0, 0, 40]
+    ranked = [Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT]
+    assert shield.choose(nav, pose, ranked) == Action.FORWARD  # no landmarks: the margin alone
+    assert shield.choose(nav, pose, ranked, marks) == Action.TURN_LEFT
+    grid[int(2.70 / RES), :] = 100  # now one left turn would come within the margin too: the body wins
+    assert shield.choose(NavMapView(grid, (0.0, 0.0), RES), pose, ranked, marks) == Action.FORWARD
+
+
 def test_a_policy_with_the_view_check_asks_the_loop_for_landmarks():
     cfg = PolicyConfig(modes=(Mode.NORMAL,))
     guard = ActionShield(RobotConfig(), ShieldConfig(enabled=True, view_points=30))

@@ -29,19 +29,14 @@ def test_proxy_reports_tracking_failure_after_three_featureless_frames():
     assert "proxy" in stack.label and (stack.navmap.grid != -1).any()  # depth went into the nav map
 
 
-def test_landmarks_are_the_frames_keypoints_with_depth_in_the_map_frame_and_the_slams_local_map():
+def test_landmarks_are_the_frames_keypoints_with_depth_in_the_map_frame():
     rng = np.random.default_rng(1)
     obs = _obs(True, rng)
     obs["rgb"][:, 320:] = 128  # texture on the left half of the view only
     robot = RobotConfig()
-    info = {"T_world_base": np.eye(4)}
     stack = NavStack(StackConfig(pose="ground_truth"), robot, np.eye(4), np.array([3.0, 0.0]))
-    p = stack.perceive(obs, info, 0.0)
+    p = stack.perceive(obs, {"T_world_base": np.eye(4)}, 0.0)
     marks = stack.landmarks(p)
-    assert 0 < len(marks) <= int((p.features.depth > 0).sum())
+    assert len(marks) == int((p.features.depth > 0).sum()) > 100
     ahead = marks[:, 0] - robot.camera.mount_forward
     assert np.allclose(ahead, 2.0, atol=0.01) and (marks[:, 1] > -0.05).all()  # 2 m ahead, to the left
-    slam = NavStack(StackConfig(), robot, np.eye(4), np.array([3.0, 0.0]))
-    q = slam.perceive(obs, info, 0.0)
-    assert q.state == TrackingState.OK and len(slam.slam.local_map_points()) > 0
-    assert abs(len(slam.landmarks(q)) - len(marks)) <= 0.1 * len(marks)  # map points on the keypoints count once

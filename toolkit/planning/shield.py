@@ -11,8 +11,8 @@ within reach of the next ``steps`` actions.
 
 The view check (``view_points``, also off by default) does for the SLAM what the margin does for the body:
 an action is replaced when, after ``view_steps`` repeats of it, fewer than ``view_points`` of the points the
-tracker can match (this frame's keypoints with depth and Nav-SLAM's local map, :meth:`NavStack.landmarks`)
-would fall in the camera's view. Why: the geometric normal mode reads no texture, and in the val runs it
+tracker matches now (this frame's keypoints with depth, :meth:`NavStack.landmarks`) would stay in the camera's
+view. Why: the geometric normal mode reads no texture, and in the val runs it
 lost the track within 1-3 frames of the view turning sparse, before tracking-failure avoidance could act
 (evaluation/flat-val.yaml, session 21); the landmarks say which way the texture the SLAM knows lies.
 """
@@ -53,9 +53,9 @@ class ShieldConfig(StrictModel):
     view_points: int = Field(
         0,
         ge=0,
-        description="replace actions after whose view_steps repeats fewer of the tracker's landmarks (this frame's "
-        "keypoints with depth, Nav-SLAM's local map) would be in view; where no action that keeps margin passes, "
-        "the one that keeps the most in view (0: off; Table 1's th_points is 280)",
+        description="replace actions after whose view_steps repeats fewer of this frame's keypoints with depth "
+        "would stay in view (0: off; Table 1's th_points is 280); the view may overrule the margin's look-ahead, "
+        "never its next step",
     )
     view_steps: int = Field(2, ge=1, le=10, description="repeats of the action whose end view is checked")
 
@@ -85,10 +85,12 @@ class ActionShield:
         n = max(1, math.ceil(abs(v) * duration / SUBSTEP_M), math.ceil(abs(w) * duration / 0.1))
         return integrate_arc(Pose2D(*pose), v, w, duration, n)
 
-    def free_space(self, nav: NavMapView, pose: tuple[float, float, float], action: Action) -> float:
-        """The smallest gap, m, between the body and a mapped obstacle along the action's sweep (inf: none
-        mapped near)."""
-        poses = self.swept(pose, action)
+    def free_space(
+        self, nav: NavMapView, pose: tuple[float, float, float], action: Action, steps: int | None = None
+    ) -> float:
+        """The smallest gap, m, between the body and a mapped obstacle along the sweep of ``steps`` (default
+        ``cfg.steps``) repeats of the action (inf: none mapped near)."""
+        poses = self.swept(pose, action, steps)
         field = nav.clearance
         rows = ((poses[:, 1] - nav.origin[1]) // nav.resolution).astype(int)
         cols = ((poses[:, 0] - nav.origin[0]) // nav.resolution).astype(int)
@@ -120,21 +122,33 @@ class ActionShield:
         ranked: list[Action],
         landmarks: np.ndarray | None = None,
     ) -> Action:
-        """The first of ``ranked`` (the policy's preference order) that keeps ``margin`` (and, with
-        ``view_points`` and ``landmarks``, keeps that many in view); where none keeps margin, the one that keeps
-        the most (with ``escape``, backward where it keeps more than any of them, even when ``ranked`` lacks it);
-        where some keep margin but none the view, the one of them with the most in view; without a map, the
-        margin is not checked."""
+        """The first of ``ranked`` (the policy's preference order) that keeps ``margin``; where none does, the
+        one that keeps the most (with ``escape``, backward where it keeps more than any of them, even when
+        ``ranked`` lacks it); without a map, the margin is not checked.
+
+        With ``view_points`` and ``landmarks``, the first that keeps both margin and view; else the first that
+        keeps the view and margin over its next action alone (a collision ``steps`` ahead can still be turned
+        from, a lost track cannot); else, of those that keep margin, the one with the most in view."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
         gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
-        if keep and self.needs_landmarks and landmarks is not None:
-            seen = [self.in_view(pose, a, landmarks) for a in keep]
-            sighted = [a for a, n in zip(keep, seen, strict=True) if n >= self.cfg.view_points]
-            chosen = sighted[0] if sighted else keep[int(np.argmax(seen))]
-            self.view_overrides += chosen != keep[0]
+        if self.needs_landmarks and landmarks is not None:
+            by_margin = chosen
+            seen = {a: self.in_view(pose, a, landmarks) for a in ranked}
+            sighted = [a for a in ranked if seen[a] >= self.cfg.view_points]
+            next_safe = [a for a in sighted if nav is None or self.free_space(nav, pose, a, 1) >= self.cfg.margin]
+            if any(a in keep for a in sighted):
+                chosen = next(a for a in sighted if a in keep)
+            elif next_safe:
+                chosen = next_safe[0]
+            elif keep:
+                chosen = max(keep, key=lambda a: seen[a])  # ties: the policy's order
+            self.view_overrides += chosen != by_margin
+            if chosen in keep or chosen in next_safe:
+                self.overrides += chosen != ranked[0]
+                return chosen
         trapped = not keep and self.cfg.escape and Action.BACKWARD not in ranked
         if trapped and self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
             chosen = Action.BACKWARD

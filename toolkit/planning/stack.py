@@ -38,8 +38,6 @@ from toolkit.slam.features import Features, ORBExtractor
 from toolkit.slam.navmap import DepthFrame, NavMap
 from toolkit.slam.system import NavSLAM, TrackingState, TrackResult
 
-LANDMARK_VOXEL_M = 0.05
-
 
 class StackConfig(StrictModel):
     """Pose source, mapping and global planning of the navigation stack."""
@@ -172,19 +170,13 @@ class NavStack:
         return se2_to_matrix(x, y, yaw) @ self.T_base_camera
 
     def landmarks(self, p: Perception) -> np.ndarray:
-        """Map-frame points (n, 3) the tracker could match in the next frames: this frame's keypoints with depth
-        at its pose and, with Nav-SLAM, the points of its local map (one per 5 cm voxel: a keypoint on a map
-        point counts once). What the shield's view check projects (:mod:`toolkit.planning.shield`)."""
+        """Map-frame points (n, 3) of this frame's keypoints with depth, at its pose: what the tracker matches
+        now, so what the next frames can keep in view (the shield's view check, :mod:`toolkit.planning.shield`).
+        The local map's points are left out: seen from here many lie behind walls, and the nav map cannot
+        tell which (measured on val, session 21)."""
         f = p.features
         ok = f.depth > 0
-        points = transform(self.T_map_camera(p), self.camera.backproject(f.uv[ok], f.depth[ok]))
-        local = getattr(self.slam, "local_map_points", None)  # ORB-SLAM3's map is not open to us
-        if local is not None:
-            points = np.vstack([points, local()])
-        if len(points) == 0:
-            return points.reshape(0, 3)
-        _, first = np.unique(np.floor(points / LANDMARK_VOXEL_M).astype(np.int64), axis=0, return_index=True)
-        return points[np.sort(first)]
+        return transform(self.T_map_camera(p), self.camera.backproject(f.uv[ok], f.depth[ok]))
 
     def map_view(self, *points) -> NavMapView | None:
         """The observed part of the nav map around the given points (None before the first keyframe)."""

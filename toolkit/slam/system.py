@@ -262,13 +262,6 @@ class NavSLAM:
         _, local, self._local_angles = self._local_cache
         return local
 
-    def local_map_points(self) -> np.ndarray:
-        """World positions (n, 3) of the local map the next frame is tracked against (none before the first
-        keyframe)."""
-        if self._ref_kf is None or self._ref_kf not in self.map.keyframes:
-            return np.zeros((0, 3))
-        return self._local_map()[1]
-
     def _last_frame_points(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """ORB-SLAM2's RGB-D "visual odometry" points: the last tracked frame's keypoints that have depth but no
         map point, back-projected at its pose. Matched beside the local map, they carry tracking through a
