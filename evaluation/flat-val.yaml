@@ -15,8 +15,8 @@
 # from 38 goals to 65 and Flat-PPO from 31 to 62 at 5 repeats: safenav bench flat-policy --shield-steps).
 # BC-labels-more + shield 8: the pixel clone, which keeps the track (TFR 0.04) and collides (CR 0.70), shielded.
 # + view 280 (session 21): the shield's view check too (view_points 280 = Table 1's th_points, view_steps 2): an
-# action after two repeats of which fewer than 280 of the tracker's landmarks would be in view is replaced
-# (Flat-PPO + shield 8 lost the track in 19 of 50 runs, most within 1-3 frames of the view turning sparse).
+# action after two repeats of which fewer than 280 of this frame's keypoints with depth would stay in view is
+# replaced (Flat-PPO + shield 8 lost the track in 19 of 50 runs, most within 1-3 frames of the view turning sparse).
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
