@@ -126,23 +126,23 @@ def test_the_view_check_keeps_the_action_after_which_the_landmarks_stay_in_view(
     assert shield.choose(_map(wall_x=1.30), pose, [Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT], marks) == (
         Action.TURN_LEFT
     )
-    # where no action keeps the view, the one that keeps the most of it
+    # where no action keeps the view, the policy's choice stands
     few = ActionShield(RobotConfig(), ShieldConfig(view_points=100))
-    assert few.choose(_map(), pose, ranked, marks) == Action.FORWARD
+    assert few.choose(_map(), pose, ranked, marks) == Action.TURN_RIGHT and few.view_overrides == 0
 
 
-def test_the_view_overrules_the_margins_look_ahead_but_never_its_next_step():
+def test_the_view_never_overrules_the_margin():
     grid = np.zeros((100, 100), np.int8)
-    grid[int(2.95 / RES), :] = 100  # a wall 0.45 m to the left: 8 left turns would reach it, one would not
+    grid[int(2.95 / RES), :] = 100  # a wall 0.45 m to the left: 8 left turns would reach it
     nav, pose, marks = NavMapView(grid, (0.0, 0.0), RES), (1.0, 2.5, 0.0), _cluster(26.0, dist=1.0)
     shield = ActionShield(RobotConfig(), ShieldConfig(margin=0.02, steps=8, view_points=30))
-    assert shield.free_space(nav, pose, Action.TURN_LEFT) < 0.02 < shield.free_space(nav, pose, Action.TURN_LEFT, 1)
+    assert shield.free_space(nav, pose, Action.TURN_LEFT) < 0.02 < shield.free_space(nav, pose, Action.FORWARD)
     assert [shield.in_view(pose, a, marks) for a in (Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT)] == [0, 0, 40]
     ranked = [Action.FORWARD, Action.TURN_RIGHT, Action.TURN_LEFT]
-    assert shield.choose(nav, pose, ranked) == Action.FORWARD  # no landmarks: the margin alone
-    assert shield.choose(nav, pose, ranked, marks) == Action.TURN_LEFT
-    grid[int(2.70 / RES), :] = 100  # now one left turn would come within the margin too: the body wins
-    assert shield.choose(NavMapView(grid, (0.0, 0.0), RES), pose, ranked, marks) == Action.FORWARD
+    assert shield.choose(nav, pose, ranked, marks) == Action.FORWARD  # only the left keeps the view: it would hit
+    assert shield.view_overrides == 0
+    assert shield.choose(_map(), pose, ranked, marks) == Action.TURN_LEFT  # without the wall it is taken
+    assert shield.view_overrides == 1
 
 
 def test_a_policy_with_the_view_check_asks_the_loop_for_landmarks():

@@ -54,8 +54,8 @@ class ShieldConfig(StrictModel):
         0,
         ge=0,
         description="replace actions after whose view_steps repeats fewer of this frame's keypoints with depth "
-        "would stay in view (0: off; Table 1's th_points is 280); the view may overrule the margin's look-ahead, "
-        "never its next step",
+        "would stay in view by the next that keeps margin and view (0: off; Table 1's th_points is 280); where none "
+        "does, the margin's choice stands",
     )
     view_steps: int = Field(2, ge=1, le=10, description="repeats of the action whose end view is checked")
 
@@ -85,12 +85,10 @@ class ActionShield:
         n = max(1, math.ceil(abs(v) * duration / SUBSTEP_M), math.ceil(abs(w) * duration / 0.1))
         return integrate_arc(Pose2D(*pose), v, w, duration, n)
 
-    def free_space(
-        self, nav: NavMapView, pose: tuple[float, float, float], action: Action, steps: int | None = None
-    ) -> float:
-        """The smallest gap, m, between the body and a mapped obstacle along the sweep of ``steps`` (default
-        ``cfg.steps``) repeats of the action (inf: none mapped near)."""
-        poses = self.swept(pose, action, steps)
+    def free_space(self, nav: NavMapView, pose: tuple[float, float, float], action: Action) -> float:
+        """The smallest gap, m, between the body and a mapped obstacle along the action's sweep (inf: none
+        mapped near)."""
+        poses = self.swept(pose, action)
         field = nav.clearance
         rows = ((poses[:, 1] - nav.origin[1]) // nav.resolution).astype(int)
         cols = ((poses[:, 0] - nav.origin[0]) // nav.resolution).astype(int)
@@ -126,29 +124,18 @@ class ActionShield:
         one that keeps the most (with ``escape``, backward where it keeps more than any of them, even when
         ``ranked`` lacks it); without a map, the margin is not checked.
 
-        With ``view_points`` and ``landmarks``, the first that keeps both margin and view; else the first that
-        keeps the view and margin over its next action alone (a collision ``steps`` ahead can still be turned
-        from, a lost track cannot); else, of those that keep margin, the one with the most in view."""
+        With ``view_points`` and ``landmarks``, an action that keeps margin is replaced only by another that keeps
+        margin and the view; where none does, the margin's choice stands (the view never overrules the body)."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
         gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
-        if self.needs_landmarks and landmarks is not None:
-            by_margin = chosen
-            seen = {a: self.in_view(pose, a, landmarks) for a in ranked}
-            sighted = [a for a in ranked if seen[a] >= self.cfg.view_points]
-            next_safe = [a for a in sighted if nav is None or self.free_space(nav, pose, a, 1) >= self.cfg.margin]
-            if any(a in keep for a in sighted):
-                chosen = next(a for a in sighted if a in keep)
-            elif next_safe:
-                chosen = next_safe[0]
-            elif keep:
-                chosen = max(keep, key=lambda a: seen[a])  # ties: the policy's order
-            self.view_overrides += chosen != by_margin
-            if chosen in keep or chosen in next_safe:
-                self.overrides += chosen != ranked[0]
-                return chosen
+        if keep and self.needs_landmarks and landmarks is not None:
+            sighted = [a for a in keep if self.in_view(pose, a, landmarks) >= self.cfg.view_points]
+            if sighted and sighted[0] != chosen:
+                chosen = sighted[0]
+                self.view_overrides += 1
         trapped = not keep and self.cfg.escape and Action.BACKWARD not in ranked
         if trapped and self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
             chosen = Action.BACKWARD
