@@ -129,6 +129,10 @@ def test_the_view_check_keeps_the_action_after_which_the_landmarks_stay_in_view(
     # where no action keeps the view, the policy's choice stands
     few = ActionShield(RobotConfig(), ShieldConfig(view_points=100))
     assert few.choose(_map(), pose, ranked, marks) == Action.TURN_RIGHT and few.view_overrides == 0
+    most = ActionShield(RobotConfig(), ShieldConfig(view_points=100, view_fallback="most_in_view"))
+    assert most.in_view(pose, Action.TURN_LEFT, marks) == most.in_view(pose, Action.FORWARD, marks)
+    assert most.choose(_map(), pose, ranked, marks) == Action.FORWARD  # ties: the policy's order
+    assert most.choose(_map(wall_x=1.30), pose, ranked, marks) == Action.TURN_LEFT  # of those that keep margin
 
 
 def test_the_view_never_overrules_the_margin():

@@ -122,6 +122,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "escape"): False,
     ("shield", "view_points"): 0,
     ("shield", "view_steps"): 2,
+    ("shield", "view_fallback"): "policy",
     ("switch",): None,
 }
 

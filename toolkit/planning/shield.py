@@ -58,6 +58,12 @@ class ShieldConfig(StrictModel):
         "does, the margin's choice stands",
     )
     view_steps: int = Field(2, ge=1, le=10, description="repeats of the action whose end view is checked")
+    view_fallback: str = Field(
+        "policy",
+        pattern="^(policy|most_in_view)$",
+        description="where no action that keeps margin keeps view_points in view: policy = the margin's choice "
+        "stands; most_in_view = the one of them that keeps the most in view",
+    )
 
 
 class ActionShield:
@@ -125,17 +131,22 @@ class ActionShield:
         ``ranked`` lacks it); without a map, the margin is not checked.
 
         With ``view_points`` and ``landmarks``, an action that keeps margin is replaced only by another that keeps
-        margin and the view; where none does, the margin's choice stands (the view never overrules the body)."""
+        margin and the view; where none does, the margin's choice stands (``view_fallback: policy``) or the one
+        of them that keeps the most in view does (``most_in_view``): the view never overrules the body."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
         gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
         if keep and self.needs_landmarks and landmarks is not None:
-            sighted = [a for a in keep if self.in_view(pose, a, landmarks) >= self.cfg.view_points]
-            if sighted and sighted[0] != chosen:
-                chosen = sighted[0]
-                self.view_overrides += 1
+            seen = [self.in_view(pose, a, landmarks) for a in keep]
+            sighted = [a for a, n in zip(keep, seen, strict=True) if n >= self.cfg.view_points]
+            if sighted:
+                best = sighted[0]
+            else:
+                best = keep[int(np.argmax(seen))] if self.cfg.view_fallback == "most_in_view" else chosen
+            self.view_overrides += best != chosen
+            chosen = best
         trapped = not keep and self.cfg.escape and Action.BACKWARD not in ranked
         if trapped and self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
             chosen = Action.BACKWARD
