@@ -12,6 +12,10 @@
 # - Safe expert, Oracle: privileged (ground-truth map and trackability), the ceilings.
 # - Safe-Nav-PPO / Baseline-PPO / PPO: the paper's PPO from scratch with its three modes, normal mode only,
 #   and end-to-end (policies/safenav.yaml, baseline.yaml, ppo_e2e.yaml; ~13k frames on 2 cores).
+# - Safe-Nav-Flat + shield 8 (session 21): the best val SR since (evaluation/flat-val.yaml: SR 0.28 [0.17, 0.42],
+#   CR 0.14, 50 paired val runs): Flat-PPO's normal and collision-avoidance modes (the paper's PPO in the flat
+#   simulator, policies/flat-ppo.yaml), bc-labels-more's tracking-failure avoidance, and the nav-map shield
+#   checking 8 repeats of each action (not in the paper; docs/policies.md, session 20).
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
@@ -26,7 +30,8 @@ methods:
   - {name: Safe-Nav-PPO, planner: policy, checkpoint: policies/trained/safenav/policy.pt, train_config: policies/safenav.yaml, learning: true}
   - {name: Baseline-PPO, planner: policy, checkpoint: policies/trained/baseline/policy.pt, train_config: policies/baseline.yaml, learning: true}
   - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
-compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO]]
+  - {name: Safe-Nav-Flat + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
+compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
