@@ -17,9 +17,8 @@
 # + view 280 (session 21): the shield's view check too (view_points 280 = Table 1's th_points, view_steps 2): an
 # action after two repeats of which fewer than 280 of this frame's keypoints with depth would stay in view is
 # replaced (Flat-PPO + shield 8 lost the track in 19 of 50 runs, most within 1-3 frames of the view turning sparse).
-# + view 280 most: where no action that keeps margin keeps 280 in view, the one that keeps the most
-# (shield.view_fallback: most_in_view; with the default the margin's choice stands, and in 9 of 20 runs of
-# val_000-001 the robot rocked forward and back at the edge of a sparse view until the step limit).
+# (view 280 with shield.view_fallback: most_in_view -- where no action keeps 280 in view, the one that keeps the
+# most -- was stopped after val_000-001: 0 goals of 20 there, Flat-PPO + shield 8 1; docs/policies.md.)
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -37,8 +36,7 @@ methods:
   - {name: Flat-PPO + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: BC-labels-more + shield 8, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Flat-PPO + shield 8 + view 280, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, view_points: 280, view_steps: 2}}
-  - {name: Flat-PPO + shield 8 + view 280 most, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, view_points: 280, view_steps: 2, view_fallback: most_in_view}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280 most]]
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
