@@ -19,6 +19,8 @@
 # replaced (Flat-PPO + shield 8 lost the track in 19 of 50 runs, most within 1-3 frames of the view turning sparse).
 # (view 280 with shield.view_fallback: most_in_view -- where no action keeps 280 in view, the one that keeps the
 # most -- was stopped after val_000-001: 0 goals of 20 there, Flat-PPO + shield 8 1; docs/policies.md.)
+# Flat-PPO-seen-long + shield 8: policies/trained/flat-ppo-seen-long (Flat-PPO-seen + 22 PPO iterations with
+# seen-map waypoints; 46 of 100 held-out flat goals unshielded, Flat-PPO 31), shielded as Flat-PPO above.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -36,7 +38,8 @@ methods:
   - {name: Flat-PPO + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: BC-labels-more + shield 8, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Flat-PPO + shield 8 + view 280, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, view_points: 280, view_steps: 2}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280]]
+  - {name: Flat-PPO-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
