@@ -12,9 +12,9 @@ within reach of the next ``steps`` actions.
 The view check (``view_points``, also off by default) does for the SLAM what the margin does for the body:
 an action is replaced when, after ``view_steps`` repeats of it, fewer than ``view_points`` of the points the
 tracker matches now (this frame's keypoints with depth, :meth:`NavStack.landmarks`) would stay in the camera's
-view. Why: the geometric normal mode reads no texture, and in the val runs it
-lost the track within 1-3 frames of the view turning sparse, before tracking-failure avoidance could act
-(evaluation/flat-val.yaml, session 21); the landmarks say which way the texture the SLAM knows lies.
+view. Why: the geometric normal mode reads no texture, and in the val runs it lost the track within 1-3
+frames of the view turning sparse, before tracking-failure avoidance could act. Measured on val it turned
+lost tracks into stalls (docs/policies.md, session 21), so it stays off in the selected methods.
 """
 
 from __future__ import annotations
@@ -53,9 +53,9 @@ class ShieldConfig(StrictModel):
     view_points: int = Field(
         0,
         ge=0,
-        description="replace actions after whose view_steps repeats fewer of this frame's keypoints with depth "
-        "would stay in view by the next that keeps margin and view (0: off; Table 1's th_points is 280); where none "
-        "does, the margin's choice stands",
+        description="the view check: an action after view_steps repeats of which fewer of this frame's keypoints "
+        "with depth would stay in view is replaced by the policy's next choice that keeps both margin and view "
+        "(0: off; Table 1's th_points is 280)",
     )
     view_steps: int = Field(2, ge=1, le=10, description="repeats of the action whose end view is checked")
     view_fallback: str = Field(
@@ -73,6 +73,8 @@ class ActionShield:
         self.robot, self.cfg = robot, cfg
         self.camera = PinholeCamera.from_config(robot.camera)
         self.T_base_camera = robot.T_base_camera
+        tracking = TrackingConfig()  # the depth range in which the tracker uses a keypoint
+        self.depth_range = (tracking.min_depth, tracking.max_depth)
         self.overrides = 0  # actions replaced in the current episode
         self.escapes = 0  # of which backward steps out of a trap (``escape``)
         self.view_overrides = 0  # of which replaced for the view (``view_points``)
@@ -112,10 +114,9 @@ class ActionShield:
             return 0
         end = self.swept(pose, action, self.cfg.view_steps)[-1]
         pc = transform(inv(se2_to_matrix(*end) @ self.T_base_camera), landmarks)
-        t = TrackingConfig()
-        front = pc[(pc[:, 2] > t.min_depth) & (pc[:, 2] < t.max_depth)]
-        uv = self.camera.project(front)
+        near, far = self.depth_range
         cam = self.camera
+        uv = cam.project(pc[(pc[:, 2] > near) & (pc[:, 2] < far)])
         inside = (uv[:, 0] >= 0) & (uv[:, 0] < cam.width) & (uv[:, 1] >= 0) & (uv[:, 1] < cam.height)
         return int(inside.sum())
 
