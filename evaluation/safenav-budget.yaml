@@ -16,6 +16,9 @@
 #   CR 0.14, 50 paired val runs): Flat-PPO's normal and collision-avoidance modes (the paper's PPO in the flat
 #   simulator, policies/flat-ppo.yaml), bc-labels-more's tracking-failure avoidance, and the nav-map shield
 #   checking 8 repeats of each action (not in the paper; docs/policies.md, session 20).
+# - Safe-Nav-Flat-seen-long + shield 8 (session 21): the val selection after it (SR 0.34 [0.22, 0.48], CR 0.12 on
+#   the same 50 val runs): Flat-PPO continued with seen-map waypoints (policies/flat-ppo-seen-long.yaml, shipped
+#   after 22 of its 70 iterations), the same shield.
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
@@ -31,7 +34,8 @@ methods:
   - {name: Baseline-PPO, planner: policy, checkpoint: policies/trained/baseline/policy.pt, train_config: policies/baseline.yaml, learning: true}
   - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
   - {name: Safe-Nav-Flat + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
-compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8]]
+  - {name: Safe-Nav-Flat-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
+compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
