@@ -21,6 +21,8 @@
 # most -- was stopped after val_000-001: 0 goals of 20 there, Flat-PPO + shield 8 1; docs/policies.md.)
 # Flat-PPO-seen-long + shield 8: policies/trained/flat-ppo-seen-long (Flat-PPO-seen + 22 PPO iterations with
 # seen-map waypoints; 46 of 100 held-out flat goals unshielded, Flat-PPO 31), shielded as Flat-PPO above.
+# View planner (session 22, toolkit/planning/viewplan.py): no learned mode -- the Safe expert's view-aware lattice
+# search on the robot's own nav map and a texture map of the keypoints it has seen (planner: view, its defaults).
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -39,7 +41,8 @@ methods:
   - {name: BC-labels-more + shield 8, planner: policy, checkpoint: policies/trained/bc-labels-more/policy.pt, train_config: policies/bc-labels-more.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Flat-PPO + shield 8 + view 280, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, view_points: 280, view_steps: 2}}
   - {name: Flat-PPO-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8]]
+  - {name: View planner, planner: view}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

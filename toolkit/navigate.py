@@ -12,7 +12,7 @@ from toolkit.config import StrictModel
 from toolkit.episodes.dataset import load_split
 from toolkit.episodes.episode import group_by_scene
 from toolkit.io import atomic_write_text, json_text
-from toolkit.planners import make_planner, with_action_mode
+from toolkit.planners import PLANNER_PATTERN, make_planner, with_action_mode
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.loop import EpisodeOutcome, run_episode
 from toolkit.planning.stack import StackConfig
@@ -27,7 +27,7 @@ class NavigateConfig(StrictModel):
     dataset: str = Field(description="a generated dataset folder (safenav generate)")
     split: str = "test"
     max_episodes: int | None = Field(None, ge=1)
-    planner: str = Field("dwa", pattern="^(dwa|oracle|expert|labels|random|policy)$")
+    planner: str = Field("dwa", pattern=PLANNER_PATTERN)
     checkpoint: str | None = Field(None, description="planner 'policy': a checkpoint of safenav train")
     deterministic: bool = Field(True, description="planner 'policy': take the most likely action")
     seed: int = Field(0, description="planner 'policy' with deterministic: false: action sampling seed")
@@ -39,6 +39,9 @@ class NavigateConfig(StrictModel):
     dwa: DWAConfig = DWAConfig()
     expert: dict[str, Any] = Field(
         default_factory=dict, description="planner 'expert': SafeExpertConfig settings (docs/planning.md)"
+    )
+    view: dict[str, Any] = Field(
+        default_factory=dict, description="planner 'view': ViewPlannerConfig settings (docs/planning.md)"
     )
 
 

@@ -1,4 +1,4 @@
-"""The local planner a config names: ``planner: dwa | oracle | expert | labels | random | policy``.
+"""The local planner a config names: ``planner: dwa | oracle | expert | labels | random | policy | view``.
 
 It sits above every stage that provides one (planning's DWA and oracle, the privileged experts, the learned
 policies of ``toolkit.rl``) and below the commands that drive them (record, navigate, eval).
@@ -25,9 +25,13 @@ class RandomPlanner(LocalPlanner):
         return (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT)[int(self.rng.integers(3))]
 
 
+PLANNERS = ("dwa", "oracle", "expert", "labels", "random", "policy", "view")
+PLANNER_PATTERN = "^(" + "|".join(PLANNERS) + ")$"
+
+
 def make_planner(cfg, env) -> LocalPlanner:
     """The local planner a config names (``planner``, ``checkpoint``, ``deterministic``, ``seed``,
-    ``dwa``, ``expert``, ``dataset``, ``env``) for an env; the oracle and the Safe expert read the env's
+    ``dwa``, ``expert``, ``view``, ``dataset``, ``env``) for an env; the oracle and the Safe expert read the env's
     ground truth."""
     if cfg.planner == "dwa":
         return DWA(cfg.env.robot, cfg.dwa)
@@ -39,6 +43,10 @@ def make_planner(cfg, env) -> LocalPlanner:
         from toolkit.experts.safe import SafeExpertConfig, SafeExpertPlanner
 
         return SafeExpertPlanner(env, cfg.dataset, SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {}))
+    if cfg.planner == "view":
+        from toolkit.planning.viewplan import ViewPlanner, ViewPlannerConfig
+
+        return ViewPlanner(env, cfg.env.robot, ViewPlannerConfig.model_validate(getattr(cfg, "view", None) or {}))
     if cfg.planner == "labels":
         from toolkit.experts.labels import LabelDriver
         from toolkit.experts.safe import SafeExpertConfig

@@ -8,22 +8,25 @@ from pydantic import Field, model_validator
 
 from toolkit.config import SafeLabel, SafeName, StrictModel
 from toolkit.experts.safe import SafeExpertConfig
+from toolkit.planners import PLANNER_PATTERN
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
+from toolkit.planning.viewplan import ViewPlannerConfig
 from toolkit.rl.modes import Mode, SwitchConfig
 from toolkit.sim.env import EnvConfig
 
 
 class MethodConfig(StrictModel):
     name: SafeLabel = Field(description="the row label, e.g. Safe-Nav (also a folder name of its parts)")
-    planner: str = Field(pattern="^(dwa|oracle|expert|labels|random|policy)$")
+    planner: str = Field(pattern=PLANNER_PATTERN)
     checkpoint: str | None = Field(None, description="planner policy: policy.pt")
     train_config: str | None = Field(None, description="the training config that makes the checkpoint (for errors)")
     deterministic: bool = Field(False, description="policies: most likely action instead of sampling")
     learning: bool = Field(False, description="list the method in Table 2 (learning methods)")
     dwa: DWAConfig = DWAConfig()
     expert: SafeExpertConfig = SafeExpertConfig()
+    view: ViewPlannerConfig | None = Field(None, description="planner view: the view-aware planner's settings")
     shield: ShieldConfig = Field(
         ShieldConfig(), description="planner policy: replace actions that would hit the nav map's obstacles"
     )

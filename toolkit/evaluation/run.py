@@ -124,6 +124,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "view_steps"): 2,
     ("shield", "view_fallback"): "policy",
     ("switch",): None,
+    ("view",): None,
 }
 
 

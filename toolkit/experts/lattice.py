@@ -197,8 +197,15 @@ class LatticePlanner:
         goal_radius: float,
         views: ViewCounts,
         cfg: LatticeConfig | None = None,
+        extra_cost: np.ndarray | None = None,
+        backward_clearance: np.ndarray | None = None,
     ):
+        """Optional, grid-shaped, for planning on what a robot knows (:mod:`toolkit.planning.viewplan`):
+        ``extra_cost`` (steps) is added for every step that ends on a cell (e.g. on space the robot has not
+        seen); ``backward_clearance`` (m), where given, must exceed the robot radius along a backward step
+        (e.g. the distance to space not seen free: the camera does not look behind)."""
         self.grid, self.robot, self.views = grid, robot, views
+        self.extra_cost, self.backward_clearance = extra_cost, backward_clearance
         self.cfg = cfg or LatticeConfig()
         self.goal = (float(goal_xy[0]), float(goal_xy[1]))
         self.goal_radius = max(goal_radius - 0.05, 0.02)  # reach it with room to spare
@@ -219,11 +226,14 @@ class LatticePlanner:
         """The pose after ``action`` when every sub-pose keeps the planning clearance, else None."""
         v, w = self.robot.velocities(action)
         pts = integrate_arc(pose, v, w, self.robot.action_duration, 2)
+        behind = self.backward_clearance if action == Action.BACKWARD else None
         for x, y, _ in pts:
             r, c = self.grid.world_to_cell(x, y)
             if not (0 <= r < self._clear.shape[0] and 0 <= c < self._clear.shape[1]):
                 return None
             if self._clear[r, c] <= self.min_clear:
+                return None
+            if behind is not None and behind[r, c] <= self.robot.radius:
                 return None
         x, y, yaw = pts[-1]
         return Pose2D(float(x), float(y), float((yaw + math.pi) % (2 * math.pi) - math.pi))
@@ -272,6 +282,8 @@ class LatticePlanner:
                 if nrun > limit:
                     continue
                 g2 = g + 1.0 + cfg.view_weight * self.risk(count) + (cfg.backward_cost if a == Action.BACKWARD else 0.0)
+                if self.extra_cost is not None:
+                    g2 += float(self.extra_cost[self.grid.world_to_cell(nxt.x, nxt.y)])
                 key_next = self.views.key(nxt.x, nxt.y, nxt.yaw)
                 if self.views.bad_edges and self.views.edge_key(key_here, key_next) in self.views.bad_edges:
                     continue

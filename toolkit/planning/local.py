@@ -37,6 +37,7 @@ class LocalPlannerInput:
     velocity: tuple[float, float] = (0.0, 0.0)  # the last commanded (v, omega)
     goal: tuple[float, float] | None = None  # the PointGoal in the map frame (end-to-end policies)
     landmarks: np.ndarray | None = None  # map-frame points the tracker can match (planners with needs_landmarks)
+    T_map_camera: np.ndarray | None = None  # the camera pose (optical frame) behind ``pose``
 
 
 @dataclass

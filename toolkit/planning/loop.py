@@ -128,7 +128,7 @@ def run_episode(
         if nav is None and getattr(planner, "needs_navmap", False):
             nav = stack.map_view(p.pose[:2], stack.goal)
         marks = stack.landmarks(p) if getattr(planner, "needs_landmarks", False) else None
-        inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal), marks)
+        inp = LocalPlannerInput(obs, p.pose, wp, nav, p, velocity, tuple(stack.goal), marks, stack.T_map_camera(p))
         action = planner.act(inp)
         if planner.action_mode == "velocity":
             velocity = tuple(float(a) for a in action)

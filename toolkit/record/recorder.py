@@ -27,6 +27,7 @@ from toolkit.episodes.near_starts import NearStartsConfig
 from toolkit.errors import ConfigError
 from toolkit.io import confined
 from toolkit.parallel import run_jobs
+from toolkit.planners import PLANNER_PATTERN
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
@@ -58,7 +59,7 @@ class RecordConfig(StrictModel):
         "collision avoidance acts (toolkit.episodes.near_starts)",
     )
     output_dir: str = Field(description="the recorded dataset's folder")
-    planner: str = Field("oracle", pattern="^(oracle|expert|labels|random|dwa|policy)$", description="the driver")
+    planner: str = Field("oracle", pattern=PLANNER_PATTERN, description="the driver")
     labels: str = Field(
         "none",
         pattern="^(none|expert)$",
@@ -90,6 +91,7 @@ class RecordConfig(StrictModel):
     stack: StackConfig = StackConfig()
     dwa: DWAConfig = DWAConfig()
     expert: dict = Field(default_factory=dict, description="driver / labels 'expert': SafeExpertConfig settings")
+    view: dict = Field(default_factory=dict, description="driver 'view': ViewPlannerConfig settings")
 
     @model_validator(mode="after")
     def _noise_needs_discrete_actions(self) -> RecordConfig:
