@@ -269,6 +269,9 @@ def test_wilson_interval():
     assert lo == 0.0 and hi == pytest.approx(0.161, abs=1e-3)
     lo, hi = wilson_interval(80, 100)
     assert lo == pytest.approx(0.711, abs=1e-3) and hi == pytest.approx(0.867, abs=1e-3)
+    lo, hi = wilson_interval(20, 20)  # n / n: the mirror of 0 / n
+    assert hi == 1.0 and lo == pytest.approx(1 - 0.161, abs=1e-3)
+    assert wilson_interval(0, 0) == (0.0, 1.0)  # no runs: nothing is known
 
 
 def test_expert_drives_and_labels_every_recorded_frame(expert_recording):

@@ -82,3 +82,22 @@ def test_orbslam3_in_the_loop_drives_the_episode_with_its_pose_and_state(dataset
     assert abs(est[-1] - est[0]).max() > 0.05  # its poses moved with the robot
     info = json.loads((folder / "episode.json").read_text())
     assert "ORB-SLAM3" in json.dumps(info)
+
+
+def test_a_run_whose_slam_never_initialised_says_so(dataset, tmp_path):
+    """No frame can start a map (more features with depth needed than the extractor keeps): the run is not a
+    timeout of a robot that knew where it was, and the failure table must tell the two apart."""
+    cfg = validate_model(
+        {
+            "dataset": str(dataset),
+            "planner": "random",
+            "stack": {"pose": "slam", "slam": {"tracking": {"init_min_features": 5000}}},
+            "max_episodes": 1,
+            "out_dir": str(tmp_path),
+            "env": {"max_episode_steps": 4},
+        },
+        NavigateConfig,
+    )
+    navigate(cfg)
+    row = json.loads((tmp_path / "episodes.jsonl").read_text().splitlines()[0])
+    assert row["outcome"] == "not_initialized" and row["lost_frames"] == row["steps"] + 1, row

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -87,7 +88,7 @@ def _cmd_record(args: argparse.Namespace) -> None:
     from toolkit.io import json_text
     from toolkit.record.recorder import RecordConfig, record
 
-    cfg = load_yaml_model(args.config, RecordConfig, dict(parse_override(o) for o in args.set))
+    cfg = load_yaml_model(args.config, RecordConfig, {**dict(parse_override(o) for o in args.set), **_ray(args)})
     result = record(cfg, args.out)
     print(json_text(result, sort_keys=True))
     print(f"wrote the recorded dataset to {result['dataset']} (card: README.md, check: safenav dataset verify)")
@@ -124,7 +125,7 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     from toolkit.evaluation.config import EvalConfig
     from toolkit.evaluation.run import evaluate
 
-    cfg = load_yaml_model(args.config, EvalConfig, dict(parse_override(o) for o in args.set))
+    cfg = load_yaml_model(args.config, EvalConfig, {**dict(parse_override(o) for o in args.set), **_ray(args)})
     if args.replay is not None:
         from toolkit.evaluation.replay import replay
 
@@ -140,10 +141,32 @@ def _cmd_eval(args: argparse.Namespace) -> None:
             )
         print(f"recorded dataset: {out} (replay.json, episodes/<id>/ in TUM layout)")
         return
+    t0 = time.perf_counter()
     evaluate(cfg)
     out = Path(cfg.results_dir) / cfg.name
     print((out / "results.md").read_text())
     print(f"wrote results.json, results.md, episodes.csv and figures/ to {out}")
+    took = _clock(time.perf_counter() - t0)
+    print(f"evaluation time: {took} (the runs made now and their seconds: {out / 'timing.json'})")
+
+
+def _clock(seconds: float) -> str:
+    m, s = divmod(int(round(seconds)), 60)
+    return f"{m // 60}:{m % 60:02d}:{s:02d}"
+
+
+def _ray(args: argparse.Namespace) -> dict:
+    """``--ray ADDRESS``: the config's executor and cluster address (a shorthand for two --set)."""
+    return {"executor": "ray", "ray_address": args.ray} if getattr(args, "ray", None) else {}
+
+
+def _add_ray(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run the jobs on this existing Ray cluster, e.g. 10.0.0.5:6379 (= --set executor=ray --set "
+        "ray_address=ADDRESS; start one with `ray start --head`, docs/evaluation.md)",
+    )
 
 
 def _cmd_bench(args: argparse.Namespace) -> None:
@@ -210,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("config", help="recording YAML, e.g. datasets/record-demo.yaml; a restarted run resumes")
     p.add_argument("--out", help="output folder (default: the config's output_dir)")
     _add_set(p, "max_episodes=4")
+    _add_ray(p)
     p.set_defaults(func=_cmd_record)
 
     p = sub.add_parser("dataset", help="recorded-dataset utilities")
@@ -238,6 +262,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("eval", help="evaluate methods against ground truth: SR, SPL, CR, TFR tables and figures")
     p.add_argument("config", help="evaluation YAML, e.g. evaluation/demo.yaml; a restarted run resumes")
     _add_set(p, "trials=1")
+    _add_ray(p)
     p.add_argument(
         "--replay",
         metavar="METHOD",

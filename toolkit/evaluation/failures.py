@@ -9,7 +9,7 @@ import numpy as np
 
 from toolkit.evaluation.collisions import collision_summary
 
-REASONS = ("collision", "tracking_failure", "timeout", "no_path")
+REASONS = ("collision", "tracking_failure", "timeout", "no_path", "not_initialized")
 LAST_FRAMES = 3  # frames before the end whose feature counts describe what the camera saw
 
 
@@ -28,9 +28,14 @@ def failure_breakdown(
         if not failed:
             continue
         last_modes = Counter((r.get("modes") or [""])[-1] or "-" for r in failed)
-        sparse = [
-            float(np.mean(np.asarray(r["features"][-LAST_FRAMES:]) < th_points)) for r in failed if r.get("features")
-        ]
+
+        def sparse_of(runs):
+            return [
+                float(np.mean(np.asarray(r["features"][-LAST_FRAMES:]) < th_points)) for r in runs if r.get("features")
+            ]
+
+        sparse = sparse_of(failed)
+        by_scene = {s: sparse_of([r for r in failed if r["scene"] == s]) for s in sorted({r["scene"] for r in failed})}
         out[reason] = {
             "runs": len(failed),
             "share": round(len(failed) / n, 4),
@@ -39,6 +44,7 @@ def failure_breakdown(
             "last_mode": last_modes.most_common(1)[0][0],
             "sparse_view_share": round(float(np.median(sparse)), 2) if sparse else None,
             "scenes": dict(sorted(Counter(r["scene"] for r in failed).items())),
+            "sparse_view_share_per_scene": {s: round(float(np.median(v)), 2) for s, v in by_scene.items() if v},
         }
         if reason == "collision" and collision_geometry is not None and all(r.get("trajectory") for r in failed):
             out[reason]["contact"] = collision_summary([collision_geometry(r) for r in failed])

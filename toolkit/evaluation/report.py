@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 from collections import defaultdict
 from pathlib import Path
 
@@ -46,6 +47,7 @@ CSV_FIELDS = [
     "lost_frames",
     "ate_cm",
     "mode_steps",
+    "last_mode",
     "pose_source",
 ]
 
@@ -68,6 +70,7 @@ def aggregate(rows: list[dict]) -> dict:
         "tracking_failure_rate": round(sum(r["outcome"] == "tracking_failure" for r in rows) / n, 4),
         "timeout_rate": round(sum(r["outcome"] == "timeout" for r in rows) / n, 4),
         "no_path_rate": round(sum(r["outcome"] == "no_path" for r in rows) / n, 4),
+        "not_initialized_rate": round(sum(r["outcome"] == "not_initialized" for r in rows) / n, 4),
         "ate_cm": round(float(np.mean([r["ate_cm"] for r in rows])), 2),
         "steps": round(float(np.mean([r["steps"] for r in rows])), 1),
         "mode_share": {k: round(v / total_mode, 4) for k, v in sorted(modes.items())} if total_mode else {},
@@ -103,6 +106,13 @@ def _ci(agg: dict, key: str) -> str:
     return f"{agg[key]:.2f} [{lo_hi[0]:.2f}, {lo_hi[1]:.2f}]" if lo_hi else _f(agg[key])
 
 
+def _resolution(runs: int, per_scene: int | None = None) -> str:
+    """The note under a table: how many runs its figures rest on and what a rate of them can resolve."""
+    where = f"{runs} runs per method" + (f", {per_scene} per scene" if per_scene else "")
+    scene = f" (per scene +-{1 / math.sqrt(per_scene):.2f})" if per_scene else ""
+    return f"{where}: a rate is resolved to about +-{1 / math.sqrt(max(runs, 1)):.2f}{scene}; [95 % CI].\n"
+
+
 def markdown(cfg, results: dict, digests: dict) -> str:
     methods = results["methods"]
     scenes = results["scenes"]
@@ -120,20 +130,23 @@ def markdown(cfg, results: dict, digests: dict) -> str:
     parts = head
     if learning:
         body = [
-            [m, _f(methods[m]["success_rate"]), _f(methods[m]["spl"]), _f(methods[m]["collision_rate"])]
+            [m, methods[m]["runs"], *(_ci(methods[m], k) for k in ("success_rate", "spl", "collision_rate"))]
             for m in learning
         ]
-        parts += ["## Table 2: learning methods\n", _table(["Method", "SR", "SPL", "CR"], body)]
+        parts += ["## Table 2: learning methods\n", _table(["Method", "runs", "SR", "SPL", "CR"], body)]
+        parts.append(_resolution(max(methods[m]["runs"] for m in learning)))
     for k, (a, b) in enumerate(cfg.comparisons()):
         body = []
         for s in scenes + ["Total"]:
             row = [s]
             for m in (a, b):
                 agg = methods[m] if s == "Total" else results["per_scene"][m][s]
-                row += [_f(agg[x]) for x in ("success_rate", "spl", "collision_rate", "tracking_failure_rate")]
+                row += [_ci(agg, x) for x in ("success_rate", "spl", "collision_rate", "tracking_failure_rate")]
             body.append(row)
         hdr = ["Scene"] + [f"{m} {x}" for m in (a, b) for x in ("SR", "SPL", "CR", "TFR")]
+        per_scene = min((results["per_scene"][a][s].get("runs", 0) for s in scenes), default=0)
         parts += [f"## Table {3 + k}: {a} vs {b} per scene\n", _table(hdr, body)]
+        parts.append(_resolution(methods[a]["runs"], per_scene or None))
         cmp = next((c for c in results.get("comparisons", []) if (c["a"], c["b"]) == (a, b)), None)
         if cmp is not None:
             parts.append(
@@ -152,7 +165,7 @@ def markdown(cfg, results: dict, digests: dict) -> str:
             _ci(v, "tracking_failure_rate"),
             _f(v["timeout_rate"]),
             _f(v.get("no_path_rate", 0.0)),
-            f"{v['ate_cm']:.1f}",
+            _ci(v, "ate_cm"),
             v["steps"],
             " ".join(f"{k[:2]}:{s:.2f}" for k, s in v["mode_share"].items()) or "-",
         ]
@@ -167,7 +180,7 @@ def markdown(cfg, results: dict, digests: dict) -> str:
         "TFR [95 % CI]",
         "timeout",
         "no path",
-        "ATE cm",
+        "ATE cm [95 % CI]",
         "steps",
         "mode share",
     ]
@@ -180,8 +193,8 @@ def markdown(cfg, results: dict, digests: dict) -> str:
             "scene's trackability map) - an upper bound, not a method the robot could run.\n"
         )
     parts.append(
-        "Intervals: Wilson 95 % for the rates, percentile bootstrap (2000 resamples, seeded) for SPL, over the runs "
-        "counted in `runs` (episodes x trials); with n runs a rate is resolved to about +-1/sqrt(n). Two methods "
+        "Intervals: Wilson 95 % for the rates, percentile bootstrap (2000 resamples, seeded) for SPL and ATE, over the "
+        "runs counted in `runs` (episodes x trials); with n runs a rate is resolved to about +-1/sqrt(n). Two methods "
         "are compared by the paired tests under each per-scene table, not by whether their intervals overlap.\n"
     )
     return "\n".join(parts)
@@ -200,10 +213,15 @@ def _bar_charts(results: dict, path: Path) -> None:
     w = 0.8 / max(len(methods), 1)
     for ax, (k, title) in zip(axes, keys, strict=True):
         for i, m in enumerate(methods):
-            ax.bar(x + i * w, [results["per_scene"][m][s][k] for s in scenes], w, label=m)
+            aggs = [results["per_scene"][m][s] for s in scenes]
+            vals = [a[k] for a in aggs]
+            cis = [a.get("ci95", {}).get(k, [a[k], a[k]]) for a in aggs]  # Wilson / bootstrap 95 %
+            lo, hi = np.array([c[0] for c in cis]), np.array([c[1] for c in cis])
+            err = np.stack([np.asarray(vals) - lo, hi - np.asarray(vals)])
+            ax.bar(x + i * w, vals, w, label=m, yerr=np.clip(err, 0, None), capsize=2, error_kw={"lw": 0.7})
         ax.set_xticks(x + w * (len(methods) - 1) / 2, scenes, rotation=30, fontsize=7)
         ax.set_ylim(0, 1)
-        ax.set_title(title)
+        ax.set_title(f"{title} [95 % CI]")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     _save(fig, path)
@@ -379,7 +397,8 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
     w = csv.DictWriter(buf, CSV_FIELDS, extrasaction="ignore")
     w.writeheader()
     for r in rows:
-        w.writerow({**r, "mode_steps": json.dumps(r["mode_steps"], sort_keys=True)})
+        last_mode = r["modes"][-1] if r.get("modes") else ""
+        w.writerow({**r, "mode_steps": json.dumps(r["mode_steps"], sort_keys=True), "last_mode": last_mode})
     atomic_write_text(out / "episodes.csv", buf.getvalue())
     atomic_write_text(out / "timing.json", json_text(timing, indent=1) + "\n")
     figs = out / "figures"

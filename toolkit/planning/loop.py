@@ -10,7 +10,9 @@ The PointGoal episode ends on success (the base within the goal radius; no STOP 
 a tracking failure (the stack reports LOST) or the step limit. When A* finds no path on the robot's
 map, the goal itself becomes the waypoint (the robot heads straight for it); an episode that reaches
 the step limit while its last plan had no path ends as ``no_path`` instead of ``timeout``, and
-``extra["no_path_plans"]`` counts the plans that found none.
+``extra["no_path_plans"]`` counts the plans that found none. One whose SLAM never initialised (no frame
+tracked OK: the robot drove on no pose at all) ends as ``not_initialized`` instead of ``timeout`` or
+``no_path``.
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from toolkit.planning.stack import NavStack, StackConfig
 class EpisodeOutcome:
     episode_id: str
     scene_id: str
-    outcome: str  # success | collision | tracking_failure | timeout | no_path
+    outcome: str  # success | collision | tracking_failure | timeout | no_path | not_initialized
     success: bool
     steps: int
     path_length: float
@@ -91,12 +93,13 @@ def run_episode(
     velocity, lost, t0, outcome = (0.0, 0.0), 0, time.perf_counter(), "timeout"
     wp: Waypoint | None = None
     held_steps, terminated, collided, env_reward = 0, False, False, 0.0
-    no_path_plans, last_plan_failed = 0, False
+    no_path_plans, last_plan_failed, initialized = 0, False, False
     max_steps = base.cfg.max_episode_steps
     step, command = 0, None  # command: the (v, omega) sent since the last frame (the SLAM's motion prior)
     while True:
         p = stack.perceive(obs, info, step * robot.action_duration, command)
         lost += p.state.value != "OK"
+        initialized = initialized or p.state.value == "OK"
         task_end = terminated or p.tracking_failure or step >= max_steps
         if p.tracking_failure and not terminated:
             outcome = "tracking_failure"
@@ -148,6 +151,8 @@ def run_episode(
             outcome = "success" if info["success"] else "collision" if info["collision"] else "timeout"
     if outcome == "timeout" and last_plan_failed:
         outcome = "no_path"
+    if outcome in ("timeout", "no_path") and not initialized:
+        outcome = "not_initialized"
     p_len, geo = float(info["path_length"]), ep.info.geodesic_distance
     success = outcome == "success"
     return EpisodeOutcome(
