@@ -140,3 +140,12 @@ def test_progress_without_a_terminal_prints_plain_lines_with_rate_and_eta():
         task = bar.add_task("record", total=10)
         bar.update(task, advance=5, description="record (3.1 frames/s)")
     assert rich_style.getvalue().splitlines()[-1].startswith("record (3.1 frames/s): 5/10 (50 %)")
+
+
+@pytest.mark.parametrize("command,config", [("eval", "evaluation/demo.yaml"), ("record", "datasets/record-demo.yaml")])
+def test_ray_address_on_the_command_line_sets_the_executor(command, config):
+    from toolkit.cli import _ray, build_parser
+
+    args = build_parser().parse_args([command, config, "--ray", "10.0.0.5:6379"])
+    assert _ray(args) == {"executor": "ray", "ray_address": "10.0.0.5:6379"}
+    assert _ray(build_parser().parse_args([command, config])) == {}
