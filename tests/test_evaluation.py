@@ -129,6 +129,8 @@ def test_a_rerun_reuses_finished_parts_only_while_the_method_and_simulator_are_u
 
     assert run() == 4  # 2 methods x 2 episodes (of one scene: a part per method)
     assert run() == 0
+    timing = json.loads((tmp_path / "tiny" / "timing.json").read_text())
+    assert timing["last_run_with_episodes"]["episodes_run_now"] == 4  # a report-only pass keeps what it took
     changed = [{"name": "DWA", "planner": "dwa", "dwa": {"v_samples": 5}}, {"name": "Oracle", "planner": "oracle"}]
     assert run(methods=changed) == 2  # DWA's parts were made with other settings: rerun, not reused
     (

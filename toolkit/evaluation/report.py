@@ -358,6 +358,19 @@ def _failure_figures(rows: list[dict], scene_files: dict, figs: Path, per_method
     return written
 
 
+def _with_last_timing(path: Path, timing: dict) -> dict:
+    """This run's timing, and under ``last_run_with_episodes`` that of the last run that made any: a rerun that
+    only rewrites the report must not lose what the evaluation took."""
+    if timing.get("episodes_run_now"):
+        return timing
+    try:
+        before = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return timing
+    last = before if before.get("episodes_run_now") else before.get("last_run_with_episodes")
+    return {**timing, "last_run_with_episodes": last} if last else timing
+
+
 def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: dict, timing: dict) -> dict:
     rows = sorted(
         rows, key=lambda r: ([m.name for m in cfg.methods].index(r["method"]), r["scene"], r["episode_id"], r["trial"])
@@ -400,7 +413,7 @@ def write_report(cfg, rows: list[dict], digests: dict, out: Path, scene_files: d
         last_mode = r["modes"][-1] if r.get("modes") else ""
         w.writerow({**r, "mode_steps": json.dumps(r["mode_steps"], sort_keys=True), "last_mode": last_mode})
     atomic_write_text(out / "episodes.csv", buf.getvalue())
-    atomic_write_text(out / "timing.json", json_text(timing, indent=1) + "\n")
+    atomic_write_text(out / "timing.json", json_text(_with_last_timing(out / "timing.json", timing), indent=1) + "\n")
     figs = out / "figures"
     if scenes:
         _bar_charts(results, figs / "metrics_per_scene.png")
