@@ -21,7 +21,7 @@
 # most -- was stopped after val_000-001: 0 goals of 20 there, Flat-PPO + shield 8 1; docs/policies.md.)
 # Flat-PPO-seen-long + shield 8: policies/trained/flat-ppo-seen-long (Flat-PPO-seen + 22 PPO iterations with
 # seen-map waypoints; 46 of 100 held-out flat goals unshielded, Flat-PPO 31), shielded as Flat-PPO above.
-# View planner (session 22, toolkit/planning/viewplan.py): no learned mode -- the Safe expert's view-aware lattice
+# View planner (session 22, toolkit/experts/viewplan.py): no learned mode -- the Safe expert's view-aware lattice
 # search on the robot's own nav map and a texture map of the keypoints it has seen (planner: view, its defaults).
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val

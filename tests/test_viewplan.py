@@ -12,8 +12,8 @@ from toolkit.geometry import se2_to_matrix
 from toolkit.planning.astar import FREE, OCCUPIED, UNKNOWN
 from toolkit.planning.local import LocalPlannerInput, NavMapView
 from toolkit.planning.path import Waypoint
-from toolkit.planning.texture_map import TextureMap
-from toolkit.planning.viewplan import ViewPlanner, ViewPlannerConfig
+from toolkit.experts.texture_map import TextureMap
+from toolkit.experts.viewplan import ViewPlanner, ViewPlannerConfig
 from toolkit.robot import Action, RobotConfig
 from toolkit.slam.camera import PinholeCamera
 

@@ -44,7 +44,7 @@ def make_planner(cfg, env) -> LocalPlanner:
 
         return SafeExpertPlanner(env, cfg.dataset, SafeExpertConfig.model_validate(getattr(cfg, "expert", None) or {}))
     if cfg.planner == "view":
-        from toolkit.planning.viewplan import ViewPlanner, ViewPlannerConfig
+        from toolkit.experts.viewplan import ViewPlanner, ViewPlannerConfig
 
         return ViewPlanner(env, cfg.env.robot, ViewPlannerConfig.model_validate(getattr(cfg, "view", None) or {}))
     if cfg.planner == "labels":

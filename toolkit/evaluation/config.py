@@ -12,7 +12,7 @@ from toolkit.planners import PLANNER_PATTERN
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
-from toolkit.planning.viewplan import ViewPlannerConfig
+from toolkit.experts.viewplan import ViewPlannerConfig
 from toolkit.rl.modes import Mode, SwitchConfig
 from toolkit.sim.env import EnvConfig
 

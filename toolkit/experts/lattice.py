@@ -200,7 +200,7 @@ class LatticePlanner:
         extra_cost: np.ndarray | None = None,
         backward_clearance: np.ndarray | None = None,
     ):
-        """Optional, grid-shaped, for planning on what a robot knows (:mod:`toolkit.planning.viewplan`):
+        """Optional, grid-shaped, for planning on what a robot knows (:mod:`toolkit.experts.viewplan`):
         ``extra_cost`` (steps) is added for every step that ends on a cell (e.g. on space the robot has not
         seen); ``backward_clearance`` (m), where given, must exceed the robot radius along a backward step
         (e.g. the distance to space not seen free: the camera does not look behind)."""

@@ -1,6 +1,6 @@
 """What the robot has seen of the texture around it, and the ORB features a view from any pose would find.
 
-The view-aware planner (:mod:`toolkit.planning.viewplan`) needs, for poses the robot has not reached, how
+The view-aware planner (:mod:`toolkit.experts.viewplan`) needs, for poses the robot has not reached, how
 many features its tracker would have there. The Safe expert renders those views (ground truth); a robot
 can only remember. :class:`TextureMap` keeps, per 2D cell at the nav map's resolution,
 

@@ -10,7 +10,7 @@ knowledge, every step:
 * **obstacles**: the SLAM's nav map with the obstacles of every frame's depth laid over it (unknown space is
   free, at ``unknown_cost`` extra steps per pose on it); a backward step keeps the body on space seen free
   (the camera looks ahead only);
-* **views**: the features the robot's :class:`~toolkit.planning.texture_map.TextureMap` predicts there,
+* **views**: the features the robot's :class:`~toolkit.experts.texture_map.TextureMap` predicts there,
   from the keypoints it has seen on the surfaces it has looked at (``unknown_points`` per ray into space
   it has never seen);
 * **heuristic**: the distance to the goal on the nav map, in forward steps.
@@ -33,7 +33,7 @@ from toolkit.config import StrictModel
 from toolkit.experts.lattice import LatticeConfig, LatticePlanner, ViewCounts
 from toolkit.planning.astar import FREE, UNKNOWN
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, NavMapView
-from toolkit.planning.texture_map import TextureMap
+from toolkit.experts.texture_map import TextureMap
 from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import Pose2D, integrate_arc
@@ -48,7 +48,7 @@ def _default_lattice() -> LatticeConfig:
 
 
 class ViewPlannerConfig(StrictModel):
-    """``view`` of a ``planner: view`` method (see :mod:`toolkit.planning.viewplan`)."""
+    """``view`` of a ``planner: view`` method (see :mod:`toolkit.experts.viewplan`)."""
 
     lattice: LatticeConfig = Field(default_factory=_default_lattice)
     rays: int = Field(64, ge=4, le=1024, description="rays across the field of view of a predicted view")
