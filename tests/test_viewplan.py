@@ -8,12 +8,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from toolkit.experts.texture_map import TextureMap
+from toolkit.experts.viewplan import ViewPlanner, ViewPlannerConfig
 from toolkit.geometry import se2_to_matrix
 from toolkit.planning.astar import FREE, OCCUPIED, UNKNOWN
 from toolkit.planning.local import LocalPlannerInput, NavMapView
 from toolkit.planning.path import Waypoint
-from toolkit.experts.texture_map import TextureMap
-from toolkit.experts.viewplan import ViewPlanner, ViewPlannerConfig
 from toolkit.robot import Action, RobotConfig
 from toolkit.slam.camera import PinholeCamera
 

@@ -8,11 +8,11 @@ from pydantic import Field, model_validator
 
 from toolkit.config import SafeLabel, SafeName, StrictModel
 from toolkit.experts.safe import SafeExpertConfig
+from toolkit.experts.viewplan import ViewPlannerConfig
 from toolkit.planners import PLANNER_PATTERN
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
-from toolkit.experts.viewplan import ViewPlannerConfig
 from toolkit.rl.modes import Mode, SwitchConfig
 from toolkit.sim.env import EnvConfig
 

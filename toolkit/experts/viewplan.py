@@ -31,9 +31,9 @@ from scipy import ndimage
 
 from toolkit.config import StrictModel
 from toolkit.experts.lattice import LatticeConfig, LatticePlanner, ViewCounts
+from toolkit.experts.texture_map import TextureMap
 from toolkit.planning.astar import FREE, UNKNOWN
 from toolkit.planning.local import LocalPlanner, LocalPlannerInput, NavMapView
-from toolkit.experts.texture_map import TextureMap
 from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.sim.kinematics import Pose2D, integrate_arc
