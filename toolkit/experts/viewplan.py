@@ -93,6 +93,14 @@ class PredictedViews:
         h = int(round(yaw * self.bins / (2 * math.pi))) % self.bins
         return int(math.floor((y - oy) / res)), int(math.floor((x - ox) / res)), h
 
+    def calibrate(self, pose: Pose2D, n_now: int, least: float) -> None:
+        """Scale every prediction by this frame's real count over the prediction for its own pose (within
+        0.5-4; not where the prediction there is below ``least``: a ratio of two small counts says nothing)."""
+        here = self(pose.x, pose.y, pose.yaw)
+        if n_now > 0 and here >= least:
+            self.scale = float(np.clip(n_now / here, 0.5, 4.0))
+            self._cache.clear()
+
     def __call__(self, x: float, y: float, yaw: float) -> float:
         k = self.key(x, y, yaw)
         got = self._cache.get(k)
@@ -165,11 +173,8 @@ class ViewPlanner(LocalPlanner):
     def _new_plan(self, inp: LocalPlannerInput, nav: NavMapView, start: Pose2D, n_now: int) -> list:
         lat_cfg = self.cfg.lattice
         views = PredictedViews(self.tex, nav, self.robot, self.cfg)
-        if self.cfg.calibrate and n_now > 0:
-            here = views(start.x, start.y, start.yaw)
-            if here >= lat_cfg.bad / 3:
-                views.scale = float(np.clip(n_now / here, 0.5, 4.0))
-                views._cache.clear()
+        if self.cfg.calibrate:
+            views.calibrate(start, n_now, lat_cfg.bad / 3)
         grid = OccupancyGrid(nav.clearance, nav.resolution, nav.origin)
         extra = np.where(nav.grid == UNKNOWN, self.cfg.unknown_cost, 0.0)
         behind = None
