@@ -15,6 +15,7 @@ from toolkit.planning.astar import FREE, OCCUPIED, UNKNOWN
 from toolkit.planning.local import LocalPlannerInput, NavMapView
 from toolkit.planning.path import Waypoint
 from toolkit.robot import Action, RobotConfig
+from toolkit.sim.kinematics import Pose2D, integrate_arc
 from toolkit.slam.camera import PinholeCamera
 
 ROBOT = RobotConfig()
@@ -138,3 +139,21 @@ def test_an_evaluation_method_names_it_and_committed_parts_of_other_methods_stay
     assert part_key({}, dwa, None) == part_key({}, before, None)
     with pytest.raises(ValueError, match="unknown_points"):
         MethodConfig.model_validate({"name": "V", "planner": "view", "view": {"unknown_points": -1}})
+
+
+def test_a_clearance_cost_keeps_the_plan_off_the_walls():
+    """Along a wall to a goal ahead: with the clearance cost the plan's first 2 m keep farther from it."""
+    nav = _room()
+    marks = np.concatenate([_wall_points(3.97, 0.2, 2.2, 600), _wall_points(0.02, 0.2, 2.2, 600)])
+
+    def farthest_from_the_south_wall(cost: float) -> float:
+        planner = _planner(clearance_cost=cost)
+        first = planner.act(_input(nav, (0.6, 0.35, 0.0), (3.4, 0.35), marks))  # 0.35 m from the south wall
+        pose, ys = Pose2D(0.6, 0.35, 0.0), []
+        for a in [first] + [a for a, _ in planner._plan[:19]]:
+            x, y, yaw = integrate_arc(pose, *ROBOT.velocities(a), ROBOT.action_duration, 1)[-1]
+            pose = Pose2D(float(x), float(y), float(yaw))
+            ys.append(pose.y)
+        return max(ys)
+
+    assert farthest_from_the_south_wall(3.0) > farthest_from_the_south_wall(0.0) + 0.05

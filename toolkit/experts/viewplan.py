@@ -56,6 +56,13 @@ class ViewPlannerConfig(StrictModel):
         0.0, ge=0, description="features a ray into space the robot has never seen is counted as (0: none)"
     )
     unknown_cost: float = Field(3.0, ge=0, description="extra cost (steps) of a planned pose on an unknown cell")
+    clearance_cost: float = Field(
+        0.0,
+        ge=0,
+        description="extra cost (steps) of a planned pose at the margin, falling linearly to 0 at clearance_band "
+        "beyond it: plans keep away from what the map shows (0: the margin alone, as the Safe expert)",
+    )
+    clearance_band: float = Field(0.25, gt=0, description="m beyond the margin where the clearance cost ends")
     reverse_into_unknown: bool = Field(
         False,
         description="let a backward step take the body into space the robot has not seen free (the camera looks "
@@ -177,6 +184,9 @@ class ViewPlanner(LocalPlanner):
             views.calibrate(start, n_now, lat_cfg.bad / 3)
         grid = OccupancyGrid(nav.clearance, nav.resolution, nav.origin)
         extra = np.where(nav.grid == UNKNOWN, self.cfg.unknown_cost, 0.0)
+        if self.cfg.clearance_cost:
+            beyond = (nav.clearance - self.robot.radius - lat_cfg.margin) / self.cfg.clearance_band
+            extra = extra + self.cfg.clearance_cost * np.clip(1.0 - beyond, 0.0, 1.0)
         behind = None
         if not self.cfg.reverse_into_unknown:
             behind = ndimage.distance_transform_edt(nav.grid == FREE) * nav.resolution
