@@ -116,16 +116,16 @@ class TextureMap:
         marks = np.asarray(landmarks, float).reshape(-1, 3)[:, :2]
         lr, lc = self._cells(marks)
         sr, sc = self._cells(world[:, :2])
-        looked = np.zeros(self.points.shape, bool)
-        looked[sr, sc] = True
-        looked[lr, lc] = True
-        self.looks += looked
+        cols = self.points.shape[1]  # each cell looked at counts once per frame
+        looked = np.unique(np.concatenate([sr * cols + sc, lr * cols + lc]))
+        self.looks.flat[looked] += 1.0
         np.add.at(self.points, (lr, lc), 1.0)
         self._view = None
 
-    def density(self) -> np.ndarray:
+    @staticmethod
+    def _density(points: np.ndarray, looks: np.ndarray) -> np.ndarray:
         """Features per frame on every cell (0 where never looked at)."""
-        return np.where(self.looks > 0, self.points / np.maximum(self.looks, 1.0), 0.0).astype(np.float32)
+        return np.where(looks > 0, points / np.maximum(looks, 1.0), 0.0).astype(np.float32)
 
     def _crop(self, layer: np.ndarray, nav: NavMapView) -> np.ndarray:
         """``layer`` on ``nav``'s cells (zero outside what the texture map covers)."""
@@ -142,7 +142,7 @@ class TextureMap:
 
     def for_view(self, nav: NavMapView) -> np.ndarray:
         """The density on ``nav``'s cells (0 outside what the texture map covers)."""
-        return self._crop(self.density(), nav)
+        return self._density(self._crop(self.points, nav), self._crop(self.looks, nav))  # the crop only
 
     def merged(self, nav: NavMapView) -> NavMapView:
         """The nav map with this map's obstacles (occupied) and seen floor (free where the nav map has nothing)."""
