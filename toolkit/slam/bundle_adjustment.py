@@ -80,35 +80,36 @@ def local_bundle_adjustment(
         if k in fixed:
             graph.add(gtsam.PriorFactorPose3(X(k), pose, FIXED_POSE_NOISE))
     noise_cache: dict[tuple[int, int], object] = {}
+    # per keyframe, its keypoints as Python floats once (not one numpy scalar conversion per observation)
+    kp = {
+        k: (f.uv[:, 0].tolist(), f.uv[:, 1].tolist(), f.octave.tolist(), f.depth.tolist())
+        for k in window_set | fixed
+        for f in (slam_map.keyframes[k].features,)
+    }
+    bf = camera.bf
     edges = []
     for pid in point_ids:
         p = slam_map.points[pid]
-        obs = [(k, i) for k, i in p.observations.items() if k in window_set or k in fixed]
+        obs = [(k, i) for k, i in p.observations.items() if k in kp]
         if not obs:
             continue
         values.insert(L(pid), gtsam.Point3(p.position))
         for k, i in obs:
-            f = slam_map.keyframes[k].features
-            u, v = float(f.uv[i, 0]), float(f.uv[i, 1])
-            octave = int(f.octave[i])
-            z = float(f.depth[i])
+            us, vs, octaves, depths = kp[k]
+            u, v, octave, z = us[i], vs[i], octaves[i], depths[i]
             stereo = z > 0
             key = (octave, 3 if stereo else 2)
-            if key not in noise_cache:
-                noise_cache[key] = _noise(
+            noise = noise_cache.get(key)
+            if noise is None:
+                noise = noise_cache[key] = _noise(
                     key[1], pixel_sigma * scale_factor**octave, HUBER_STEREO if stereo else HUBER_MONO
                 )
             if stereo:
-                graph.add(
-                    gtsam.GenericStereoFactor3D(
-                        gtsam.StereoPoint2(u, u - camera.bf / z, v), noise_cache[key], X(k), L(pid), K_stereo
-                    )
-                )
+                measured = gtsam.StereoPoint2(u, u - bf / z, v)
+                graph.add(gtsam.GenericStereoFactor3D(measured, noise, X(k), L(pid), K_stereo))
             else:
-                graph.add(
-                    gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise_cache[key], X(k), L(pid), K_mono)
-                )
-            edges.append((pid, k, i, stereo, octave))
+                graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, X(k), L(pid), K_mono))
+            edges.append((pid, k, i, stereo, octave, u, v, z))
     if not edges:
         return {"keyframes": 0, "points": 0, "removed": 0}
     params = gtsam.LevenbergMarquardtParams()
@@ -150,15 +151,17 @@ def _remove_outliers(slam_map: Map, edges: list, camera: PinholeCamera, scale_fa
     """Drop observations whose chi-square after the optimisation exceeds ORB-SLAM's thresholds."""
     if not edges:
         return 0
-    pid, k, i, stereo, octave = (np.array(c) for c in zip(*edges, strict=True))
-    T_cw = {kk: np.linalg.inv(slam_map.keyframes[kk].T_wc) for kk in set(k.tolist())}
-    R = np.array([T_cw[kk][:3, :3] for kk in k])
-    t = np.array([T_cw[kk][:3, 3] for kk in k])
-    P = np.array([slam_map.points[p].position if p in slam_map.points else np.zeros(3) for p in pid])
+    pid, k, i, stereo, octave, u_obs, v_obs, depth = (np.array(c) for c in zip(*edges, strict=True))
+    keyframes = np.unique(k)
+    T_cw = np.array([np.linalg.inv(slam_map.keyframes[int(kk)].T_wc) for kk in keyframes])
+    which = np.searchsorted(keyframes, k)
+    R, t = T_cw[which, :3, :3], T_cw[which, :3, 3]
+    pts = slam_map.points
+    P = np.array([pts[p].position if p in pts else np.zeros(3) for p in pid.tolist()])
     pc = np.einsum("nij,nj->ni", R, P) + t
     z = np.where(pc[:, 2] > 1e-6, pc[:, 2], np.nan)
-    uv = np.array([slam_map.keyframes[kk].features.uv[ii] for kk, ii in zip(k, i, strict=True)])
-    depth = np.array([slam_map.keyframes[kk].features.depth[ii] for kk, ii in zip(k, i, strict=True)])
+    uv = np.stack([u_obs, v_obs], 1)
+    depth = depth.astype(np.float32)  # the keypoints' own precision (bf / depth as before)
     u = camera.fx * pc[:, 0] / z + camera.cx
     v = camera.fy * pc[:, 1] / z + camera.cy
     r2 = (u - uv[:, 0]) ** 2 + (v - uv[:, 1]) ** 2

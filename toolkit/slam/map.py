@@ -121,21 +121,21 @@ class Map:
 
     def covisible(self, kf_id: int) -> Counter:
         """Other keyframes sharing map points with ``kf_id``, with the number shared."""
-        count: Counter = Counter()
-        for pid in self.keyframes[kf_id].point_ids:
-            if pid >= 0 and pid in self.points:
-                for k in self.points[pid].observations:
-                    if k != kf_id:
-                        count[k] += 1
+        pts = self.points
+        seen = [pts[p].observations for p in self.keyframes[kf_id].point_ids.tolist() if p >= 0 and p in pts]
+        count = Counter(k for observations in seen for k in observations)
+        count.pop(kf_id, None)  # the others keep their order of first sight (most_common's tie order)
         return count
 
     def local_keyframes(self, kf_id: int, n: int) -> list[int]:
         return [kf_id] + [k for k, _ in self.covisible(kf_id).most_common(n - 1)]
 
     def points_of(self, kf_ids: list[int]) -> list[int]:
-        seen: dict[int, None] = {}
-        for k in kf_ids:
-            for pid in self.keyframes[k].point_ids:
-                if pid >= 0 and pid in self.points and not self.points[pid].bad:
-                    seen[int(pid)] = None
-        return list(seen)
+        """The map points the keyframes see, each once, in order of first sight (keyframes in the given order)."""
+        if not kf_ids:
+            return []
+        ids = np.concatenate([self.keyframes[k].point_ids for k in kf_ids])
+        ids = ids[ids >= 0]
+        _, first = np.unique(ids, return_index=True)
+        pts = self.points
+        return [p for p in ids[np.sort(first)].tolist() if p in pts and not pts[p].bad]

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy.spatial import cKDTree
+
+from toolkit.slam.kernels import search_by_projection_kernel
 
 _POPCOUNT = np.array([bin(i).count("1") for i in range(256)], np.uint8)
 
@@ -18,7 +19,10 @@ def hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def hamming_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """All-pairs Hamming distances (len(a), len(b)), as |a| + |b| - 2 a.b over the unpacked bits."""
+    """All-pairs Hamming distances (len(a), len(b)): a popcount table for small sets (a map point's few
+    observations), |a| + |b| - 2 a.b over the unpacked bits (a matrix product) for large ones."""
+    if len(a) * len(b) <= 4096:
+        return _POPCOUNT[np.bitwise_xor(a[:, None], b[None])].sum(-1, dtype=np.int32)
     A = np.unpackbits(np.ascontiguousarray(a, np.uint8), axis=1).astype(np.float32)
     B = np.unpackbits(np.ascontiguousarray(b, np.uint8), axis=1).astype(np.float32)
     return np.rint(A.sum(1)[:, None] + B.sum(1)[None, :] - 2.0 * (A @ B.T)).astype(np.int32)
@@ -71,27 +75,12 @@ def search_by_projection(
     """
     if len(proj_uv) == 0 or len(kp_uv) == 0:
         return np.zeros((0, 2), int)
-    tree = cKDTree(kp_uv)
-    cand = tree.query_ball_point(proj_uv, radius)
-    pi = np.repeat(np.arange(len(cand)), [len(c) for c in cand])
-    if len(pi) == 0:
-        return np.zeros((0, 2), int)
-    ki = np.concatenate([np.asarray(c, int) for c in cand])
-    d = hamming(proj_desc[pi], kp_desc[ki])
-    # best and second best per point
-    order = np.lexsort((d, pi))
-    pi, ki, d = pi[order], ki[order], d[order]
-    first = np.r_[True, pi[1:] != pi[:-1]]
-    idx_first = np.flatnonzero(first)
-    second = np.full(len(idx_first), np.iinfo(np.int32).max)
-    has2 = np.r_[idx_first[1:], len(pi)] - idx_first > 1
-    second[has2] = d[idx_first[has2] + 1]
-    best_p, best_k, best_d = pi[idx_first], ki[idx_first], d[idx_first]
-    ok = (best_d <= max_dist) & (best_d < ratio * second)
-    best_p, best_k, best_d = best_p[ok], best_k[ok], best_d[ok]
-    if len(best_p) == 0:
-        return np.zeros((0, 2), int)
-    order = np.lexsort((best_d, best_k))
-    uniq = np.r_[True, best_k[order][1:] != best_k[order][:-1]]
-    keep = order[uniq]
-    return np.stack([best_p[keep], best_k[keep]], axis=1)
+    return search_by_projection_kernel(
+        np.ascontiguousarray(proj_uv, np.float64),
+        np.ascontiguousarray(proj_desc, np.uint8),
+        np.ascontiguousarray(np.broadcast_to(radius, len(proj_uv)), np.float64),
+        np.ascontiguousarray(kp_uv, np.float64),
+        np.ascontiguousarray(kp_desc, np.uint8),
+        int(max_dist),
+        float(ratio),
+    )

@@ -9,6 +9,7 @@ import numpy as np
 
 from toolkit.se3 import exp_se3, orthonormalize
 from toolkit.slam.camera import PinholeCamera
+from toolkit.slam.kernels import gauss_newton_system
 
 CHI2_MONO = 5.991  # 95 % chi-square quantiles, 2 and 3 degrees of freedom (ORB-SLAM's thresholds)
 CHI2_STEREO = 7.815
@@ -113,14 +114,6 @@ def _residuals(T_cw: np.ndarray, obs: Observations, camera: PinholeCamera):
     return pc, z, r, stereo
 
 
-def _skew_batch(p: np.ndarray) -> np.ndarray:
-    """(n, 3, 3) cross-product matrices of (n, 3) vectors."""
-    S = np.zeros((len(p), 3, 3))
-    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -p[:, 2], p[:, 1], -p[:, 0]
-    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = p[:, 2], -p[:, 1], p[:, 0]
-    return S
-
-
 def refine_pose(
     T_cw: np.ndarray, obs: Observations, camera: PinholeCamera, rounds: int = 4, iterations: int = 10
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -131,27 +124,14 @@ def refine_pose(
     if n < 3:
         return T_cw, np.zeros(n, bool)
     T = T_cw.copy()
+    points, uv = np.ascontiguousarray(obs.points_w, np.float64), np.ascontiguousarray(obs.uv, np.float64)
+    u_right, sigma2 = np.ascontiguousarray(obs.u_right, np.float64), np.ascontiguousarray(obs.sigma2, np.float64)
     for rnd in range(rounds):
         for _ in range(iterations):
-            pc, z, r, stereo = _residuals(T, obs, camera)
-            info = 1.0 / obs.sigma2
-            chi2 = (r**2).sum(1) * info
-            th = np.where(stereo, CHI2_STEREO, CHI2_MONO)
-            w = np.where(chi2 <= th, 1.0, np.sqrt(th / np.maximum(chi2, 1e-12))) if rnd < 2 else np.ones(n)
-            w = w * info * inlier
-            x, y = pc[:, 0], pc[:, 1]
-            iz, iz2 = 1.0 / z, 1.0 / z**2
-            J_proj = np.zeros((n, 3, 3))
-            J_proj[:, 0] = np.stack([camera.fx * iz, 0 * z, -camera.fx * x * iz2], 1)
-            J_proj[:, 1] = np.stack([0 * z, camera.fy * iz, -camera.fy * y * iz2], 1)
-            J_proj[:, 2] = np.stack([camera.fx * iz, 0 * z, -(camera.fx * x - camera.bf) * iz2], 1)
-            J_proj[~stereo, 2] = 0.0
-            J_pose = np.zeros((n, 3, 6))
-            J_pose[:, :, :3] = -_skew_batch(pc)
-            J_pose[:, :, 3:] = np.eye(3)
-            J = J_proj @ J_pose  # (n, 3, 6)
-            H = np.einsum("nij,n,nik->jk", J, w, J)
-            g = np.einsum("nij,n,ni->j", J, w, r)
+            H, g = gauss_newton_system(
+                T, points, uv, u_right, sigma2, inlier, camera.fx, camera.fy, camera.cx, camera.cy, camera.bf,
+                rnd < 2, CHI2_MONO, CHI2_STEREO,
+            )  # fmt: skip
             try:
                 dx = -np.linalg.solve(H + 1e-9 * np.eye(6), g)
             except np.linalg.LinAlgError:
