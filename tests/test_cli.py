@@ -149,3 +149,11 @@ def test_ray_address_on_the_command_line_sets_the_executor(command, config):
     args = build_parser().parse_args([command, config, "--ray", "10.0.0.5:6379"])
     assert _ray(args) == {"executor": "ray", "ray_address": "10.0.0.5:6379"}
     assert _ray(build_parser().parse_args([command, config])) == {}
+
+
+def test_bench_render_runs_and_prints_one_json_line(tmp_path, capsys):
+    """The README's `safenav bench render` (it once failed at start on a config bound)."""
+    assert main(["bench", "render", "--config", str(tiny(tmp_path)), "--steps", "2", "--rounds", "1"]) == 0
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("{")][-1]
+    out = json.loads(line)
+    assert out["benchmark"] == "render" and out["env_steps_per_s"] > 0 and out["raw_fps"] > 0

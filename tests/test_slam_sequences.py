@@ -256,3 +256,13 @@ def test_after_a_loss_a_new_map_starts_on_a_view_never_seen_and_a_loop_merges_it
     states0 = [ln.split(",")[1] for ln in (tmp_path / "no-atlas" / "frames.csv").read_text().splitlines()[1:]]
     # without it the whole unseen wall is LOST; only the first wall's return relocalises
     assert m0["maps"] == {"started": 1, "merged": 0} and states0.count("LOST") >= 10 > states.count("LOST")
+
+
+def test_the_nav_map_in_a_worker_process_is_the_inline_one(sequences, tmp_path):
+    """slam.navmap.worker: process takes the nav map off the tracking path and changes nothing: the loop
+    sequence (with its closure's rebuild) gives the same trajectory, nav map and octree."""
+    inline = run_slam(sequences["loop"], tmp_path / "inline", SlamConfig())
+    worker = run_slam(sequences["loop"], tmp_path / "process", SlamConfig(navmap={"worker": "process"}))
+    assert inline["loop_closures"] == worker["loop_closures"] >= 1
+    for name in ("trajectory.txt", "navmap.npy", "navmap.bt"):
+        assert (tmp_path / "inline" / name).read_bytes() == (tmp_path / "process" / name).read_bytes(), name

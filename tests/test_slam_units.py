@@ -333,18 +333,20 @@ def test_integer_depth_is_scaled():
     assert inv(r.T_world_camera).shape == (4, 4)
 
 
-def test_navmap_rebuilds_after_a_loop_only_when_a_keyframe_moved_by_half_a_cell():
+@pytest.mark.parametrize("worker", ["inline", "process"])
+def test_navmap_rebuilds_after_a_loop_only_when_a_keyframe_moved_by_half_a_cell(worker):
     from types import SimpleNamespace
 
     from toolkit.geometry import T_world_camera_from_base
     from toolkit.slam.config import NavMapConfig
     from toolkit.slam.navmap import OCCUPIED, NavMap
+    from toolkit.slam.navmap_worker import NavMapProcess
 
     T0 = T_world_camera_from_base(np.eye(4), 0.45)  # camera at the robot's mount, looking along +x
     v, u = np.mgrid[-0.2:0.2:0.02, -1.0:1.0:0.02]
     wall = np.stack([u.ravel(), v.ravel(), np.full(u.size, 2.02)], 1)  # a wall 2 m ahead (mid-cell), camera frame
     kfs = [SimpleNamespace(id=k, T_wc=T0.copy(), depth_cloud=wall) for k in range(2)]
-    nav = NavMap(NavMapConfig(), T0)
+    nav = (NavMap if worker == "inline" else NavMapProcess)(NavMapConfig(worker=worker), T0)
     for kf in kfs:
         nav.insert(kf)
     before = nav.grid.copy()
@@ -355,6 +357,23 @@ def test_navmap_rebuilds_after_a_loop_only_when_a_keyframe_moved_by_half_a_cell(
         kf.T_wc = T0 @ exp_se3(np.r_[0.0, 0.0, 0.0, 0.0, 0.0, -0.2])
     assert nav.rebuild(kfs)
     assert np.array_equal(np.unique(np.nonzero(nav.grid == OCCUPIED)[1]), wall_cols - 4)
+    if worker == "process":
+        nav.close()
+
+
+def test_a_navmap_worker_that_died_is_reported_with_the_fix():
+    from types import SimpleNamespace
+
+    from toolkit.geometry import T_world_camera_from_base
+    from toolkit.slam.config import NavMapConfig
+    from toolkit.slam.navmap_worker import NavMapProcess, NavMapWorkerError
+
+    nav = NavMapProcess(NavMapConfig(worker="process"), T_world_camera_from_base(np.eye(4), 0.45))
+    assert (nav.grid == -1).all()
+    nav._proc.kill()
+    nav._proc.join()
+    with pytest.raises(NavMapWorkerError, match="worker: inline"):
+        nav.insert(SimpleNamespace(T_wc=np.eye(4), depth_cloud=np.zeros((1, 3))))
 
 
 def test_camera_from_a_tum_style_text_file_or_yaml_and_a_clear_error_otherwise(tmp_path):

@@ -30,7 +30,7 @@ def run(args: argparse.Namespace) -> dict:
     spec = generate_scene(
         cfg.scenes, seed, "train_000", featureless_levels(cfg, cfg.splits["train"], 0, np.random.default_rng(seed))
     )
-    env_cfg = EnvConfig(shader=args.shader, max_episode_steps=10**6)
+    env_cfg = EnvConfig(shader=args.shader, max_episode_steps=100_000)  # the bound: never reached
     env_cfg.robot.camera.width, env_cfg.robot.camera.height = args.width, args.height
     env = make_env(spec, config=env_cfg)
     base = env.unwrapped

@@ -145,6 +145,12 @@ class NavMapConfig(StrictModel):
     max_range: float = Field(4.0, gt=0, description="m, ray length inserted into the octree")
     pixel_stride: int = Field(4, ge=1, description="use every n-th depth pixel")
     size_m: float = Field(40.0, gt=1, le=500, description="side of the 2D grid, centred on the start")
+    worker: str = Field(
+        "inline",
+        pattern="^(inline|process)$",
+        description="inline: the nav map is updated on the tracking path; process: in a worker process, off it "
+        "(the same map at every read: a read waits for the keyframes sent before it; `safenav slam` uses it)",
+    )
 
 
 class SlamConfig(StrictModel):

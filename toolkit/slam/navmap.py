@@ -74,12 +74,13 @@ class NavMap:
             self._project(lo, hi)
         return lo, hi
 
-    def rebuild(self, keyframes) -> bool:
+    def rebuild(self, keyframes, force: bool = False) -> bool:
         """After a loop closure: re-insert every keyframe at its corrected pose, unless none moved (since it
         was inserted) by more than half a cell at ``max_range`` (the octree cannot take back one keyframe's
-        rays, so it is all or nothing). The 2D grid is projected once at the end. Returns whether it rebuilt."""
+        rays, so it is all or nothing; ``force``: the caller has checked). The 2D grid is projected once at
+        the end. Returns whether it rebuilt."""
         keyframes = list(keyframes)
-        if not self._moved(keyframes):
+        if not force and not moved_since_insert(self._inserted_at, keyframes, self.cfg):
             return False
         self.tree = pyoctomap.OcTree(self.cfg.resolution)
         self.grid[:] = UNKNOWN
@@ -88,17 +89,6 @@ class NavMap:
         if boxes:
             self._project(np.min([b[0] for b in boxes], 0), np.max([b[1] for b in boxes], 0))
         return True
-
-    def _moved(self, keyframes) -> bool:
-        half_cell = self.cfg.resolution / 2
-        for kf in keyframes:
-            T0 = self._inserted_at.get(kf.id)
-            if T0 is None:  # not inserted yet (the keyframe that closed the loop)
-                continue
-            d = inv(T0) @ kf.T_wc
-            if np.linalg.norm(d[:3, 3]) + self.cfg.max_range * rotation_angle(d[:3, :3]) > half_cell:
-                return True
-        return False
 
     def _cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r = np.floor((y - self.origin[1]) / self.cfg.resolution).astype(int)
@@ -177,3 +167,16 @@ class NavMap:
         }
         atomic_write_text(stem.with_suffix(".yaml"), yaml.safe_dump(meta, sort_keys=True))
         self.tree.writeBinary(str(stem.with_suffix(".bt")))
+
+
+def moved_since_insert(inserted_at: dict[int, np.ndarray], keyframes, cfg: NavMapConfig) -> bool:
+    """Whether any keyframe moved, since its rays were cast, by more than half a cell at ``max_range``."""
+    half_cell = cfg.resolution / 2
+    for kf in keyframes:
+        T0 = inserted_at.get(kf.id)
+        if T0 is None:  # not inserted yet (the keyframe that closed the loop)
+            continue
+        d = inv(T0) @ kf.T_wc
+        if np.linalg.norm(d[:3, 3]) + cfg.max_range * rotation_angle(d[:3, :3]) > half_cell:
+            return True
+    return False

@@ -50,6 +50,13 @@ def run_slam(
         i_est, i_gt = associate(np.array([f.timestamp for f in frames]), t_gt, max_dt=0.02)
         gt_at = {int(i): T_gt[j] for i, j in zip(i_est, i_gt, strict=True)}
     slam = NavSLAM(cam, config or SlamConfig(), T_world_camera0=gt_at.get(0))
+    try:
+        return _track_and_write(slam, sequence, out, cam, frames, gt_at, t_gt, T_gt)
+    finally:
+        slam.close()
+
+
+def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamera, frames, gt_at, t_gt, T_gt) -> dict:
     t0 = time.perf_counter()
     with progress() as bar:
         task = bar.add_task(f"slam {sequence.name}", total=len(frames))
@@ -59,6 +66,8 @@ def run_slam(
                 slam.T0 = gt_at[k]  # the map is anchored at the frame that initialises it
             slam.track(rgb, depth, f.timestamp)
             bar.advance(task)
+    if slam.navmap is not None:
+        _ = slam.navmap.grid  # a nav map in a worker process counts until its last keyframe is in
     elapsed = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
     t, T, states = slam.trajectory()

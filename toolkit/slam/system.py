@@ -118,7 +118,13 @@ class NavSLAM:
         from toolkit.slam.navmap import NavMap
 
         self.loop_closer = LoopCloser(self, vocabulary) if self.cfg.loop.enabled else None
-        self.navmap = NavMap(self.cfg.navmap, self.T0) if self.cfg.navmap.enabled else None
+        self.navmap = None
+        if self.cfg.navmap.enabled and self.cfg.navmap.worker == "process":
+            from toolkit.slam.navmap_worker import NavMapProcess
+
+            self.navmap = NavMapProcess(self.cfg.navmap, self.T0)
+        elif self.cfg.navmap.enabled:
+            self.navmap = NavMap(self.cfg.navmap, self.T0)
 
     # ---- input -------------------------------------------------------------------------------------
     def _check(self, rgb: np.ndarray, depth: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
@@ -543,6 +549,11 @@ class NavSLAM:
                 self.navmap.insert(kf)
             self._tick("navmap", t2)
         return closed
+
+    def close(self) -> None:
+        """Release the nav-map worker process, if there is one (also done when the SLAM is collected)."""
+        if self.navmap is not None and hasattr(self.navmap, "close"):
+            self.navmap.close()
 
     # ---- results -----------------------------------------------------------------------------------------
     def trajectory(self) -> tuple[np.ndarray, np.ndarray, list[TrackingState]]:
