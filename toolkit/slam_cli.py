@@ -44,6 +44,15 @@ def add_parser(sub) -> None:
 
 
 def _config(args: argparse.Namespace):
+    cfg = _given_config(args)
+    # offline nothing reads the nav map per frame: unless told otherwise, a worker process builds it off the
+    # tracking path (about 1.1x the frames per second on 2 cores, the same map; docs/slam.md)
+    if "worker" not in cfg.navmap.model_fields_set:
+        cfg.navmap.worker = "process"
+    return cfg
+
+
+def _given_config(args: argparse.Namespace):
     from toolkit.config import load_yaml_model, parse_override, validate_model
     from toolkit.slam.config import SlamConfig
 

@@ -56,13 +56,15 @@ def _recovery_latency(out: Path) -> int | None:
 
 def run(args: argparse.Namespace) -> dict:
     root = Path(args.sequences) if args.sequences else Path(tempfile.mkdtemp(prefix="safenav-slam-"))
-    result: dict = {"benchmark": "slam", "sequences": {}}
+    # FPS of both systems count reading the images (PNG decoding) inside the timed loop
+    result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": "process"}
+    result["fps_includes_image_reading"] = True
     for name in args.names:
         seq = root / name
         if not (seq / "associations.txt").is_file():
             render_sequence(name, seq)
         out = root / f"{name}.out"
-        m = run_slam(seq, out, SlamConfig())
+        m = run_slam(seq, out, SlamConfig(navmap={"worker": "process"}))  # as `safenav slam` runs it
         ms = m["ms_per_frame"]
         entry = {
             k: m.get(k)

@@ -96,6 +96,7 @@ def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamer
         "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
         "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
+        "navmap_worker": slam.cfg.navmap.worker,  # process: `navmap` counts only handing keyframes over
     }
     if len(t_gt):
         i_est, i_gt = associate(t, t_gt)
