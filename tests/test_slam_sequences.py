@@ -120,6 +120,9 @@ def test_orbslam3_peer_tracks_the_rotation_with_the_same_camera_and_orb_settings
     m = run_orbslam3(seq, tmp_path / "orb", cam, str(tmp_path / "voc.txt"))
     assert voc.levels == 4 and m["frames"] == 31 and (tmp_path / "orb" / "trajectory.txt").is_file()
     assert sum(m["states"].values()) == 31 and m["states"]["OK"] >= 15 and np.isfinite(m["ate_rmse_m"])
+    # reported as Nav-SLAM's: per map its OK frames, which add up to every OK frame with a pose
+    assert m["ate_frames"] <= 31 and sum(v["frames"] for v in m["ate_ok_per_map"].values()) <= m["states"]["OK"]
+    assert m["ate_ok_per_map"]["0"]["frames"] >= m["ate_ok_frames"]
     # no accuracy bound: threaded ORB-SLAM3 sometimes closes a wrong loop at the end of the turn (1.8 m off)
 
 

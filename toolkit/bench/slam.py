@@ -128,6 +128,8 @@ def _orbslam3(root: Path, args: argparse.Namespace) -> dict | str:
             "ate_rmse_m",
             "ate_origin_rmse_m",
             "ate_ok_frames",
+            "ate_frames",
+            "ate_ok_per_map",
             "states",
             "maps",
             "first_map_frames",

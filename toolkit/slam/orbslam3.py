@@ -168,6 +168,19 @@ def run_orbslam3(
         metrics["ate_ok_frames"] = len(est)
         metrics["ate_rmse_m"] = round(ate(est, gt, "se3")["rmse"], 4)
         metrics["ate_origin_rmse_m"] = round(ate(est_start, gt, "none")["rmse"], 4)
+    if gt_path.is_file() and len(t_est):
+        # as Nav-SLAM reports them: every map's OK frames aligned on their own, with their counts
+        t_gt, T_gt = read_trajectory(gt_path)
+        segment = np.searchsorted(np.array([ts[i] for i in resets]), t_est, side="right")
+        ok = np.array([t in ok_t for t in t_est], bool)
+        metrics["ate_frames"] = int(len(t_est))  # frames with a pose (RECENTLY_LOST guesses included)
+        per_map = {}
+        for m in sorted(set(segment[ok].tolist())):
+            sel = ok & (segment == m)
+            i_est, i_gt = associate(t_est[sel], t_gt)
+            rmse = round(ate(T_est[sel][i_est], T_gt[i_gt], "se3")["rmse"], 4) if len(i_est) > 2 else None
+            per_map[str(m)] = {"rmse_m": rmse, "frames": int(len(i_est))}
+        metrics["ate_ok_per_map"] = per_map
     atomic_write_text(out / "metrics.json", json_text(metrics, indent=1, sort_keys=True) + "\n")
     return metrics
 
