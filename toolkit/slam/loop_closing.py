@@ -45,16 +45,26 @@ class LoopCloser:
         self.inverted: dict[int, set[int]] = defaultdict(set)
         self.loops: list[tuple[int, int, int]] = []  # (current kf, matched kf, inliers)
         self.last_global_ba: dict | None = None  # statistics of the last global BA
+        self._vectors: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe id -> Vocabulary.as_vector
 
     def _scores(self, bow: dict[int, float]) -> dict[int, float]:
         kfs = self.slam.map.keyframes
         cands = {k for w in bow for k in self.inverted.get(w, ())}
-        return {k: Vocabulary.score(bow, kfs[k].bow) for k in cands if k in kfs}
+        query = Vocabulary.as_vector(bow)
+        return {k: Vocabulary.score_vectors(query, self._vector(kfs[k])) for k in cands if k in kfs}
+
+    def _vector(self, kf: KeyFrame) -> tuple[np.ndarray, np.ndarray]:
+        """A keyframe's bag of words as arrays, made once (its bow does not change)."""
+        vec = self._vectors.get(kf.id)
+        if vec is None:
+            vec = self._vectors[kf.id] = Vocabulary.as_vector(kf.bow)
+        return vec
 
     def forget(self, kf: KeyFrame) -> None:
         """Drop a culled keyframe from the inverted index."""
         for w in kf.bow:
             self.inverted[w].discard(kf.id)
+        self._vectors.pop(kf.id, None)
 
     def candidates(self, descriptors: np.ndarray, exclude=(), top: int = 5) -> list[int]:
         """Keyframes most similar to a set of descriptors (relocalisation)."""
@@ -69,7 +79,8 @@ class LoopCloser:
         scores = self._scores(kf.bow)
         for w in kf.bow:
             self.inverted[w].add(kf.id)
-        neighbour = [Vocabulary.score(kf.bow, m.keyframes[c].bow) for c in covis if c in m.keyframes]
+        own = self._vector(kf)
+        neighbour = [Vocabulary.score_vectors(own, self._vector(m.keyframes[c])) for c in covis if c in m.keyframes]
         threshold = max(cfg.min_score, min(neighbour) if neighbour else 0.0)
         cands = [
             k

@@ -99,10 +99,24 @@ class Vocabulary:
     @staticmethod
     def score(a: dict[int, float], b: dict[int, float]) -> float:
         """DBoW2's L1 score in [0, 1]: 1 - |a - b|_1 / 2."""
-        if not a or not b:
+        return Vocabulary.score_vectors(Vocabulary.as_vector(a), Vocabulary.as_vector(b))
+
+    @staticmethod
+    def as_vector(bow: dict[int, float]) -> tuple[np.ndarray, np.ndarray]:
+        """A bag of words as (word ids ascending, weights): scored against many without dict lookups."""
+        ids = np.fromiter(bow.keys(), np.int64, len(bow))
+        weights = np.fromiter(bow.values(), np.float64, len(bow))
+        order = np.argsort(ids)
+        return ids[order], weights[order]
+
+    @staticmethod
+    def score_vectors(a: tuple[np.ndarray, np.ndarray], b: tuple[np.ndarray, np.ndarray]) -> float:
+        """:meth:`score` of two :meth:`as_vector` forms."""
+        if not len(a[0]) or not len(b[0]):
             return 0.0
-        common = a.keys() & b.keys()
-        return float(sum(abs(a[w]) + abs(b[w]) - abs(a[w] - b[w]) for w in common) / 2)
+        _, ia, ib = np.intersect1d(a[0], b[0], assume_unique=True, return_indices=True)
+        va, vb = a[1][ia], b[1][ib]
+        return float((np.abs(va) + np.abs(vb) - np.abs(va - vb)).sum() / 2)
 
     # ---- files ---------------------------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
