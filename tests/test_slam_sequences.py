@@ -43,6 +43,8 @@ def test_pure_rotation_tracks_without_loss(sequences, tmp_path, capsys):
     assert progress[0].startswith("slam rotation: 0/") and f"{m['frames']}/{m['frames']} (100 %)" in progress[-1]
     assert m["lost_frames"] == 0 and m["states"]["OK"] == m["frames"]
     assert m["ate_rmse_m"] < 0.03
+    # the per-frame cost by quarter of the sequence (flat in map size: bench slam's long_loop)
+    assert len(m["ms_per_frame_quarters"]) == 4 and m["last_over_first_quarter"] > 0
     for name in (
         "trajectory.txt",
         "keyframes.txt",

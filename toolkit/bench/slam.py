@@ -82,6 +82,8 @@ def run(args: argparse.Namespace) -> dict:
                 "local_ba",
                 "states",
                 "fps",
+                "ms_per_frame_quarters",
+                "last_over_first_quarter",
             )
         }
         entry["tracking_fps"] = round(1000.0 / max(ms.get("orb", 0) + ms.get("track", 0), 1e-6), 1)

@@ -34,7 +34,7 @@ from toolkit.sim.kinematics import CollisionWorld
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.tum import SequenceWriter
 
-SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag", "far_wall", "featureless_return")
+SEQUENCES = ("tour", "loop", "featureless_turn", "rotation", "zigzag", "far_wall", "featureless_return", "long_loop")
 TOUR_LENGTH_M = 21.0  # issue #4: a textured tour of at least 20 m
 
 
@@ -133,7 +133,9 @@ def _tour(out: Path, cfg: EnvConfig, seed: int) -> Path:
     return _drive(spec, (*start, 0.0), controller, out, cfg, max_steps=600)
 
 
-def _loop(out: Path, cfg: EnvConfig) -> Path:
+def _loop(out: Path, cfg: EnvConfig, laps: int = 1) -> Path:
+    """Around a block in a textured room ``laps`` times, then along the first side again (``long_loop``: 6 laps,
+    about 1,100 frames, the per-frame cost of a map that keeps being revisited)."""
     spec = box_room(
         7.0,
         5.5,
@@ -151,9 +153,9 @@ def _loop(out: Path, cfg: EnvConfig) -> Path:
             pts.append((ax + s * (bx - ax), ay + s * (by - ay)))
     # once around, then along the first side again: after the loop closes the robot keeps going on the
     # corrected old map, as a robot revisiting a place does (closure without revisit shows little)
-    pts = np.array(pts[1:] + pts[:13], float)
+    pts = np.array(pts[1:] + pts * (laps - 1) + pts[:13], float)
     r = cfg.robot
-    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=360)
+    return _drive(spec, (x0 + 0.3, y0, 0.0), _follow(pts, r.omega, r.v_max), out, cfg, max_steps=360 * laps)
 
 
 def _featureless_turn(out: Path, cfg: EnvConfig, turn: float = math.pi + 0.6) -> Path:
@@ -213,6 +215,7 @@ def render_sequence(name: str, out: str | Path, config: EnvConfig | None = None,
     makers = {
         "tour": lambda: _tour(out, cfg, seed),
         "loop": lambda: _loop(out, cfg),
+        "long_loop": lambda: _loop(out, cfg, laps=6),
         "featureless_turn": lambda: _featureless_turn(out, cfg),
         "featureless_return": lambda: _featureless_turn(out, cfg, 2 * math.pi + math.radians(60)),
         "rotation": lambda: _rotation(out, cfg),

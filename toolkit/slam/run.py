@@ -97,6 +97,7 @@ def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamer
         "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
         "navmap_worker": slam.cfg.navmap.worker,  # process: `navmap` counts only handing keyframes over
+        **_quarters(slam.frame_seconds),
     }
     if len(t_gt):
         i_est, i_gt = associate(t, t_gt)
@@ -132,3 +133,12 @@ def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamer
         )
     atomic_write_text(out / "metrics.json", json_text(metrics, indent=1, sort_keys=True) + "\n")
     return metrics
+
+
+def _quarters(seconds: list[float]) -> dict:
+    """Mean ms per frame in each quarter of the sequence, and the last quarter's over the first (flat in map
+    size: about 1)."""
+    if len(seconds) < 8:
+        return {}
+    q = [float(np.mean(c)) * 1000 for c in np.array_split(np.asarray(seconds), 4)]
+    return {"ms_per_frame_quarters": [round(v, 2) for v in q], "last_over_first_quarter": round(q[3] / q[0], 3)}

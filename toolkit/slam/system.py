@@ -96,6 +96,7 @@ class NavSLAM:
         self.state = TrackingState.NOT_INITIALIZED
         self.frames: list[FrameRecord] = []
         self.timings: dict[str, float] = defaultdict(float)
+        self.frame_seconds: list[float] = []  # each track() call's time (per-frame cost against map size)
         self.loop_closures = 0
         self.culled_keyframes = 0
         self.map_id, self.maps_started, self.maps_merged = 0, 1, 0
@@ -225,6 +226,7 @@ class NavSLAM:
         T_ref_c = inv(self.map.keyframes[ref].T_wc) @ T_wc if ref >= 0 else np.eye(4)
         self.frames.append(FrameRecord(t, self.state, T_wc.copy(), len(feats), inliers, ref, T_ref_c, self.map_id))
         self._tick("total", t0)
+        self.frame_seconds.append(time.perf_counter() - t0)
         return TrackResult(self.state, T_wc.copy(), len(feats), inliers, t, is_kf, loop, feats)
 
     def _start_new_map(
