@@ -261,6 +261,7 @@ def test_after_a_loss_a_new_map_starts_on_a_view_never_seen_and_a_loop_merges_it
     states0 = [ln.split(",")[1] for ln in (tmp_path / "no-atlas" / "frames.csv").read_text().splitlines()[1:]]
     # without it the whole unseen wall is LOST; only the first wall's return relocalises
     assert m0["maps"] == {"started": 1, "merged": 0} and states0.count("LOST") >= 10 > states.count("LOST")
+    assert "OK" in states0[states0.index("LOST") :], "the first wall's return must relocalise the one map"
 
 
 def test_the_nav_map_in_a_worker_process_is_the_inline_one(sequences, tmp_path):
