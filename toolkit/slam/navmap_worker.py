@@ -14,6 +14,7 @@ sends only the corrected poses.
 from __future__ import annotations
 
 import multiprocessing as mp
+import queue
 import traceback
 import weakref
 from pathlib import Path
@@ -137,7 +138,7 @@ class NavMapProcess:
             try:
                 status, value = self._outbox.get(timeout=5.0)
                 break
-            except Exception:  # noqa: BLE001 (queue.Empty: check the worker is alive, then keep waiting)
+            except queue.Empty:  # check the worker is alive, then keep waiting
                 self._check_alive()
         if status == "error":
             raise NavMapWorkerError(f"the nav-map worker failed:\n{value}")
