@@ -422,3 +422,31 @@ def test_a_method_option_added_later_keeps_committed_parts_valid_while_it_holds_
     escaping = MethodConfig.model_validate({**base, "shield": {"enabled": True, "escape": True}})
     assert part_key({}, same, "d") == part_key({}, before, "d")
     assert part_key({}, escaping.model_dump(mode="json"), "d") != part_key({}, before, "d")
+
+
+def test_every_committed_evaluation_part_is_current_under_todays_keys():
+    """A config field added later (e.g. slam.navmap.worker) must not silently invalidate the committed parts:
+    each one's key is what the code computes for its config today, or a rerun would redo hours of runs."""
+    from pathlib import Path
+
+    from toolkit.config import load_yaml_model
+    from toolkit.evaluation.run import check_methods, part_key
+
+    root = Path(__file__).parents[1]
+    checked = 0
+    for path in sorted((root / "evaluation").glob("*.yaml")):
+        data = yaml.safe_load(path.read_text())
+        if not isinstance(data, dict) or "methods" not in data:
+            continue  # a navigate config
+        cfg = load_yaml_model(path, EvalConfig)
+        parts = root / cfg.results_dir / cfg.name / "parts"
+        if not parts.is_dir():
+            continue
+        digests = check_methods(cfg)
+        cfg_json = cfg.model_dump(mode="json")
+        for m in cfg.methods:
+            key = part_key(cfg_json, m.model_dump(mode="json"), digests.get(m.name))
+            for part in sorted((parts / m.name).glob("*.json")) if (parts / m.name).is_dir() else []:
+                assert json.loads(part.read_text())["key"] == key, f"{path.name}: {m.name} {part.name} is stale"
+                checked += 1
+    assert checked >= 100

@@ -128,9 +128,15 @@ _LATER_METHOD_DEFAULTS = {
 }
 
 
-def _stable_method(method_json: dict) -> dict:
-    out = json.loads(json.dumps(method_json))
-    for path, default in _LATER_METHOD_DEFAULTS.items():
+# the same for evaluation settings (the stack's SLAM options, ...)
+_LATER_CONFIG_DEFAULTS = {
+    ("stack", "slam", "navmap", "worker"): "inline",
+}
+
+
+def _without_later_defaults(config_json: dict, later: dict) -> dict:
+    out = json.loads(json.dumps(config_json))
+    for path, default in later.items():
         *sections, option = path
         where = out
         for section in sections:
@@ -144,8 +150,13 @@ def part_key(cfg_json: dict, method_json: dict, checkpoint_sha256: str | None) -
     """What a part's rows depend on: the evaluation settings, the method and its checkpoint's bytes. A
     finished part is reused on a rerun only under the same key (a retrained checkpoint or an edited
     config reruns it instead of reporting stale rows, and so does a change of the simulator: SIM_REVISION)."""
-    what = {k: v for k, v in cfg_json.items() if k not in _NOT_IN_PART_KEY}
-    what.update(method=_stable_method(method_json), checkpoint_sha256=checkpoint_sha256, sim_revision=SIM_REVISION)
+    settings = _without_later_defaults(cfg_json, _LATER_CONFIG_DEFAULTS)
+    what = {k: v for k, v in settings.items() if k not in _NOT_IN_PART_KEY}
+    what.update(
+        method=_without_later_defaults(method_json, _LATER_METHOD_DEFAULTS),
+        checkpoint_sha256=checkpoint_sha256,
+        sim_revision=SIM_REVISION,
+    )
     return hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16]
 
 
