@@ -25,6 +25,8 @@
 # search on the robot's own nav map and a texture map of the keypoints it has seen (planner: view, its defaults).
 # (View planner + clearance 3 -- view.clearance_cost 3, plans paying up to 3 steps a pose near what the map shows --
 # was stopped after val_000-001: 2 goals of 20 and 9 collisions, the View planner there 4 and 7; docs/policies.md.)
+# Flat-PPO-seen-long-57 + shield 8 (session 23): the same run continued to 57 of its 70 iterations
+# (policies/trained/flat-ppo-seen-long-57), shielded as above.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -44,7 +46,8 @@ methods:
   - {name: Flat-PPO + shield 8 + view 280, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, view_points: 280, view_steps: 2}}
   - {name: Flat-PPO-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: View planner, planner: view}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner]]
+  - {name: Flat-PPO-seen-long-57 + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long-57/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
