@@ -442,9 +442,12 @@ def test_every_committed_evaluation_part_is_current_under_todays_keys():
         parts = root / cfg.results_dir / cfg.name / "parts"
         if not parts.is_dir():
             continue
-        digests = check_methods(cfg)
+        # the Safe expert's and the label driver's digests are of the dataset's trackability maps, which a fresh
+        # clone has not generated: those methods are left out
+        methods = [m for m in cfg.methods if m.planner not in ("expert", "labels")]
+        digests = check_methods(cfg.model_copy(update={"methods": methods}))
         cfg_json = cfg.model_dump(mode="json")
-        for m in cfg.methods:
+        for m in methods:
             key = part_key(cfg_json, m.model_dump(mode="json"), digests.get(m.name))
             for part in sorted((parts / m.name).glob("*.json")) if (parts / m.name).is_dir() else []:
                 assert json.loads(part.read_text())["key"] == key, f"{path.name}: {m.name} {part.name} is stale"
