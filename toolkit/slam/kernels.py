@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-_POPCOUNT = np.array([bin(i).count("1") for i in range(256)], np.int32)
+POPCOUNT = np.array([bin(i).count("1") for i in range(256)], np.uint8)  # set bits of each byte value
 NO_SECOND = np.iinfo(np.int32).max
 
 
@@ -19,7 +19,7 @@ NO_SECOND = np.iinfo(np.int32).max
 def _hamming(a: np.ndarray, b: np.ndarray) -> int:
     d = 0
     for j in range(a.shape[0]):
-        d += _POPCOUNT[a[j] ^ b[j]]
+        d += POPCOUNT[a[j] ^ b[j]]
     return d
 
 

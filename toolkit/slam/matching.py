@@ -5,9 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from toolkit.slam.kernels import search_by_projection_kernel
-
-_POPCOUNT = np.array([bin(i).count("1") for i in range(256)], np.uint8)
+from toolkit.slam.kernels import POPCOUNT, search_by_projection_kernel
 
 TH_HIGH = 100  # ORB-SLAM's descriptor distance thresholds
 TH_LOW = 50
@@ -15,14 +13,14 @@ TH_LOW = 50
 
 def hamming(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Row-wise Hamming distance of two (n, 32) uint8 arrays."""
-    return _POPCOUNT[np.bitwise_xor(a, b)].sum(axis=1, dtype=np.int32)
+    return POPCOUNT[np.bitwise_xor(a, b)].sum(axis=1, dtype=np.int32)
 
 
 def hamming_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """All-pairs Hamming distances (len(a), len(b)): a popcount table for small sets (a map point's few
     observations), |a| + |b| - 2 a.b over the unpacked bits (a matrix product) for large ones."""
     if len(a) * len(b) <= 4096:
-        return _POPCOUNT[np.bitwise_xor(a[:, None], b[None])].sum(-1, dtype=np.int32)
+        return POPCOUNT[np.bitwise_xor(a[:, None], b[None])].sum(-1, dtype=np.int32)
     A = np.unpackbits(np.ascontiguousarray(a, np.uint8), axis=1).astype(np.float32)
     B = np.unpackbits(np.ascontiguousarray(b, np.uint8), axis=1).astype(np.float32)
     return np.rint(A.sum(1)[:, None] + B.sum(1)[None, :] - 2.0 * (A @ B.T)).astype(np.int32)
