@@ -107,3 +107,24 @@ def test_refinement_recovers_the_pose_and_flags_the_outliers():
     assert np.abs(T - T_true).max() < 5e-3
     assert not inlier[:20].any() or inlier[:20].sum() <= 2
     assert inlier[20:].mean() > 0.95
+
+
+def test_the_compiled_vocabulary_descent_reaches_the_leaves_of_the_numpy_one():
+    """Vocabulary.words (compiled) against the level-by-level numpy descent it replaced, on the shipped
+    vocabulary, with ties (duplicated descriptors) included."""
+    from toolkit.slam.matching import hamming_matrix
+    from toolkit.slam.vocabulary import DEFAULT_VOCABULARY, Vocabulary
+
+    voc = Vocabulary.load(DEFAULT_VOCABULARY)
+    rng = np.random.default_rng(0)
+    desc = np.r_[rng.integers(0, 256, (500, 32), dtype=np.uint8), voc.desc[1:60]]
+    node = np.zeros(len(desc), int)
+    active = ~voc.is_leaf[node]
+    while active.any():
+        for n in np.unique(node[active]):
+            sel = np.flatnonzero((node == n) & active)
+            ch = voc.children_arr[n]
+            node[sel] = ch[np.argmin(hamming_matrix(desc[sel], voc.desc[ch]), axis=1)]
+        active = ~voc.is_leaf[node]
+    assert np.array_equal(voc.words(desc), node) and voc.is_leaf[node].all()
+    assert voc.words(desc[:0]).shape == (0,)

@@ -224,6 +224,64 @@ def test_local_bundle_adjustment_corrects_a_perturbed_window_against_a_fixed_key
     assert np.median(np.linalg.norm(err, axis=1)) < 2e-3
 
 
+def _perturbed_map():
+    m, poses, P = _synthetic_map()
+    rng = np.random.default_rng(5)
+    for k in (1, 2, 3):
+        m.keyframes[k].T_wc = m.keyframes[k].T_wc @ exp_se3(np.r_[rng.normal(0, 0.004, 3), rng.normal(0, 0.02, 3)])
+    for p in m.points.values():
+        p.position = p.position + rng.normal(0, 0.01, 3)
+    m.keyframes[3].features.uv[7] += 40.0  # one wrong match: that observation must go
+    return m
+
+
+def test_a_bundle_adjustment_solved_in_the_worker_process_is_the_one_solved_here():
+    """slam.ba.worker: process sends the problem as arrays; the worker's answer is bit for bit this process's,
+    and written into the map it removes the same outlier observations."""
+    from toolkit.slam.ba_worker import BAProcess
+    from toolkit.slam.bundle_adjustment import apply_result, build_problem, solve
+
+    here, there = _perturbed_map(), _perturbed_map()
+    problem = build_problem(here, [1, 2, 3], CAM, 1.2, iterations=10)
+    assert problem is not None and problem.fixed.sum() == 1 and len(problem.edge_point) == 4 * 400
+    worker = BAProcess()
+    try:
+        worker.submit(build_problem(there, [1, 2, 3], CAM, 1.2, iterations=10))
+        remote = worker.result()
+    finally:
+        worker.close()
+    local = solve(problem)
+    assert remote.status == local.status == "ok" and remote.iterations == local.iterations > 0
+    assert np.array_equal(remote.poses, local.poses) and np.array_equal(remote.positions, local.positions)
+    assert np.array_equal(remote.outliers, local.outliers) and local.outliers.any()
+    a, b = apply_result(here, problem, local), apply_result(there, problem, remote)
+    assert a == b and a["removed"] >= 1 and 3 not in here.points[7].observations
+    assert here.keyframes[3].point_ids[7] == -1
+
+
+def test_a_bundle_adjustment_for_keyframes_culled_meanwhile_skips_them():
+    """A problem built at one keyframe is written in at the next; a keyframe culled in between is skipped."""
+    from toolkit.slam.bundle_adjustment import apply_result, build_problem, solve
+
+    m = _perturbed_map()
+    problem = build_problem(m, [1, 2, 3], CAM, 1.2, iterations=10)
+    result = solve(problem)
+    m.cull_keyframe(2, 1)
+    stats = apply_result(m, problem, result)
+    assert stats["keyframes"] == 2 and 2 not in m.keyframes
+    assert np.array_equal(m.keyframes[3].T_wc, result.poses[list(problem.kf_ids).index(3)])
+
+
+def test_a_bundle_adjustment_worker_that_died_is_reported_with_the_fix():
+    from toolkit.slam.ba_worker import BAProcess, BAWorkerError
+
+    worker = BAProcess()
+    worker._worker._proc.kill()
+    worker._worker._proc.join()
+    with pytest.raises(BAWorkerError, match="ba.worker: inline"):
+        worker.submit(None)
+
+
 def test_search_by_projection_finds_the_true_keypoints():
     rng = np.random.default_rng(2)
     kp = rng.uniform([0, 0], [640, 480], (200, 2))
@@ -370,8 +428,8 @@ def test_a_navmap_worker_that_died_is_reported_with_the_fix():
 
     nav = NavMapProcess(NavMapConfig(worker="process"), T_world_camera_from_base(np.eye(4), 0.45))
     assert (nav.grid == -1).all()
-    nav._proc.kill()
-    nav._proc.join()
+    nav._worker._proc.kill()
+    nav._worker._proc.join()
     with pytest.raises(NavMapWorkerError, match="worker: inline"):
         nav.insert(SimpleNamespace(T_wc=np.eye(4), depth_cloud=np.zeros((1, 3))))
 

@@ -45,10 +45,12 @@ def add_parser(sub) -> None:
 
 def _config(args: argparse.Namespace):
     cfg = _given_config(args)
-    # offline nothing reads the nav map per frame: unless told otherwise, a worker process builds it off the
-    # tracking path (about 1.1x the frames per second on 2 cores, the same map; docs/slam.md)
+    # offline nothing reads the nav map per frame: unless told otherwise, worker processes build it and solve
+    # the bundle adjustments off the tracking path (docs/slam.md: the frames per second on 2 cores)
     if "worker" not in cfg.navmap.model_fields_set:
         cfg.navmap.worker = "process"
+    if "worker" not in cfg.ba.model_fields_set:
+        cfg.ba.worker = "process"
     return cfg
 
 

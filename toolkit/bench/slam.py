@@ -31,6 +31,12 @@ def add_parser(sub) -> None:
         "--vocabulary",
         help="ORB-SLAM3's vocabulary (depth >= 4); default: $PYORBSLAM3_VOCAB, else one built from the sequences",
     )
+    p.add_argument(
+        "--workers",
+        choices=("process", "inline"),
+        default="process",
+        help="Nav-SLAM's nav map and bundle adjustment in worker processes (as `safenav slam` runs) or inline",
+    )
 
 
 def _lost_latency(out: Path) -> int | None:
@@ -57,14 +63,20 @@ def _recovery_latency(out: Path) -> int | None:
 def run(args: argparse.Namespace) -> dict:
     root = Path(args.sequences) if args.sequences else Path(tempfile.mkdtemp(prefix="safenav-slam-"))
     # FPS of both systems count reading the images (PNG decoding) inside the timed loop
-    result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": "process"}
+    workers = getattr(args, "workers", "process")
+    result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": workers, "ba_worker": workers}
     result["fps_includes_image_reading"] = True
     for name in args.names:
         seq = root / name
         if not (seq / "associations.txt").is_file():
             render_sequence(name, seq)
+    peer = _orbslam3_vocabulary(root, args)
+    result["orbslam3"] = {"vocabulary": peer} if Path(peer).suffix == ".txt" else peer
+    for name in args.names:
+        seq = root / name
         out = root / f"{name}.out"
-        m = run_slam(seq, out, SlamConfig(navmap={"worker": "process"}))  # as `safenav slam` runs it
+        # as `safenav slam` runs it (workers: process)
+        m = run_slam(seq, out, SlamConfig(navmap={"worker": workers}, ba={"worker": workers}))
         ms = m["ms_per_frame"]
         entry = {
             k: m.get(k)
@@ -97,23 +109,23 @@ def run(args: argparse.Namespace) -> dict:
         if name == "featureless_return":
             entry["ok_after_trackable_frames"] = _recovery_latency(out)
         result["sequences"][name] = entry
+        if isinstance(result["orbslam3"], dict):  # right after Nav-SLAM on the same frames: the ratio of one run
+            peer_entry = result["orbslam3"][name] = _orbslam3(root, name, peer)
+            entry["fps_over_orbslam3"] = round(entry["fps"] / max(peer_entry["fps"], 1e-9), 2)
     fps = [e["tracking_fps"] for e in result["sequences"].values()]
     result["tracking_fps_median"] = float(np.median(fps)) if fps else None
-    result["orbslam3"] = _orbslam3(root, args)
     result["outputs"] = str(root)
     return result
 
 
-def _orbslam3(root: Path, args: argparse.Namespace) -> dict | str:
-    """ORB-SLAM3 on the same sequences, with the same camera and ORB settings (when installed)."""
+def _orbslam3_vocabulary(root: Path, args: argparse.Namespace) -> str:
+    """The vocabulary ORB-SLAM3 runs with, or why it does not run."""
     import os
 
     try:
         import pyorbslam3  # noqa: F401
     except ImportError:
         return "not installed (pip install -e '.[orbslam3]' to compare)"
-    from toolkit.slam.orbslam3 import run_orbslam3
-    from toolkit.slam.run import load_camera
     from toolkit.slam.vocab_build import build_vocabulary
 
     voc = args.vocabulary or os.environ.get("PYORBSLAM3_VOCAB")
@@ -121,21 +133,26 @@ def _orbslam3(root: Path, args: argparse.Namespace) -> dict | str:
         voc = str(root / "orbslam3_voc_k10_l4.txt")
         if not Path(voc).is_file():
             build_vocabulary([root / n for n in args.names], voc, k=10, levels=4, every=2)
-    out = {"vocabulary": voc}
-    for name in args.names:
-        seq = root / name
-        m = run_orbslam3(seq, root / f"{name}.orbslam3", load_camera(seq, None), voc)
-        keys = (
-            "frames",
-            "ate_rmse_m",
-            "ate_origin_rmse_m",
-            "ate_ok_frames",
-            "ate_frames",
-            "ate_ok_per_map",
-            "states",
-            "maps",
-            "first_map_frames",
-            "fps",
-        )
-        out[name] = {k: m.get(k) for k in keys}
-    return out
+    return voc
+
+
+def _orbslam3(root: Path, name: str, voc: str) -> dict:
+    """ORB-SLAM3 on one sequence, with the same camera and ORB settings."""
+    from toolkit.slam.orbslam3 import run_orbslam3
+    from toolkit.slam.run import load_camera
+
+    seq = root / name
+    m = run_orbslam3(seq, root / f"{name}.orbslam3", load_camera(seq, None), voc)
+    keys = (
+        "frames",
+        "ate_rmse_m",
+        "ate_origin_rmse_m",
+        "ate_ok_frames",
+        "ate_frames",
+        "ate_ok_per_map",
+        "states",
+        "maps",
+        "first_map_frames",
+        "fps",
+    )
+    return {k: m.get(k) for k in keys}

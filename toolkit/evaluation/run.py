@@ -131,6 +131,7 @@ _LATER_METHOD_DEFAULTS = {
 # the same for evaluation settings (the stack's SLAM options, ...)
 _LATER_CONFIG_DEFAULTS = {
     ("stack", "slam", "navmap", "worker"): "inline",
+    ("stack", "slam", "ba", "worker"): "inline",
 }
 
 

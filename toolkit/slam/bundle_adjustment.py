@@ -18,6 +18,7 @@ chi-square stays above the threshold afterwards are removed from the map.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
@@ -43,6 +44,38 @@ def _noise(dim: int, sigma: float, huber: float):
     return gtsam.noiseModel.Robust.Create(gtsam.noiseModel.mEstimator.Huber.Create(huber), base)
 
 
+@dataclass
+class BAProblem:
+    """One bundle adjustment as plain arrays: what :func:`solve` needs, in this process or a worker's.
+
+    Poses and points are in the order their GTSAM variables are created, edges in the order of their factors,
+    so a problem solves to the same numbers wherever it runs."""
+
+    kf_ids: np.ndarray  # (n,) keyframe ids of the pose variables
+    fixed: np.ndarray  # (n,) bool: held by a stiff prior
+    poses: np.ndarray  # (n, 4, 4) T_world_camera at build time
+    point_ids: np.ndarray  # (m,) map point ids of the point variables
+    positions: np.ndarray  # (m, 3) at build time
+    edge_point: np.ndarray  # (e,) row in point_ids
+    edge_kf: np.ndarray  # (e,) row in kf_ids
+    edge_kp: np.ndarray  # (e,) keypoint index in that keyframe
+    edge_uvz: np.ndarray  # (e, 3) the keypoint's u, v and depth (0: none)
+    edge_octave: np.ndarray  # (e,)
+    camera: tuple[float, float, float, float, float, float]  # fx, fy, cx, cy, baseline, bf
+    scale_factor: float
+    pixel_sigma: float
+    iterations: int
+
+
+@dataclass
+class BAResult:
+    status: str  # ok | failed (indeterminate system) | rejected (a keyframe jumped: divergence)
+    poses: np.ndarray | None = None  # (n, 4, 4), fixed ones unchanged
+    positions: np.ndarray | None = None  # (m, 3)
+    outliers: np.ndarray | None = None  # (e,) bool: chi-square above ORB-SLAM's threshold afterwards
+    iterations: int = 0  # 0: LM found no step that lowers the error (map unchanged)
+
+
 def local_bundle_adjustment(
     slam_map: Map,
     window: list[int],
@@ -52,6 +85,21 @@ def local_bundle_adjustment(
     iterations: int = 8,
 ) -> dict:
     """Optimise the window's poses and points in place; returns statistics."""
+    problem = build_problem(slam_map, window, camera, scale_factor, pixel_sigma, iterations)
+    if problem is None:
+        return {"keyframes": 0, "points": 0, "removed": 0}
+    return apply_result(slam_map, problem, solve(problem))
+
+
+def build_problem(
+    slam_map: Map,
+    window: list[int],
+    camera: PinholeCamera,
+    scale_factor: float,
+    pixel_sigma: float = 1.0,
+    iterations: int = 8,
+) -> BAProblem | None:
+    """The window's bundle adjustment as a :class:`BAProblem` (None: nothing to optimise)."""
     window_set = set(window)
     # a point seen by one keyframe only constrains its own position, not the poses: leave it out (3x fewer
     # variables in a typical window); its position follows its keyframe after the optimisation
@@ -67,118 +115,170 @@ def local_bundle_adjustment(
     for pid in point_ids:
         fixed.update(k for k in slam_map.points[pid].observations if k not in window_set and k in slam_map.keyframes)
     if not window_set:
-        return {"keyframes": 0, "points": 0, "removed": 0}
+        return None
     if not fixed:
         fixed = {min(window_set)}
         window_set.discard(min(window_set))
-    K_stereo = gtsam.Cal3_S2Stereo(camera.fx, camera.fy, 0.0, camera.cx, camera.cy, camera.baseline)
-    K_mono = gtsam.Cal3_S2(camera.fx, camera.fy, 0.0, camera.cx, camera.cy)
-    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-    for k in window_set | fixed:
-        pose = gtsam.Pose3(slam_map.keyframes[k].T_wc)
-        values.insert(X(k), pose)
-        if k in fixed:
-            graph.add(gtsam.PriorFactorPose3(X(k), pose, FIXED_POSE_NOISE))
-    noise_cache: dict[tuple[int, int], object] = {}
-    # per keyframe, its keypoints as Python floats once (not one numpy scalar conversion per observation)
-    kp = {
-        k: (f.uv[:, 0].tolist(), f.uv[:, 1].tolist(), f.octave.tolist(), f.depth.tolist())
-        for k in window_set | fixed
-        for f in (slam_map.keyframes[k].features,)
-    }
-    bf = camera.bf
-    edges = []
+    kf_ids = list(window_set | fixed)
+    row = {k: r for r, k in enumerate(kf_ids)}
+    kps = [slam_map.keyframes[k].features for k in kf_ids]
+    kept, e_point, e_kf, e_kp = [], [], [], []
     for pid in point_ids:
-        p = slam_map.points[pid]
-        obs = [(k, i) for k, i in p.observations.items() if k in kp]
+        obs = [(row[k], i) for k, i in slam_map.points[pid].observations.items() if k in row]
         if not obs:
             continue
-        values.insert(L(pid), gtsam.Point3(p.position))
-        for k, i in obs:
-            us, vs, octaves, depths = kp[k]
-            u, v, octave, z = us[i], vs[i], octaves[i], depths[i]
-            stereo = z > 0
-            key = (octave, 3 if stereo else 2)
-            noise = noise_cache.get(key)
-            if noise is None:
-                noise = noise_cache[key] = _noise(
-                    key[1], pixel_sigma * scale_factor**octave, HUBER_STEREO if stereo else HUBER_MONO
-                )
-            if stereo:
-                measured = gtsam.StereoPoint2(u, u - bf / z, v)
-                graph.add(gtsam.GenericStereoFactor3D(measured, noise, X(k), L(pid), K_stereo))
-            else:
-                graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, X(k), L(pid), K_mono))
-            edges.append((pid, k, i, stereo, octave, u, v, z))
-    if not edges:
-        return {"keyframes": 0, "points": 0, "removed": 0}
+        for r, i in obs:
+            e_point.append(len(kept))
+            e_kf.append(r)
+            e_kp.append(i)
+        kept.append(pid)
+    if not e_point:
+        return None
+    e_kf_arr, e_kp_arr = np.array(e_kf, int), np.array(e_kp, int)
+    uvz = np.zeros((len(e_kf), 3))
+    octave = np.zeros(len(e_kf), int)
+    for r, f in enumerate(kps):  # gathered per keyframe: the keypoints' own float32 values, widened exactly
+        sel = e_kf_arr == r
+        idx = e_kp_arr[sel]
+        uvz[sel, :2] = f.uv[idx]
+        uvz[sel, 2] = f.depth[idx]
+        octave[sel] = f.octave[idx]
+    return BAProblem(
+        kf_ids=np.array(kf_ids, int),
+        fixed=np.array([k in fixed for k in kf_ids]),
+        poses=np.array([slam_map.keyframes[k].T_wc for k in kf_ids]),
+        point_ids=np.array(kept, int),
+        positions=np.array([slam_map.points[p].position for p in kept]).reshape(-1, 3),
+        edge_point=np.array(e_point, int),
+        edge_kf=e_kf_arr,
+        edge_kp=e_kp_arr,
+        edge_uvz=uvz,
+        edge_octave=octave,
+        camera=(camera.fx, camera.fy, camera.cx, camera.cy, camera.baseline, camera.bf),
+        scale_factor=scale_factor,
+        pixel_sigma=pixel_sigma,
+        iterations=iterations,
+    )
+
+
+def solve(problem: BAProblem) -> BAResult:
+    """Levenberg-Marquardt on the problem's factor graph, then the chi-square of every edge (touches no map:
+    it runs in a worker process as well, ``slam.ba.worker: process``)."""
+    fx, fy, cx, cy, baseline, bf = problem.camera
+    K_stereo = gtsam.Cal3_S2Stereo(fx, fy, 0.0, cx, cy, baseline)
+    K_mono = gtsam.Cal3_S2(fx, fy, 0.0, cx, cy)
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    kf_ids = problem.kf_ids.tolist()
+    for k, T, is_fixed in zip(kf_ids, problem.poses, problem.fixed.tolist(), strict=True):
+        pose = gtsam.Pose3(T)
+        values.insert(X(k), pose)
+        if is_fixed:
+            graph.add(gtsam.PriorFactorPose3(X(k), pose, FIXED_POSE_NOISE))
+    noise_cache: dict[tuple[int, int], object] = {}
+    point_ids = problem.point_ids.tolist()
+    e_point, e_kf = problem.edge_point.tolist(), problem.edge_kf.tolist()
+    us, vs, zs = (problem.edge_uvz[:, c].tolist() for c in range(3))
+    octaves = problem.edge_octave.tolist()
+    last = -1
+    for e, (j, r) in enumerate(zip(e_point, e_kf, strict=True)):
+        pid = point_ids[j]
+        if j != last:  # edges come grouped by point, in point order
+            values.insert(L(pid), gtsam.Point3(problem.positions[j]))
+            last = j
+        u, v, z, octave = us[e], vs[e], zs[e], octaves[e]
+        stereo = z > 0
+        key = (octave, 3 if stereo else 2)
+        noise = noise_cache.get(key)
+        if noise is None:
+            noise = noise_cache[key] = _noise(
+                key[1], problem.pixel_sigma * problem.scale_factor**octave, HUBER_STEREO if stereo else HUBER_MONO
+            )
+        if stereo:
+            measured = gtsam.StereoPoint2(u, u - bf / z, v)
+            graph.add(gtsam.GenericStereoFactor3D(measured, noise, X(kf_ids[r]), L(pid), K_stereo))
+        else:
+            graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, X(kf_ids[r]), L(pid), K_mono))
     params = gtsam.LevenbergMarquardtParams()
-    params.setMaxIterations(iterations)
+    params.setMaxIterations(problem.iterations)
     try:
         optimizer = gtsam.LevenbergMarquardtOptimizer(graph, values, params)
         result = optimizer.optimize()
     except RuntimeError:  # an indeterminate system (e.g. a point seen once, far away): keep the map as it was
-        return {"keyframes": 0, "points": 0, "removed": 0, "failed": True}
-    for k in window_set:  # a jump this large is a failed optimisation, not a correction: keep the map
-        d = np.linalg.inv(slam_map.keyframes[k].T_wc) @ result.atPose3(X(k)).matrix()
+        return BAResult("failed")
+    poses = problem.poses.copy()
+    for r, k in enumerate(kf_ids):
+        if problem.fixed[r]:
+            continue
+        poses[r] = result.atPose3(X(k)).matrix()
+        d = np.linalg.inv(problem.poses[r]) @ poses[r]  # a jump this large is a failed optimisation: keep the map
         if np.linalg.norm(d[:3, 3]) > MAX_STEP_M or rotation_angle(d[:3, :3]) > np.radians(MAX_STEP_DEG):
-            return {"keyframes": 0, "points": 0, "removed": 0, "rejected": True}
-    optimised = set(point_ids)
-    for k in window_set:
-        kf = slam_map.keyframes[k]
-        new = result.atPose3(X(k)).matrix()
+            return BAResult("rejected")
+    positions = np.array([np.asarray(result.atPoint3(L(pid))) for pid in point_ids]).reshape(-1, 3)
+    outliers = _outliers(problem, poses, positions, bf)
+    return BAResult("ok", poses, positions, outliers, optimizer.iterations())
+
+
+def _outliers(problem: BAProblem, poses: np.ndarray, positions: np.ndarray, bf: float) -> np.ndarray:
+    """Edges whose chi-square after the optimisation exceeds ORB-SLAM's thresholds."""
+    fx, fy, cx, cy, _, _ = problem.camera
+    T_cw = np.array([np.linalg.inv(T) for T in poses])[problem.edge_kf]
+    R, t = T_cw[:, :3, :3], T_cw[:, :3, 3]
+    pc = np.einsum("nij,nj->ni", R, positions[problem.edge_point]) + t
+    z = np.where(pc[:, 2] > 1e-6, pc[:, 2], np.nan)
+    u_obs, v_obs = problem.edge_uvz[:, 0], problem.edge_uvz[:, 1]
+    depth = problem.edge_uvz[:, 2].astype(np.float32)  # the keypoints' own precision (bf / depth as before)
+    stereo = problem.edge_uvz[:, 2] > 0
+    u = fx * pc[:, 0] / z + cx
+    v = fy * pc[:, 1] / z + cy
+    r2 = (u - u_obs) ** 2 + (v - v_obs) ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r2 = r2 + np.where(stereo, ((u - bf / z) - (u_obs - bf / depth)) ** 2, 0.0)
+    chi2 = r2 / (problem.pixel_sigma * problem.scale_factor ** problem.edge_octave.astype(float)) ** 2
+    return ~(chi2 <= np.where(stereo, CHI2_STEREO, CHI2_MONO))
+
+
+def apply_result(slam_map: Map, problem: BAProblem, result: BAResult) -> dict:
+    """Write a solved problem into the map: the optimised poses and points, points seen by one keyframe moved
+    with it, outlier observations removed. Keyframes and points the map dropped since the problem was built
+    (culled while a worker solved it) are skipped. Returns statistics."""
+    if result.status != "ok":
+        return {"keyframes": 0, "points": 0, "removed": 0, result.status: True}
+    optimised = set(problem.point_ids.tolist())
+    moved = 0
+    for r, k in enumerate(problem.kf_ids.tolist()):
+        kf = slam_map.keyframes.get(k)
+        if problem.fixed[r] or kf is None:
+            continue
+        new = result.poses[r]
         correction = new @ np.linalg.inv(kf.T_wc)
-        kf.T_wc = new
+        kf.T_wc = new.copy()
+        moved += 1
         for pid in kf.point_ids:  # points left out (seen by this keyframe only) move with it
             p = slam_map.points.get(int(pid)) if pid >= 0 else None
             if p is not None and pid not in optimised and p.ref_kf == k:
                 p.position = correction[:3, :3] @ p.position + correction[:3, 3]
-    for pid in point_ids:
-        if result.exists(L(pid)):
-            slam_map.points[pid].position = np.asarray(result.atPoint3(L(pid)))
-    removed = _remove_outliers(slam_map, edges, camera, scale_factor, pixel_sigma)
-    return {
-        "keyframes": len(window_set),
-        "fixed": len(fixed),
-        "points": len(point_ids),
-        "edges": len(edges),
-        "iterations": optimizer.iterations(),  # 0: LM found no step that lowers the error (map unchanged)
-        "removed": removed,
-    }
-
-
-def _remove_outliers(slam_map: Map, edges: list, camera: PinholeCamera, scale_factor: float, pixel_sigma: float) -> int:
-    """Drop observations whose chi-square after the optimisation exceeds ORB-SLAM's thresholds."""
-    if not edges:
-        return 0
-    pid, k, i, stereo, octave, u_obs, v_obs, depth = (np.array(c) for c in zip(*edges, strict=True))
-    keyframes = np.unique(k)
-    T_cw = np.array([np.linalg.inv(slam_map.keyframes[int(kk)].T_wc) for kk in keyframes])
-    which = np.searchsorted(keyframes, k)
-    R, t = T_cw[which, :3, :3], T_cw[which, :3, 3]
-    pts = slam_map.points
-    P = np.array([pts[p].position if p in pts else np.zeros(3) for p in pid.tolist()])
-    pc = np.einsum("nij,nj->ni", R, P) + t
-    z = np.where(pc[:, 2] > 1e-6, pc[:, 2], np.nan)
-    uv = np.stack([u_obs, v_obs], 1)
-    depth = depth.astype(np.float32)  # the keypoints' own precision (bf / depth as before)
-    u = camera.fx * pc[:, 0] / z + camera.cx
-    v = camera.fy * pc[:, 1] / z + camera.cy
-    r2 = (u - uv[:, 0]) ** 2 + (v - uv[:, 1]) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r2 = r2 + np.where(stereo, ((u - camera.bf / z) - (uv[:, 0] - camera.bf / depth)) ** 2, 0.0)
-    chi2 = r2 / (pixel_sigma * scale_factor ** octave.astype(float)) ** 2
-    bad = ~(chi2 <= np.where(stereo, CHI2_STEREO, CHI2_MONO))
+    for pid, position in zip(problem.point_ids.tolist(), result.positions, strict=True):
+        p = slam_map.points.get(pid)
+        if p is not None:
+            p.position = position.copy()
     removed = 0
-    for p_, k_, i_ in zip(pid[bad], k[bad], i[bad], strict=True):
+    bad = np.flatnonzero(result.outliers)
+    bad_points, bad_kfs = problem.point_ids[problem.edge_point[bad]], problem.kf_ids[problem.edge_kf[bad]]
+    for p_, k_, i_ in zip(bad_points, bad_kfs, problem.edge_kp[bad], strict=True):
         p = slam_map.points.get(int(p_))
-        if p is None:
+        if p is None or p.observations.pop(int(k_), None) is None:
             continue
-        p.observations.pop(int(k_), None)
-        kf = slam_map.keyframes[int(k_)]
-        if kf.point_ids[i_] == p_:
+        kf = slam_map.keyframes.get(int(k_))
+        if kf is not None and kf.point_ids[i_] == p_:
             kf.point_ids[i_] = -1
         removed += 1
         if not p.observations:
             slam_map.erase_point(int(p_))
-    return removed
+    return {
+        "keyframes": moved,
+        "fixed": int(problem.fixed.sum()),
+        "points": len(problem.point_ids),
+        "edges": len(problem.edge_point),
+        "iterations": result.iterations,
+        "removed": removed,
+    }

@@ -118,6 +118,13 @@ class BAConfig(StrictModel):
     iterations: int = Field(5, ge=1, le=100, description="Levenberg-Marquardt iterations")
     pixel_sigma: float = Field(1.0, gt=0, description="px at octave 0 (scaled by 1.2^octave)")
     enabled: bool = True
+    worker: str = Field(
+        "inline",
+        pattern="^(inline|process)$",
+        description="inline: each keyframe's bundle adjustment is solved and written into the map before the next "
+        "frame; process: solved in a worker process while the next frames are tracked, written in before the next "
+        "keyframe (deterministic: the same frames give the same trajectory; `safenav slam` uses it)",
+    )
 
 
 class LoopConfig(StrictModel):

@@ -183,3 +183,24 @@ def gauss_newton_system(
         for b in range(a):
             H[a, b] = H[b, a]
     return H, g
+
+
+@numba.njit(cache=True)
+def vocabulary_words_kernel(
+    descriptors: np.ndarray, node_desc: np.ndarray, child_start: np.ndarray, child_ids: np.ndarray, is_leaf: np.ndarray
+) -> np.ndarray:
+    """The leaf each descriptor reaches descending a vocabulary tree by the closest child at each level (the
+    first of equally close children, as ``argmin``); the children of node n are ``child_ids[child_start[n]:
+    child_start[n + 1]]``."""
+    out = np.empty(descriptors.shape[0], np.int64)
+    for i in range(descriptors.shape[0]):
+        node = 0
+        while not is_leaf[node]:
+            best, best_d = -1, 1 << 30
+            for j in range(child_start[node], child_start[node + 1]):
+                d = _hamming(descriptors[i], node_desc[child_ids[j]])
+                if d < best_d:
+                    best, best_d = child_ids[j], d
+            node = best
+        out[i] = node
+    return out

@@ -27,7 +27,7 @@ import numpy as np
 from gtsam.symbol_shorthand import X
 
 from toolkit.se3 import inv, rotation_angle, transform
-from toolkit.slam.bundle_adjustment import FIXED_POSE_NOISE, local_bundle_adjustment
+from toolkit.slam.bundle_adjustment import FIXED_POSE_NOISE, build_problem
 from toolkit.slam.map import KeyFrame
 from toolkit.slam.matching import match_ratio
 from toolkit.slam.vocabulary import DEFAULT_VOCABULARY, Vocabulary
@@ -91,6 +91,7 @@ class LoopCloser:
             verified = self._verify(kf, cand)
             if verified is None:
                 continue
+            self.slam.sync_mapping()  # the correction starts from the adjusted map (ORB-SLAM stops local mapping)
             merge = m.keyframes[cand].map_id != kf.map_id
             # within a map the correction must look like drift; a map started after a loss sits wherever the
             # prediction put it, so merging asks for twice the inliers instead
@@ -196,9 +197,13 @@ class LoopCloser:
         ids = sorted(slam.map.keyframes)
         if iterations == 0 or len(ids) < 3:
             return
-        self.last_global_ba = local_bundle_adjustment(
+        problem = build_problem(
             slam.map, ids[1:], slam.camera, slam.cfg.orb.scale_factor, slam.cfg.ba.pixel_sigma, iterations
         )
+        if problem is None:
+            self.last_global_ba = {"keyframes": 0, "points": 0, "removed": 0}
+        else:  # solved now, or in the worker beside the next frames (``ba.worker: process``)
+            slam.adjust(problem, "global")
 
     def _fuse(self, kf: KeyFrame, matches: list[tuple[int, int]]) -> None:
         """Replace the keyframe's new points by the loop's old ones (observations move to the old point)."""

@@ -53,12 +53,25 @@ class NavMap:
         n = int(round(cfg.size_m / cfg.resolution))
         c = T_world_camera0[:2, 3]
         self.origin = (float(c[0] - cfg.size_m / 2), float(c[1] - cfg.size_m / 2))
-        self.grid = np.full((n, n), UNKNOWN, np.int8)
+        self._grid = np.full((n, n), UNKNOWN, np.int8)
+        self._dirty: tuple[np.ndarray, np.ndarray] | None = None  # xy box inserted into since the last projection
         self._inserted_at: dict[int, np.ndarray] = {}  # keyframe id -> the pose its rays were cast from
 
-    def insert(self, kf, project: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
-        """Ray-cast one keyframe's depth cloud into the octree and update the 2D cells it touched
-        (``project=False``: leave that to the caller); returns the touched xy box."""
+    @property
+    def grid(self) -> np.ndarray:
+        """The 2D map (rows = y). Projected from the octree when read: the cells of every box inserted into since
+        the last read are recomputed once, which gives the grid a projection after each insert would (a cell's
+        value depends on the octree alone), at one pass over the leaves where a read follows many inserts (a
+        nav map in a worker process, read at the end)."""
+        if self._dirty is not None:
+            lo, hi = self._dirty
+            self._dirty = None
+            self._project(lo, hi)
+        return self._grid
+
+    def insert(self, kf) -> tuple[np.ndarray, np.ndarray] | None:
+        """Ray-cast one keyframe's depth cloud into the octree (its 2D cells are projected at the next read of
+        :attr:`grid`); returns the touched xy box."""
         pts = transform(kf.T_wc, kf.depth_cloud.astype(np.float64))
         top = self.floor_z + self.band[1] + self.cfg.resolution
         pts = pts[pts[:, 2] <= top]
@@ -70,8 +83,9 @@ class NavMap:
         self.tree.insertPointCloud(np.ascontiguousarray(pts), origin, max_range=self.cfg.max_range, discretize=True)
         lo = np.minimum(pts[:, :2].min(0), origin[:2]) - self.cfg.resolution
         hi = np.maximum(pts[:, :2].max(0), origin[:2]) + self.cfg.resolution
-        if project:
-            self._project(lo, hi)
+        if self._dirty is not None:
+            lo, hi = np.minimum(self._dirty[0], lo), np.maximum(self._dirty[1], hi)
+        self._dirty = (lo, hi)
         return lo, hi
 
     def rebuild(self, keyframes, force: bool = False) -> bool:
@@ -83,11 +97,11 @@ class NavMap:
         if not force and not moved_since_insert(self._inserted_at, keyframes, self.cfg):
             return False
         self.tree = pyoctomap.OcTree(self.cfg.resolution)
-        self.grid[:] = UNKNOWN
+        self._grid[:] = UNKNOWN
         self._inserted_at = {}
-        boxes = [b for kf in keyframes if (b := self.insert(kf, project=False)) is not None]
-        if boxes:
-            self._project(np.min([b[0] for b in boxes], 0), np.max([b[1] for b in boxes], 0))
+        self._dirty = None
+        for kf in keyframes:
+            self.insert(kf)
         return True
 
     def _cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -114,7 +128,7 @@ class NavMap:
             occ.append(tree.isNodeOccupied(node))
         r0, c0 = self._cells(np.array([lo[0]]), np.array([lo[1]]))
         r1, c1 = self._cells(np.array([hi[0]]), np.array([hi[1]]))
-        n = self.grid.shape[0]
+        n = self._grid.shape[0]
         r0, c0, r1, c1 = max(r0[0], 0), max(c0[0], 0), min(r1[0] + 1, n), min(c1[0] + 1, n)
         if not xs or r0 >= r1 or c0 >= c1:
             return
@@ -140,7 +154,7 @@ class NavMap:
         block = np.full(occupied.shape, UNKNOWN, np.int8)
         block[free] = FREE
         block[occupied] = OCCUPIED
-        self.grid[r0:r1, c0:c1] = block
+        self._grid[r0:r1, c0:c1] = block
 
     # ---- files -------------------------------------------------------------------------------------------
     def save(self, stem: str | Path) -> None:

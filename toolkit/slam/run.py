@@ -10,6 +10,7 @@ as a COLMAP model), and ``metrics.json`` with
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -58,14 +59,25 @@ def run_slam(
 
 def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamera, frames, gt_at, t_gt, T_gt) -> dict:
     t0 = time.perf_counter()
-    with progress() as bar:
+    with progress() as bar, ThreadPoolExecutor(1, thread_name_prefix="slam-reader") as reader:
         task = bar.add_task(f"slam {sequence.name}", total=len(frames))
+
+        def read(k: int):
+            """Frame k's images and ORB features, in the reader thread while frame k - 1 is tracked (PNG decoding
+            and OpenCV's ORB release the GIL): the same work as reading and extracting in line, overlapped."""
+            rgb, depth = frames[k].load(cam.depth_scale)
+            return rgb, depth, slam.prepare(rgb, depth, frames[k].timestamp)
+
+        ahead = reader.submit(read, 0) if frames else None
         for k, f in enumerate(frames):
-            rgb, depth = f.load(cam.depth_scale)
+            rgb, depth, prepared = ahead.result()
+            if k + 1 < len(frames):
+                ahead = reader.submit(read, k + 1)
             if slam.state == TrackingState.NOT_INITIALIZED and k in gt_at:
                 slam.T0 = gt_at[k]  # the map is anchored at the frame that initialises it
-            slam.track(rgb, depth, f.timestamp)
+            slam.track(rgb, depth, f.timestamp, prepared=prepared)
             bar.advance(task)
+    slam.sync_mapping()  # a bundle adjustment in a worker process counts until it is in the map
     if slam.navmap is not None:
         _ = slam.navmap.grid  # a nav map in a worker process counts until its last keyframe is in
     elapsed = time.perf_counter() - t0
@@ -97,6 +109,7 @@ def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamer
         "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
         "navmap_worker": slam.cfg.navmap.worker,  # process: `navmap` counts only handing keyframes over
+        "ba_worker": slam.cfg.ba.worker,  # process: `local_ba` counts building the problems, `ba_wait` the waits
         **_quarters(slam.frame_seconds),
     }
     if len(t_gt):

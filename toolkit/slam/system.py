@@ -27,7 +27,7 @@ import numpy as np
 
 from toolkit.errors import SafeNavError
 from toolkit.se3 import inv, orthonormalize, rotation_angle, transform
-from toolkit.slam.bundle_adjustment import local_bundle_adjustment
+from toolkit.slam.bundle_adjustment import BAProblem, apply_result, build_problem, solve
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.features import Features, ORBExtractor
@@ -47,6 +47,16 @@ class TrackingState(str, Enum):
 
 class SlamInputError(SafeNavError):
     """A frame the SLAM cannot take (wrong size or type, timestamps out of order)."""
+
+
+@dataclass
+class PreparedFrame:
+    """:meth:`NavSLAM.prepare`'s output: a checked frame's depth (m) and ORB features."""
+
+    timestamp: float
+    depth: np.ndarray
+    features: Features
+    seconds: float  # spent preparing it
 
 
 @dataclass
@@ -119,6 +129,12 @@ class NavSLAM:
         from toolkit.slam.navmap import NavMap
 
         self.loop_closer = LoopCloser(self, vocabulary) if self.cfg.loop.enabled else None
+        self._ba_process = None
+        self._ba_pending: list[tuple[BAProblem, str]] = []  # sent to the worker, not yet written in: (problem, kind)
+        if self.cfg.ba.worker == "process":
+            from toolkit.slam.ba_worker import BAProcess
+
+            self._ba_process = BAProcess()
         self.navmap = None
         if self.cfg.navmap.enabled and self.cfg.navmap.worker == "process":
             from toolkit.slam.navmap_worker import NavMapProcess
@@ -128,6 +144,15 @@ class NavSLAM:
             self.navmap = NavMap(self.cfg.navmap, self.T0)
 
     # ---- input -------------------------------------------------------------------------------------
+    def prepare(self, rgb: np.ndarray, depth: np.ndarray, t: float) -> PreparedFrame:
+        """A frame's checks, conversions and ORB features: everything of :meth:`track` that does not depend on
+        the SLAM's state, so a reader thread can do it for the next frame while this one is tracked (OpenCV
+        releases the GIL; ``safenav slam`` does so). Pass the result to :meth:`track` as ``prepared``."""
+        t0 = time.perf_counter()
+        gray, d = self._check(rgb, depth, t)
+        feats = self.extractor.detect(gray, d)
+        return PreparedFrame(t, d, feats, time.perf_counter() - t0)
+
     def _check(self, rgb: np.ndarray, depth: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
         cam = self.camera
         if not isinstance(rgb, np.ndarray) or rgb.ndim not in (2, 3) or (rgb.ndim == 3 and rgb.shape[2] not in (3, 4)):
@@ -141,10 +166,6 @@ class NavSLAM:
             )
         if not np.isfinite(t):
             raise SlamInputError(f"timestamp {t} is not a finite number")
-        if self._last_t is not None and t <= self._last_t:
-            raise SlamInputError(
-                f"timestamp {t} is not after the previous frame's {self._last_t}: frames must come in time order"
-            )
         if rgb.dtype != np.uint8:
             rgb = np.clip(rgb, 0, 255).astype(np.uint8)
         gray = rgb if rgb.ndim == 2 else cv2.cvtColor(rgb[..., :3], cv2.COLOR_RGB2GRAY)
@@ -161,22 +182,37 @@ class NavSLAM:
         return gray, d
 
     # ---- the main entry point ------------------------------------------------------------------------
-    def track(self, rgb: np.ndarray, depth: np.ndarray, t: float, T_prior: np.ndarray | None = None) -> TrackResult:
+    def track(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        t: float,
+        T_prior: np.ndarray | None = None,
+        prepared: PreparedFrame | None = None,
+    ) -> TrackResult:
         """Track one RGB-D frame (depth in metres as float, or raw 16-bit scaled by ``depth_scale``).
 
         ``T_prior``, when given, is the camera's motion since the previous frame (``T_prev_cur``, e.g. from
         wheel odometry or the commanded velocities): it replaces the constant-velocity model's prediction,
         which is off by a whole turn whenever the robot's action changes (and unknown on the first frame
-        after initialisation)."""
+        after initialisation). ``prepared``: this frame's :meth:`prepare`, done beforehand (its time counts
+        as ``orb``)."""
         t0 = time.perf_counter()
+        if self._last_t is not None and t <= self._last_t:
+            raise SlamInputError(
+                f"timestamp {t} is not after the previous frame's {self._last_t}: frames must come in time order"
+            )
         if T_prior is None:
             self._odom = None
         else:
             self._odom = (self._odom if self._odom is not None else np.eye(4)) @ T_prior
-        gray, d = self._check(rgb, depth, t)
+        if prepared is None:
+            prepared = self.prepare(rgb, depth, t)
+        elif prepared.timestamp != t:
+            raise SlamInputError(f"the prepared frame is of time {prepared.timestamp}, not {t}")
         self._last_t = t
-        feats = self.extractor.detect(gray, d)
-        self._tick("orb", t0)
+        d, feats = prepared.depth, prepared.features
+        self.timings["orb"] += prepared.seconds
         is_kf, loop = False, False
         if self.state == TrackingState.NOT_INITIALIZED:
             # anchored where this frame is: the start pose moved by the motion prior since frame 0 (a map that
@@ -201,6 +237,7 @@ class NavSLAM:
                 if self._need_keyframe(inliers, len(matches), feats, T_wc):
                     self._last_frame = None  # its points are in the map now
                     t1 = time.perf_counter()
+                    self.sync_mapping()
                     kf = self._create_keyframe(feats, d, T_wc, matches, t)
                     is_kf = True
                     loop = self._after_keyframe(kf)
@@ -238,6 +275,7 @@ class NavSLAM:
         on in it; a loop closure that links it to an older map merges the two (:mod:`loop_closing`)."""
         self.map_id = max(kf.map_id for kf in self.map.keyframes.values()) + 1 if self.map.keyframes else 0
         self.maps_started += 1
+        self.sync_mapping()
         kf = self._create_keyframe(feats, depth, T_here, {}, t)  # in the new map (self.map_id)
         self.state, self._fails, self._lost_trackable = TrackingState.OK, 0, 0
         self._T_last, self._odom, self._velocity, self._last_frame = T_here.copy(), None, None, None
@@ -526,7 +564,7 @@ class NavSLAM:
         self._cull_points(kf)
         if self.cfg.ba.enabled and len(self.map.keyframes) >= 2:
             window = self.map.local_keyframes(kf.id, self.cfg.ba.window)
-            stats = local_bundle_adjustment(
+            problem = build_problem(
                 self.map,
                 window,
                 self.camera,
@@ -534,9 +572,8 @@ class NavSLAM:
                 self.cfg.ba.pixel_sigma,
                 self.cfg.ba.iterations,
             )
-            if stats["keyframes"] or stats.get("failed") or stats.get("rejected"):
-                self.ba_runs += 1
-                self.ba_stalled += int(stats.get("iterations", 0) == 0)
+            if problem is not None:
+                self.adjust(problem, "local")
         if self.cfg.keyframes.culling:
             self._cull_keyframes(kf)
         self._tick("local_ba", t0)
@@ -552,14 +589,49 @@ class NavSLAM:
             self._tick("navmap", t2)
         return closed
 
+    # ---- bundle adjustment, in this process or a worker ----------------------------------------------------
+    def adjust(self, problem: BAProblem, kind: str) -> dict | None:
+        """Solve a bundle adjustment (``kind``: local, or global after a loop) and write it into the map now
+        (``ba.worker: inline``: returns its statistics), or send it to the worker, to be written in at the next
+        :meth:`sync_mapping` (``process``: returns None)."""
+        if self._ba_process is None:
+            return self._record_ba(kind, apply_result(self.map, problem, solve(problem)))
+        self._ba_process.submit(problem)
+        self._ba_pending.append((problem, kind))
+        return None
+
+    def sync_mapping(self) -> None:
+        """Write every bundle adjustment sent to the worker into the map, in order (waits for them). Called at
+        fixed points of the sequence (a new keyframe, a loop correction, reading the trajectory), so the result
+        does not depend on the worker's timing."""
+        if not self._ba_pending:
+            return
+        t0 = time.perf_counter()
+        while self._ba_pending:
+            problem, kind = self._ba_pending.pop(0)
+            self._record_ba(kind, apply_result(self.map, problem, self._ba_process.result()))
+        self._map_epoch += 1
+        self._tick("ba_wait", t0)
+
+    def _record_ba(self, kind: str, stats: dict) -> dict:
+        if kind == "global":
+            self.loop_closer.last_global_ba = stats
+        elif stats["keyframes"] or stats.get("failed") or stats.get("rejected"):
+            self.ba_runs += 1
+            self.ba_stalled += int(stats.get("iterations", 0) == 0)  # LM found no step: the window unchanged
+        return stats
+
     def close(self) -> None:
-        """Release the nav-map worker process, if there is one (also done when the SLAM is collected)."""
+        """Release the worker processes, if there are any (also done when the SLAM is collected)."""
         if self.navmap is not None and hasattr(self.navmap, "close"):
             self.navmap.close()
+        if self._ba_process is not None:
+            self._ba_process.close()
 
     # ---- results -----------------------------------------------------------------------------------------
     def trajectory(self) -> tuple[np.ndarray, np.ndarray, list[TrackingState]]:
         """Timestamps, camera poses (n, 4, 4) of every frame (re-anchored to corrected keyframes), states."""
+        self.sync_mapping()
         T = []
         for f in self.frames:
             T_ref = self.map.keyframe_pose(f.keyframe)

@@ -15,6 +15,7 @@ import numpy as np
 
 from toolkit.errors import DataError
 from toolkit.io import atomic_write_text
+from toolkit.slam.kernels import vocabulary_words_kernel
 from toolkit.slam.matching import hamming_matrix
 
 DEFAULT_VOCABULARY = Path(__file__).resolve().parent.parent / "assets" / "vocab" / "orbvoc_k10_l3.txt"
@@ -30,6 +31,9 @@ class Vocabulary:
         for node in range(1, len(parent)):
             self.children[parent[node]].append(node)
         self.children_arr = [np.array(c, int) for c in self.children]
+        # the same as flat arrays for the compiled descent (kernels.vocabulary_words_kernel)
+        self._child_start = np.cumsum([0] + [len(c) for c in self.children]).astype(np.int64)
+        self._child_ids = np.array([c for cs in self.children for c in cs], np.int64)
 
     @property
     def n_words(self) -> int:
@@ -76,16 +80,15 @@ class Vocabulary:
     # ---- use -----------------------------------------------------------------------------------------
     def words(self, descriptors: np.ndarray) -> np.ndarray:
         """Leaf node id of each descriptor (descending by the closest child at each level)."""
-        node = np.zeros(len(descriptors), int)
-        active = ~self.is_leaf[node]
-        while active.any():
-            for n in np.unique(node[active]):
-                sel = np.flatnonzero((node == n) & active)
-                ch = self.children_arr[n]
-                d = hamming_matrix(descriptors[sel], self.desc[ch])
-                node[sel] = ch[np.argmin(d, axis=1)]
-            active = ~self.is_leaf[node]
-        return node
+        if len(descriptors) == 0:
+            return np.zeros(0, int)
+        return vocabulary_words_kernel(
+            np.ascontiguousarray(descriptors, np.uint8),
+            np.ascontiguousarray(self.desc, np.uint8),
+            self._child_start,
+            self._child_ids,
+            np.ascontiguousarray(self.is_leaf, np.bool_),
+        )
 
     def transform(self, descriptors: np.ndarray) -> dict[int, float]:
         """L1-normalised TF-IDF bag-of-words vector."""
