@@ -128,3 +128,17 @@ def test_the_compiled_vocabulary_descent_reaches_the_leaves_of_the_numpy_one():
         active = ~voc.is_leaf[node]
     assert np.array_equal(voc.words(desc), node) and voc.is_leaf[node].all()
     assert voc.words(desc[:0]).shape == (0,)
+
+
+def test_the_compiled_distinctive_descriptor_is_the_numpy_medoid():
+    """Map.update_descriptor's choice (compiled) against np.median / argmin, ties and even counts included."""
+    from toolkit.slam.kernels import distinctive_index
+    from toolkit.slam.matching import hamming_matrix
+
+    rng = np.random.default_rng(1)
+    for n in range(3, 12):
+        for _ in range(20):
+            descs = rng.integers(0, 256, (n, 32), dtype=np.uint8)
+            descs[rng.integers(n)] = descs[0]  # a repeated observation: equal medians
+            expected = int(np.argmin(np.median(hamming_matrix(descs, descs), axis=1)))
+            assert distinctive_index(descs) == expected

@@ -179,11 +179,13 @@ def solve(problem: BAProblem) -> BAResult:
     e_point, e_kf = problem.edge_point.tolist(), problem.edge_kf.tolist()
     us, vs, zs = (problem.edge_uvz[:, c].tolist() for c in range(3))
     octaves = problem.edge_octave.tolist()
+    x_keys = [X(k) for k in kf_ids]
+    l_keys = [L(pid) for pid in point_ids]
     last = -1
     for e, (j, r) in enumerate(zip(e_point, e_kf, strict=True)):
-        pid = point_ids[j]
+        l_key = l_keys[j]
         if j != last:  # edges come grouped by point, in point order
-            values.insert(L(pid), gtsam.Point3(problem.positions[j]))
+            values.insert(l_key, gtsam.Point3(problem.positions[j]))
             last = j
         u, v, z, octave = us[e], vs[e], zs[e], octaves[e]
         stereo = z > 0
@@ -195,9 +197,9 @@ def solve(problem: BAProblem) -> BAResult:
             )
         if stereo:
             measured = gtsam.StereoPoint2(u, u - bf / z, v)
-            graph.add(gtsam.GenericStereoFactor3D(measured, noise, X(kf_ids[r]), L(pid), K_stereo))
+            graph.add(gtsam.GenericStereoFactor3D(measured, noise, x_keys[r], l_key, K_stereo))
         else:
-            graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, X(kf_ids[r]), L(pid), K_mono))
+            graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, x_keys[r], l_key, K_mono))
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(problem.iterations)
     try:
@@ -213,7 +215,7 @@ def solve(problem: BAProblem) -> BAResult:
         d = np.linalg.inv(problem.poses[r]) @ poses[r]  # a jump this large is a failed optimisation: keep the map
         if np.linalg.norm(d[:3, 3]) > MAX_STEP_M or rotation_angle(d[:3, :3]) > np.radians(MAX_STEP_DEG):
             return BAResult("rejected")
-    positions = np.array([np.asarray(result.atPoint3(L(pid))) for pid in point_ids]).reshape(-1, 3)
+    positions = np.array([np.asarray(result.atPoint3(key)) for key in l_keys]).reshape(-1, 3)
     outliers = _outliers(problem, poses, positions, bf)
     return BAResult("ok", poses, positions, outliers, optimizer.iterations())
 
@@ -253,10 +255,11 @@ def apply_result(slam_map: Map, problem: BAProblem, result: BAResult) -> dict:
         correction = new @ np.linalg.inv(kf.T_wc)
         kf.T_wc = new.copy()
         moved += 1
-        for pid in kf.point_ids:  # points left out (seen by this keyframe only) move with it
-            p = slam_map.points.get(int(pid)) if pid >= 0 else None
+        R, t = correction[:3, :3], correction[:3, 3]
+        for pid in kf.point_ids[kf.point_ids >= 0].tolist():  # points left out (seen by this keyframe only) move
+            p = slam_map.points.get(pid)
             if p is not None and pid not in optimised and p.ref_kf == k:
-                p.position = correction[:3, :3] @ p.position + correction[:3, 3]
+                p.position = R @ p.position + t
     for pid, position in zip(problem.point_ids.tolist(), result.positions, strict=True):
         p = slam_map.points.get(pid)
         if p is not None:

@@ -204,3 +204,20 @@ def vocabulary_words_kernel(
             node = best
         out[i] = node
     return out
+
+
+@numba.njit(cache=True)
+def distinctive_index(descs: np.ndarray) -> int:
+    """ORB-SLAM's distinctive descriptor of a map point: the row of ``descs`` (its observations) with the least
+    median Hamming distance to all rows (``np.median``'s value, the first of equal ones, as ``argmin``)."""
+    n = descs.shape[0]
+    row = np.empty(n, np.float64)
+    best, best_median = 0, np.inf
+    for i in range(n):
+        for j in range(n):
+            row[j] = _hamming(descs[i], descs[j])
+        s = np.sort(row)
+        median = s[n // 2] if n % 2 else (s[n // 2 - 1] + s[n // 2]) / 2.0
+        if median < best_median:
+            best, best_median = i, median
+    return best

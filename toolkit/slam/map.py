@@ -9,7 +9,7 @@ import numpy as np
 
 from toolkit.se3 import inv
 from toolkit.slam.features import Features
-from toolkit.slam.matching import hamming_matrix
+from toolkit.slam.kernels import distinctive_index
 
 
 @dataclass
@@ -71,7 +71,7 @@ class Map:
         if not obs:
             return
         descs = np.array([f.desc[i] for f, i in obs])
-        best = len(obs) - 1 if len(obs) < 3 else int(np.argmin(np.median(hamming_matrix(descs, descs), axis=1)))
+        best = len(obs) - 1 if len(obs) < 3 else distinctive_index(descs)
         f, i = obs[best]
         p.descriptor = descs[best]
         p.angle = float(f.angle[i]) if f.angle is not None else 0.0

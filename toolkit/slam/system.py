@@ -544,11 +544,13 @@ class NavSLAM:
         for c in [k for k, _ in self.map.covisible(kf.id).most_common()]:
             if c == 0 or c == kf.id or c not in self.map.keyframes:
                 continue
-            pts = [self.map.points[int(p)] for p in self.map.keyframes[c].point_ids if p >= 0 and p in self.map.points]
-            if not pts:
+            points = self.map.points
+            ids = self.map.keyframes[c].point_ids
+            observers = [len(points[p].observations) for p in ids[ids >= 0].tolist() if p in points]
+            if not observers:
                 continue
-            redundant = sum(len(p.observations) - 1 >= kc.culling_observers for p in pts)
-            if redundant < kc.culling_redundancy * len(pts):
+            redundant = sum(n - 1 >= kc.culling_observers for n in observers)
+            if redundant < kc.culling_redundancy * len(observers):
                 continue
             anchor = next((k for k, _ in self.map.covisible(c).most_common() if k in self.map.keyframes), None)
             if anchor is None:
