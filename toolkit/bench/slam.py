@@ -35,7 +35,8 @@ def add_parser(sub) -> None:
         "--workers",
         choices=("process", "inline"),
         default="process",
-        help="Nav-SLAM's nav map and bundle adjustment in worker processes (as `safenav slam` runs) or inline",
+        help="process: Nav-SLAM's nav map and bundle adjustment in worker processes and the next frame read ahead "
+        "in a thread (as `safenav slam` runs); inline: every stage in one thread (the tracking thread's own speed)",
     )
 
 
@@ -65,6 +66,7 @@ def run(args: argparse.Namespace) -> dict:
     # FPS of both systems count reading the images (PNG decoding) inside the timed loop
     workers = getattr(args, "workers", "process")
     result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": workers, "ba_worker": workers}
+    result["read_ahead"] = workers == "process"
     result["fps_includes_image_reading"] = True
     for name in args.names:
         seq = root / name
@@ -76,7 +78,8 @@ def run(args: argparse.Namespace) -> dict:
         seq = root / name
         out = root / f"{name}.out"
         # as `safenav slam` runs it (workers: process)
-        m = run_slam(seq, out, SlamConfig(navmap={"worker": workers}, ba={"worker": workers}))
+        cfg = SlamConfig(navmap={"worker": workers}, ba={"worker": workers})
+        m = run_slam(seq, out, cfg, read_ahead=workers == "process")
         ms = m["ms_per_frame"]
         entry = {
             k: m.get(k)

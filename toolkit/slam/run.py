@@ -39,8 +39,11 @@ def run_slam(
     camera: str | None = None,
     max_frames: int | None = None,
     start_at_groundtruth: bool = True,
+    read_ahead: bool = True,
 ) -> dict:
-    """Track every frame of ``sequence``; write outputs to ``out``; return the metrics."""
+    """Track every frame of ``sequence``; write outputs to ``out``; return the metrics. ``read_ahead``: read
+    the next frame's images and extract its ORB features in a thread while this one is tracked (the same
+    results; False: everything in one thread, as ``bench slam --workers inline`` measures)."""
     sequence, out = Path(sequence), Path(out)
     cam = load_camera(sequence, camera)
     frames = read_sequence(sequence)[:max_frames]
@@ -52,26 +55,28 @@ def run_slam(
         gt_at = {int(i): T_gt[j] for i, j in zip(i_est, i_gt, strict=True)}
     slam = NavSLAM(cam, config or SlamConfig(), T_world_camera0=gt_at.get(0))
     try:
-        return _track_and_write(slam, sequence, out, cam, frames, gt_at, t_gt, T_gt)
+        return _track_and_write(slam, sequence, out, cam, frames, gt_at, t_gt, T_gt, read_ahead)
     finally:
         slam.close()
 
 
-def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamera, frames, gt_at, t_gt, T_gt) -> dict:
+def _track_and_write(
+    slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamera, frames, gt_at, t_gt, T_gt, read_ahead: bool
+) -> dict:
     t0 = time.perf_counter()
     with progress() as bar, ThreadPoolExecutor(1, thread_name_prefix="slam-reader") as reader:
         task = bar.add_task(f"slam {sequence.name}", total=len(frames))
 
         def read(k: int):
-            """Frame k's images and ORB features, in the reader thread while frame k - 1 is tracked (PNG decoding
-            and OpenCV's ORB release the GIL): the same work as reading and extracting in line, overlapped."""
+            """Frame k's images and ORB features; with ``read_ahead`` in the reader thread while frame k - 1 is
+            tracked (PNG decoding and OpenCV's ORB release the GIL): the same work, overlapped."""
             rgb, depth = frames[k].load(cam.depth_scale)
             return rgb, depth, slam.prepare(rgb, depth, frames[k].timestamp)
 
-        ahead = reader.submit(read, 0) if frames else None
+        ahead = reader.submit(read, 0) if frames and read_ahead else None
         for k, f in enumerate(frames):
-            rgb, depth, prepared = ahead.result()
-            if k + 1 < len(frames):
+            rgb, depth, prepared = ahead.result() if read_ahead else read(k)
+            if read_ahead and k + 1 < len(frames):
                 ahead = reader.submit(read, k + 1)
             if slam.state == TrackingState.NOT_INITIALIZED and k in gt_at:
                 slam.T0 = gt_at[k]  # the map is anchored at the frame that initialises it
@@ -110,6 +115,7 @@ def _track_and_write(slam: NavSLAM, sequence: Path, out: Path, cam: PinholeCamer
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
         "navmap_worker": slam.cfg.navmap.worker,  # process: `navmap` counts only handing keyframes over
         "ba_worker": slam.cfg.ba.worker,  # process: `local_ba` counts building the problems, `ba_wait` the waits
+        "read_ahead": read_ahead,  # True: `orb` counts the reader thread's time (beside tracking, not in its path)
         **_quarters(slam.frame_seconds),
     }
     if len(t_gt):
