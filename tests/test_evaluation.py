@@ -13,7 +13,7 @@ import yaml
 from conftest import kill_and_check_workers, kill_at_random_points, make_tiny_dataset, temporaries
 
 from toolkit.config import validate_model
-from toolkit.errors import DataError
+from toolkit.errors import ConfigError, DataError
 from toolkit.evaluation.config import EvalConfig
 from toolkit.evaluation.report import aggregate
 from toolkit.evaluation.run import evaluate, jittered, trial_seed
@@ -422,6 +422,24 @@ def test_a_method_option_added_later_keeps_committed_parts_valid_while_it_holds_
     escaping = MethodConfig.model_validate({**base, "shield": {"enabled": True, "escape": True}})
     assert part_key({}, same, "d") == part_key({}, before, "d")
     assert part_key({}, escaping.model_dump(mode="json"), "d") != part_key({}, before, "d")
+
+
+def test_a_method_runs_on_its_own_stack_settings_over_the_evaluations(dataset, tmp_path):
+    """methods[].stack: merged over the evaluation's stack for that method alone (a new part key), and a wrong
+    setting names the method and the field."""
+    from toolkit.evaluation.run import part_key
+
+    own = {"name": "DWA far from walls", "planner": "dwa", "stack": {"clearance_cost": 2.0}}
+    cfg = _cfg(dataset, tmp_path, methods=[{"name": "DWA", "planner": "dwa"}, own], compare=[])
+    plain, far = cfg.methods
+    assert cfg.stack_of(far).clearance_cost == 2.0 and cfg.stack_of(far).pose == "ground_truth"
+    assert cfg.stack_of(plain) is cfg.stack and cfg.stack.clearance_cost == 0.0
+    dumped = cfg.model_dump(mode="json")
+    assert part_key(dumped, far.model_dump(mode="json"), None) != part_key(
+        dumped, {**far.model_dump(mode="json"), "stack": None}, None
+    )
+    with pytest.raises(ConfigError, match=r"(?s)DWA far from walls.*clearence_cost"):
+        _cfg(dataset, tmp_path, methods=[{**own, "stack": {"clearence_cost": 2.0}}], compare=[])
 
 
 def test_every_committed_evaluation_part_is_current_under_todays_keys():

@@ -110,6 +110,19 @@ def test_unknown_cells_are_traversable_but_dearer():
     assert plan_on_map(grid, (0, 0), 0.05, (0.05, 0.05), (1.5, 1.5), 0.1).found
 
 
+def test_a_clearance_cost_keeps_the_path_in_the_middle_of_a_room():
+    """Along a wall, the paper's A* hugs the inflation; with a clearance cost the path keeps the band away."""
+    grid = np.zeros((40, 80), np.int8)
+    grid[:2, :] = grid[-2:, :] = 100  # a 2 m wide room, walls along y = 0 and y = 2
+    start, goal = (0.5, 0.4), (3.5, 0.4)  # both near the lower wall
+    hug = plan_on_map(grid, (0.0, 0.0), 0.05, start, goal, inflation_m=0.23)
+    keep = plan_on_map(grid, (0.0, 0.0), 0.05, start, goal, inflation_m=0.23, clearance_cost=3.0, clearance_band=0.5)
+    assert hug.found and keep.found
+    assert np.median(hug.path[:, 1]) < 0.45 and np.median(keep.path[:, 1]) > 0.75
+    cost = costs_from_map(grid, 0.05, 0.23, clearance_cost=3.0, clearance_band=0.5)
+    assert cost[20, 40] == 1.0 and 1.0 < cost[6, 40] <= 4.0 and not np.isfinite(cost[3, 40])
+
+
 def test_waypoint_is_0_6_m_along_the_path_or_the_goal():
     path = np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 2.0]])
     w = local_waypoint(path, 0.0, 0.0, 0.0, (0.4, 2.0))

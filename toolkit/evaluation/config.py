@@ -40,6 +40,11 @@ class MethodConfig(StrictModel):
         description="planner policy: these switching thresholds instead of the checkpoint's (Table 1's by default; "
         "e.g. th_points higher: tracking-failure avoidance takes over earlier as the features thin out)",
     )
+    stack: dict | None = Field(
+        None,
+        description="this method's stack settings over the evaluation's `stack` (e.g. {clearance_cost: 2}: its A* "
+        "paths keep away from walls); None: the evaluation's",
+    )
 
 
 DEFAULT_COMPARE = [("DWA", "Safe-Nav"), ("Baseline", "Safe-Nav")]
@@ -84,10 +89,27 @@ class EvalConfig(StrictModel):
         for m in self.methods:
             if m.train_config and not Path(m.train_config).is_file():
                 raise ValueError(f"method '{m.name}': train_config {m.train_config} does not exist")
+            try:
+                self.stack_of(m)
+            except ValueError as e:
+                raise ValueError(f"method '{m.name}': stack: {e}") from None
         return self
+
+    def stack_of(self, method: MethodConfig) -> StackConfig:
+        """The stack a method runs with: the evaluation's, with the method's own ``stack`` settings over it."""
+        if not method.stack:
+            return self.stack
+        return StackConfig.model_validate(_merged(self.stack.model_dump(), method.stack))
 
     def comparisons(self) -> list[tuple[str, str]]:
         """The ``compare`` pairs whose two methods are both evaluated."""
         names = {m.name for m in self.methods}
         pairs = DEFAULT_COMPARE if self.compare is None else self.compare
         return [tuple(c) for c in pairs if c[0] in names and c[1] in names]
+
+
+def _merged(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out

@@ -100,7 +100,7 @@ def replay(cfg: EvalConfig, method: str, out: str | Path, episode_ids: list[str]
                 writer(rec)
                 last["tracking_failure"] = rec.perception.tracking_failure
 
-            o = run_episode(env, 0, planner, cfg.stack, observer=observe)
+            o = run_episode(env, 0, planner, cfg.stack_of(m), observer=observe)
             writer.finish(o)
             env.close()
             outcome = o.outcome

@@ -125,6 +125,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "view_fallback"): "policy",
     ("switch",): None,
     ("view",): None,
+    ("stack",): None,
 }
 
 
@@ -132,6 +133,8 @@ _LATER_METHOD_DEFAULTS = {
 _LATER_CONFIG_DEFAULTS = {
     ("stack", "slam", "navmap", "worker"): "inline",
     ("stack", "slam", "ba", "worker"): "inline",
+    ("stack", "clearance_cost"): 0.0,
+    ("stack", "clearance_band"): 0.3,
 }
 
 
@@ -214,7 +217,7 @@ def eval_job(
             features.append(int(rec.perception.n_features))
 
         t0 = time.perf_counter()
-        o = run_episode(env, i, planner, cfg.stack, observer=observe)
+        o = run_episode(env, i, planner, cfg.stack_of(method), observer=observe)
         err = ate(np.array(est), np.array(gt), "se3")["rmse"] if len(est) >= 3 else 0.0
         steps_by_mode = o.extra.get("mode_steps", {})
         rows.append(
@@ -329,7 +332,7 @@ def record_views(cfg: EvalConfig, by_scene: dict, scenes: dict, out: Path) -> li
                     seed=seed,
                     slam=cfg.stack.pose == "slam",
                     env=cfg.env,
-                    stack=cfg.stack,
+                    stack=cfg.stack_of(m),
                     dwa=m.dwa,
                 )
                 episode = jittered(ep, seed, cfg.start_yaw_jitter_deg)

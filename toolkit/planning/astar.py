@@ -6,7 +6,9 @@ blocked cell. The octile distance is admissible for that metric, so the path is 
 the toolkit's one shortest-path search (:mod:`toolkit.episodes.grid_search`), shared with the geodesic
 distances, the oracle and the experts.
 ``plan_on_map`` builds the costs from a navigation map: occupied cells inflated by the robot radius
-plus a margin are blocked; unknown cells cost ``unknown_cost`` (optimistic: the space is unexplored).
+plus a margin are blocked; unknown cells cost ``unknown_cost`` (optimistic: the space is unexplored); with a
+``clearance_cost`` a cell within ``clearance_band`` beyond the inflation costs up to that much more, falling
+linearly to nothing at the band's edge (ROS costmap's inflation decay: paths keep to the middle of free space).
 """
 
 from __future__ import annotations
@@ -62,12 +64,17 @@ def costs_from_map(
     inflation_m: float,
     unknown_cost: float = 2.0,
     clearance: np.ndarray | None = None,
+    clearance_cost: float = 0.0,
+    clearance_band: float = 0.3,
 ) -> np.ndarray:
-    """Cell costs: inf within ``inflation_m`` of an occupied cell, ``unknown_cost`` on unknown cells, else 1.
-    Pass ``clearance`` (:func:`clearance_map`) when it is already computed."""
+    """Cell costs: inf within ``inflation_m`` of an occupied cell, ``unknown_cost`` on unknown cells, else 1, plus
+    up to ``clearance_cost`` near the inflation (decaying to 0 at ``clearance_band`` m beyond it). Pass
+    ``clearance`` (:func:`clearance_map`) when it is already computed."""
     if clearance is None:
         clearance = clearance_map(grid, resolution)
     cost = np.where(grid == UNKNOWN, unknown_cost, 1.0)
+    if clearance_cost > 0:
+        cost = cost + clearance_cost * np.clip(1.0 - (clearance - inflation_m) / clearance_band, 0.0, 1.0)
     cost[clearance <= inflation_m] = np.inf
     return cost
 
@@ -81,9 +88,11 @@ def plan_on_map(
     inflation_m: float,
     unknown_cost: float = 2.0,
     clearance: np.ndarray | None = None,
+    clearance_cost: float = 0.0,
+    clearance_band: float = 0.3,
 ) -> PlanResult:
     """A* between world points on a navigation map (rows = y, cols = x; ``origin`` = lower-left corner)."""
-    cost = costs_from_map(grid, resolution, inflation_m, unknown_cost, clearance)
+    cost = costs_from_map(grid, resolution, inflation_m, unknown_cost, clearance, clearance_cost, clearance_band)
 
     def cell(p):
         return (

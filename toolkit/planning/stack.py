@@ -52,6 +52,13 @@ class StackConfig(StrictModel):
     waypoint_distance: float = Field(WAYPOINT_DISTANCE, gt=0, description="d_s, m (paper: 0.6)")
     inflation_margin: float = Field(0.05, ge=0, description="A* inflation beyond the robot radius, m")
     unknown_cost: float = Field(2.0, ge=1, description="A* cost of an unknown cell")
+    clearance_cost: float = Field(
+        0.0,
+        ge=0,
+        description="A* extra cost of a cell next to the inflation, falling linearly to 0 at clearance_band beyond "
+        "it (0: the paper's A*; not in the paper: paths through the middle of free space turn away from walls)",
+    )
+    clearance_band: float = Field(0.3, gt=0, description="m beyond the inflation over which clearance_cost decays")
     map_every: int = Field(4, ge=1, description="ground_truth pose: integrate every n-th depth frame")
     proxy_min_features: int = Field(50, ge=0, description="ground_truth pose: fewer ORB features = a failed frame")
     proxy_frames: int = Field(3, ge=1, description="ground_truth pose: failed frames in a row = tracking failure")
@@ -199,6 +206,8 @@ class NavStack:
                 self.robot.radius + self.cfg.inflation_margin,
                 self.cfg.unknown_cost,
                 clearance=nav.clearance,  # one distance transform per step, shared with DWA
+                clearance_cost=self.cfg.clearance_cost,
+                clearance_band=self.cfg.clearance_band,
             )
             path = plan.path
         return local_waypoint(path, x, y, yaw, self.goal, self.cfg.waypoint_distance), nav, path
