@@ -277,7 +277,8 @@ def test_the_nav_map_in_a_worker_process_is_the_inline_one(sequences, tmp_path):
 def test_bundle_adjustment_in_a_worker_process_is_deterministic_and_agrees_with_inline(sequences, tmp_path):
     """slam.ba.worker: process solves each keyframe's bundle adjustment beside the next frames and writes it in
     at fixed points (the next keyframe, a loop correction, the end): two runs give the same bytes, whatever the
-    timing; against inline the frames differ only by tracking before their keyframe's adjustment."""
+    timing; against inline the frames differ only by tracking before their keyframe's adjustment (a frame that
+    becomes a keyframe is refined again on the adjusted map first: without that, 2.7 cm off inline here)."""
     seq = sequences["rotation"]
     cfg = SlamConfig(ba={"worker": "process"})
     a, b = run_slam(seq, tmp_path / "a", cfg), run_slam(seq, tmp_path / "b", cfg)
@@ -288,5 +289,5 @@ def test_bundle_adjustment_in_a_worker_process_is_deterministic_and_agrees_with_
     assert a["local_ba"]["runs"] >= 5 and a["states"] == inline["states"]
     _, Ta = read_trajectory(tmp_path / "a" / "trajectory.txt")
     _, Ti = read_trajectory(tmp_path / "inline" / "trajectory.txt")
-    assert np.abs(Ta[:, :3, 3] - Ti[:, :3, 3]).max() < 0.04  # measured 2.7 cm at most (frame 14, a transient)
-    assert a["ate_rmse_m"] < 0.02 and abs(a["ate_rmse_m"] - inline["ate_rmse_m"]) < 0.006  # 0.84 / 0.48 cm
+    assert np.abs(Ta[:, :3, 3] - Ti[:, :3, 3]).max() < 0.005  # measured 1.3 mm at most
+    assert a["ate_rmse_m"] < 0.01 and abs(a["ate_rmse_m"] - inline["ate_rmse_m"]) < 0.002  # 0.49 / 0.48 cm

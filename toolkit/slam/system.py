@@ -237,7 +237,9 @@ class NavSLAM:
                 if self._need_keyframe(inliers, len(matches), feats, T_wc):
                     self._last_frame = None  # its points are in the map now
                     t1 = time.perf_counter()
-                    self.sync_mapping()
+                    if self._ba_pending:  # this frame was tracked against the map before the adjustment
+                        self.sync_mapping()
+                        T_wc = self._T_last = self._refit(T_wc, matches, feats)
                     kf = self._create_keyframe(feats, d, T_wc, matches, t)
                     is_kf = True
                     loop = self._after_keyframe(kf)
@@ -351,6 +353,17 @@ class NavSLAM:
         if not np.all(np.isfinite(T_cw)):
             return T_wc, pairs[:0]
         return inv(T_cw), pairs[inl]
+
+    def _refit(self, T_wc: np.ndarray, matches: dict[int, int], feats: Features) -> np.ndarray:
+        """The pose refined again on its map matches (keypoint -> point id) at their current positions: after a
+        bundle adjustment from the worker was written in, before this frame becomes a keyframe (its new points
+        and observations then sit where the adjusted map has them)."""
+        kps = [k for k, pid in matches.items() if pid in self.map.points]
+        if len(kps) < self.cfg.tracking.min_inliers:
+            return T_wc
+        P = np.array([self.map.points[matches[k]].position for k in kps])
+        T, inliers = self._refine(T_wc, np.stack([np.arange(len(kps)), np.array(kps)], 1), P, feats)
+        return T if len(inliers) >= self.cfg.tracking.min_inliers else T_wc
 
     def _pnp(self, points_w: np.ndarray, uv: np.ndarray):
         if self.cfg.tracking.pnp == "colmap":
