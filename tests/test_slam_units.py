@@ -259,6 +259,23 @@ def test_a_bundle_adjustment_solved_in_the_worker_process_is_the_one_solved_here
     assert here.keyframes[3].point_ids[7] == -1
 
 
+def test_reused_factors_solve_to_the_same_numbers_and_the_cache_stays_bounded():
+    """FactorCache: an edge's factor made once per (point, keyframe, keypoint) and reused by later problems."""
+    from toolkit.slam.bundle_adjustment import FactorCache, build_problem, solve
+
+    problem = build_problem(_perturbed_map(), [1, 2, 3], CAM, 1.2, iterations=10)
+    cache = FactorCache()
+    first, again, fresh = solve(problem, cache), solve(problem, cache), solve(problem)
+    assert len(cache) == len(problem.edge_point)  # the second solve made none
+    for r in (first, again):
+        assert np.array_equal(r.poses, fresh.poses) and np.array_equal(r.positions, fresh.positions)
+        assert np.array_equal(r.outliers, fresh.outliers)
+    smaller = build_problem(_perturbed_map(), [3], CAM, 1.2, iterations=10)
+    for _ in range(2):
+        solve(smaller, cache)
+    assert len(cache) <= 3 * len(smaller.edge_point)
+
+
 def test_a_bundle_adjustment_for_keyframes_culled_meanwhile_skips_them():
     """A problem built at one keyframe is written in at the next; a keyframe culled in between is skipped."""
     from toolkit.slam.bundle_adjustment import apply_result, build_problem, solve

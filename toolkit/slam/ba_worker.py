@@ -12,7 +12,7 @@ two keyframes track against the map before their keyframe's adjustment, as ORB-S
 
 from __future__ import annotations
 
-from toolkit.slam.bundle_adjustment import BAProblem, BAResult, solve
+from toolkit.slam.bundle_adjustment import BAProblem, BAResult, FactorCache, solve
 from toolkit.slam.worker_process import WorkerError, WorkerProcess
 
 
@@ -21,7 +21,8 @@ class BAWorkerError(WorkerError):
 
 
 def _handler():
-    return lambda kind, problem: solve(problem)
+    factors = FactorCache()  # the worker serves one SLAM: its point and keyframe ids
+    return lambda kind, problem: solve(problem, factors)
 
 
 class BAProcess:

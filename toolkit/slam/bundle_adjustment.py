@@ -161,12 +161,11 @@ def build_problem(
     )
 
 
-def solve(problem: BAProblem) -> BAResult:
+def solve(problem: BAProblem, factors: FactorCache | None = None) -> BAResult:
     """Levenberg-Marquardt on the problem's factor graph, then the chi-square of every edge (touches no map:
-    it runs in a worker process as well, ``slam.ba.worker: process``)."""
+    it runs in a worker process as well, ``slam.ba.worker: process``). ``factors``: the projection factors of
+    earlier problems of the same map, reused (one SLAM's cache: point and keyframe ids are its own)."""
     fx, fy, cx, cy, baseline, bf = problem.camera
-    K_stereo = gtsam.Cal3_S2Stereo(fx, fy, 0.0, cx, cy, baseline)
-    K_mono = gtsam.Cal3_S2(fx, fy, 0.0, cx, cy)
     graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
     kf_ids = problem.kf_ids.tolist()
     for k, T, is_fixed in zip(kf_ids, problem.poses, problem.fixed.tolist(), strict=True):
@@ -174,32 +173,18 @@ def solve(problem: BAProblem) -> BAResult:
         values.insert(X(k), pose)
         if is_fixed:
             graph.add(gtsam.PriorFactorPose3(X(k), pose, FIXED_POSE_NOISE))
-    noise_cache: dict[tuple[int, int], object] = {}
+    factors = factors if factors is not None else FactorCache()
+    factors.start(problem)
     point_ids = problem.point_ids.tolist()
-    e_point, e_kf = problem.edge_point.tolist(), problem.edge_kf.tolist()
-    us, vs, zs = (problem.edge_uvz[:, c].tolist() for c in range(3))
-    octaves = problem.edge_octave.tolist()
-    x_keys = [X(k) for k in kf_ids]
+    e_point, e_kf, e_kp = problem.edge_point.tolist(), problem.edge_kf.tolist(), problem.edge_kp.tolist()
     l_keys = [L(pid) for pid in point_ids]
     last = -1
     for e, (j, r) in enumerate(zip(e_point, e_kf, strict=True)):
-        l_key = l_keys[j]
         if j != last:  # edges come grouped by point, in point order
-            values.insert(l_key, gtsam.Point3(problem.positions[j]))
+            values.insert(l_keys[j], gtsam.Point3(problem.positions[j]))
             last = j
-        u, v, z, octave = us[e], vs[e], zs[e], octaves[e]
-        stereo = z > 0
-        key = (octave, 3 if stereo else 2)
-        noise = noise_cache.get(key)
-        if noise is None:
-            noise = noise_cache[key] = _noise(
-                key[1], problem.pixel_sigma * problem.scale_factor**octave, HUBER_STEREO if stereo else HUBER_MONO
-            )
-        if stereo:
-            measured = gtsam.StereoPoint2(u, u - bf / z, v)
-            graph.add(gtsam.GenericStereoFactor3D(measured, noise, x_keys[r], l_key, K_stereo))
-        else:
-            graph.add(gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, x_keys[r], l_key, K_mono))
+        graph.add(factors.get(problem, e, point_ids[j], kf_ids[r], e_kp[e]))
+    factors.finish()
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(problem.iterations)
     try:
@@ -218,6 +203,58 @@ def solve(problem: BAProblem) -> BAResult:
     positions = np.array([np.asarray(result.atPoint3(key)) for key in l_keys]).reshape(-1, 3)
     outliers = _outliers(problem, poses, positions, bf)
     return BAResult("ok", poses, positions, outliers, optimizer.iterations())
+
+
+class FactorCache:
+    """The projection factors of one SLAM's bundle adjustments by (point, keyframe, keypoint): an edge's factor
+    depends on nothing else (its measurement is the keypoint's, its noise the keypoint's octave), and consecutive
+    local windows share most edges, so each is made once (GTSAM factors are immutable; a graph holds them by
+    reference). Entries no problem used lately are dropped."""
+
+    def __init__(self):
+        self._factors: dict[tuple[int, int, int], object] = {}
+        self._used: set[tuple[int, int, int]] = set()
+        self._tag: tuple | None = None
+
+    def start(self, problem: BAProblem) -> None:
+        tag = (problem.camera, problem.pixel_sigma, problem.scale_factor)
+        if tag != self._tag:  # another camera or noise: nothing made before applies
+            fx, fy, cx, cy, baseline, _ = problem.camera
+            self._factors, self._tag, self._noise = {}, tag, {}
+            self._K_stereo = gtsam.Cal3_S2Stereo(fx, fy, 0.0, cx, cy, baseline)
+            self._K_mono = gtsam.Cal3_S2(fx, fy, 0.0, cx, cy)
+        self._used = set()
+
+    def get(self, problem: BAProblem, e: int, pid: int, kf: int, kp: int):
+        key = (pid, kf, kp)
+        self._used.add(key)
+        factor = self._factors.get(key)
+        if factor is None:
+            factor = self._factors[key] = self._make(problem, e, pid, kf)
+        return factor
+
+    def _make(self, problem: BAProblem, e: int, pid: int, kf: int):
+        u, v, z = (float(c) for c in problem.edge_uvz[e])
+        octave = int(problem.edge_octave[e])
+        stereo = z > 0
+        noise_key = (octave, 3 if stereo else 2)
+        noise = self._noise.get(noise_key)
+        if noise is None:
+            sigma = problem.pixel_sigma * problem.scale_factor**octave
+            noise = self._noise[noise_key] = _noise(noise_key[1], sigma, HUBER_STEREO if stereo else HUBER_MONO)
+        if stereo:
+            bf = problem.camera[5]
+            return gtsam.GenericStereoFactor3D(
+                gtsam.StereoPoint2(u, u - bf / z, v), noise, X(kf), L(pid), self._K_stereo
+            )
+        return gtsam.GenericProjectionFactorCal3_S2(gtsam.Point2(u, v), noise, X(kf), L(pid), self._K_mono)
+
+    def finish(self) -> None:
+        if len(self._factors) > 3 * len(self._used):  # bounded: keep what the last problem used
+            self._factors = {k: self._factors[k] for k in self._used}
+
+    def __len__(self) -> int:
+        return len(self._factors)
 
 
 def _outliers(problem: BAProblem, poses: np.ndarray, positions: np.ndarray, bf: float) -> np.ndarray:

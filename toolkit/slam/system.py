@@ -27,7 +27,7 @@ import numpy as np
 
 from toolkit.errors import SafeNavError
 from toolkit.se3 import inv, orthonormalize, rotation_angle, transform
-from toolkit.slam.bundle_adjustment import BAProblem, apply_result, build_problem, solve
+from toolkit.slam.bundle_adjustment import BAProblem, FactorCache, apply_result, build_problem, solve
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.features import Features, ORBExtractor
@@ -130,6 +130,7 @@ class NavSLAM:
 
         self.loop_closer = LoopCloser(self, vocabulary) if self.cfg.loop.enabled else None
         self._ba_process = None
+        self._factors = FactorCache()  # inline: the projection factors made for earlier adjustments
         self._ba_pending: list[tuple[BAProblem, str]] = []  # sent to the worker, not yet written in: (problem, kind)
         if self.cfg.ba.worker == "process":
             from toolkit.slam.ba_worker import BAProcess
@@ -610,7 +611,7 @@ class NavSLAM:
         (``ba.worker: inline``: returns its statistics), or send it to the worker, to be written in at the next
         :meth:`sync_mapping` (``process``: returns None)."""
         if self._ba_process is None:
-            return self._record_ba(kind, apply_result(self.map, problem, solve(problem)))
+            return self._record_ba(kind, apply_result(self.map, problem, solve(problem, self._factors)))
         self._ba_process.submit(problem)
         self._ba_pending.append((problem, kind))
         return None
