@@ -50,6 +50,33 @@ def test_where_every_action_is_blocked_the_one_that_keeps_the_most_space_is_take
     assert shield.choose(nav, pose, ranked) == ranked[int(np.argmax(gaps))]
 
 
+def test_a_turn_that_blanked_the_view_is_turned_back_and_then_left_out_for_a_while():
+    shield = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50, undo_hold=2))
+    pose, nav = (1.0, 2.5, 0.0), _map()
+    turning = [Action.TURN_RIGHT, Action.FORWARD, Action.TURN_LEFT]
+    assert shield.choose(nav, pose, turning, n_features=1000) == Action.TURN_RIGHT
+    assert shield.choose(nav, pose, turning, n_features=3) == Action.TURN_LEFT  # the view went blank: back
+    assert shield.undos == 1
+    # the undone turn stays out for undo_hold steps, then the policy's first choice is taken again
+    assert shield.choose(nav, pose, turning, n_features=1000) == Action.FORWARD
+    assert shield.choose(nav, pose, turning, n_features=1000) == Action.FORWARD
+    assert shield.choose(nav, pose, turning, n_features=1000) == Action.TURN_RIGHT
+    # blank after a forward step: nothing to undo; with the option off, a blank view changes nothing
+    assert shield.choose(nav, pose, [Action.FORWARD, Action.TURN_LEFT], n_features=1000) == Action.FORWARD
+    assert shield.choose(nav, pose, [Action.FORWARD, Action.TURN_LEFT], n_features=0) == Action.FORWARD
+    off = ActionShield(RobotConfig(), ShieldConfig())
+    off.choose(nav, pose, turning, n_features=1000)
+    assert off.choose(nav, pose, turning, n_features=0) == Action.TURN_RIGHT and off.undos == 0
+    # turning back must keep the margin: beside a wall on the left it is not taken
+    walled = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50))
+    pose_up = (1.0, 2.5, np.pi / 2)  # facing +y, the wall at x = 0.75 to the left
+    near = _map(wall_x=0.75)
+    walled.choose(near, pose_up, [Action.TURN_RIGHT], n_features=1000)
+    back_gap = walled.free_space(near, pose_up, Action.TURN_LEFT)
+    chosen = walled.choose(near, pose_up, [Action.TURN_RIGHT, Action.TURN_LEFT], n_features=0)
+    assert (chosen == Action.TURN_LEFT) == (back_gap >= walled.cfg.margin)
+
+
 class _Fixed(torch.nn.Module):
     """A mode network that always prefers forward, then left, then right."""
 

@@ -123,6 +123,8 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "view_points"): 0,
     ("shield", "view_steps"): 2,
     ("shield", "view_fallback"): "policy",
+    ("shield", "undo_blank"): 0,
+    ("shield", "undo_hold"): 4,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

@@ -15,6 +15,12 @@ tracker matches now (this frame's keypoints with depth, :meth:`NavStack.landmark
 view. Why: the geometric normal mode reads no texture, and in the val runs it lost the track within 1-3
 frames of the view turning sparse, before tracking-failure avoidance could act. Measured on val it turned
 lost tracks into stalls (docs/policies.md, session 21), so it stays off in the selected methods.
+
+Undoing a blank turn (``undo_blank``, off by default): the lost tracks of the shielded policies came turning on
+the spot, the ORB count falling from its cap of 1,000 to nearly none in one 12 deg turn, which no count
+threshold sees coming. The SLAM reports such a frame RECENTLY_LOST and only the third failed frame LOST, so
+turning straight back shows the tracked view again; the undone turn is then left out for a few steps so the
+policy finds another way.
 """
 
 from __future__ import annotations
@@ -58,6 +64,14 @@ class ShieldConfig(StrictModel):
         "(0: off; Table 1's th_points is 280)",
     )
     view_steps: int = Field(2, ge=1, le=10, description="repeats of the action whose end view is checked")
+    undo_blank: int = Field(
+        0,
+        ge=0,
+        description="undo a turn that blanked the view: where this frame has fewer ORB features and the last action "
+        "was a turn, turn back (the frame after shows the view the track was on: one RECENTLY_LOST frame, not a "
+        "loss) and leave that turn out for undo_hold steps (0: off)",
+    )
+    undo_hold: int = Field(4, ge=0, le=50, description="steps the undone turn is not taken again")
     view_fallback: str = Field(
         "policy",
         pattern="^(policy|most_in_view)$",
@@ -78,13 +92,17 @@ class ActionShield:
         self.overrides = 0  # actions replaced in the current episode
         self.escapes = 0  # of which backward steps out of a trap (``escape``)
         self.view_overrides = 0  # of which replaced for the view (``view_points``)
+        self.undos = 0  # of which turns back out of a blank view (``undo_blank``)
+        self._last: Action | None = None
+        self._held: dict[Action, int] = {}  # undone turns -> steps they stay left out
 
     @property
     def needs_landmarks(self) -> bool:
         return self.cfg.view_points > 0
 
     def reset(self) -> None:
-        self.overrides = self.escapes = self.view_overrides = 0
+        self.overrides = self.escapes = self.view_overrides = self.undos = 0
+        self._last, self._held = None, {}
 
     def swept(self, pose: tuple[float, float, float], action: Action, steps: int | None = None) -> np.ndarray:
         """(n, 3) poses along ``steps`` (default ``cfg.steps``) repeats of ``action`` from ``pose``."""
@@ -126,6 +144,7 @@ class ActionShield:
         pose: tuple[float, float, float],
         ranked: list[Action],
         landmarks: np.ndarray | None = None,
+        n_features: int | None = None,
     ) -> Action:
         """The first of ``ranked`` (the policy's preference order) that keeps ``margin``; where none does, the
         one that keeps the most (with ``escape``, backward where it keeps more than any of them, even when
@@ -133,9 +152,27 @@ class ActionShield:
 
         With ``view_points`` and ``landmarks``, an action that keeps margin is replaced only by another that keeps
         margin and the view; where none does, the margin's choice stands (``view_fallback: policy``) or the one
-        of them that keeps the most in view does (``most_in_view``): the view never overrules the body."""
+        of them that keeps the most in view does (``most_in_view``): the view never overrules the body.
+
+        With ``undo_blank`` and ``n_features`` (this frame's ORB count), a turn that left fewer features is
+        turned back where that keeps margin, and is then left out of ``ranked`` for ``undo_hold`` steps."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
+        chosen = self._choose(nav, pose, ranked, landmarks, n_features)
+        self.overrides += chosen != ranked[0]
+        self._last = chosen
+        self._held = {a: n - 1 for a, n in self._held.items() if n > 1}
+        return chosen
+
+    def _choose(self, nav, pose, ranked: list[Action], landmarks, n_features: int | None) -> Action:
+        back = _OPPOSITE_TURN.get(self._last)
+        blank = self.cfg.undo_blank and n_features is not None and n_features < self.cfg.undo_blank
+        if blank and back in ranked and (nav is None or self.free_space(nav, pose, back) >= self.cfg.margin):
+            self.undos += 1
+            if self.cfg.undo_hold:
+                self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too
+            return back
+        ranked = [a for a in ranked if a not in self._held] or ranked
         gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
         chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
@@ -152,5 +189,7 @@ class ActionShield:
         if trapped and self.free_space(nav, pose, Action.BACKWARD) > max(gaps):
             chosen = Action.BACKWARD
             self.escapes += 1
-        self.overrides += chosen != ranked[0]
         return chosen
+
+
+_OPPOSITE_TURN = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}

@@ -148,6 +148,8 @@ class PolicyPlanner(LocalPlanner):
             out["shield_escapes"] = self.shield.escapes
             if self.shield.needs_landmarks:
                 out["shield_view_overrides"] = self.shield.view_overrides
+            if self.shield.cfg.undo_blank:
+                out["shield_undos"] = self.shield.undos
         return out
 
     def step_info(self) -> dict[str, Any]:
@@ -209,7 +211,13 @@ class PolicyPlanner(LocalPlanner):
         action = actions[a]
         if self.shield is not None:  # the policy's choice first, then the rest by probability
             order = [a] + [int(i) for i in torch.argsort(probs, descending=True) if int(i) != a]
-            action = self.shield.choose(inp.navmap, inp.pose, [actions[i] for i in order], inp.landmarks)
+            action = self.shield.choose(
+                inp.navmap,
+                inp.pose,
+                [actions[i] for i in order],
+                inp.landmarks,
+                p.n_features if p is not None else None,
+            )
             if action not in actions and buf is not None:  # an escape: an action outside the mode's policy
                 raise ValueError("shield.escape is for evaluation: a learning mode cannot take an action it lacks")
             a = actions.index(action) if action in actions else a
