@@ -291,3 +291,22 @@ def test_bundle_adjustment_in_a_worker_process_is_deterministic_and_agrees_with_
     _, Ti = read_trajectory(tmp_path / "inline" / "trajectory.txt")
     assert np.abs(Ta[:, :3, 3] - Ti[:, :3, 3]).max() < 0.005  # measured 1.3 mm at most
     assert a["ate_rmse_m"] < 0.01 and abs(a["ate_rmse_m"] - inline["ate_rmse_m"]) < 0.002  # 0.49 / 0.48 cm
+
+
+@pytest.mark.parametrize("workers", ["inline", "process"])
+def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monkeypatch, workers):
+    """`safenav bench slam --workers`: inline runs every stage in one thread (the tracking thread's own speed),
+    process as `safenav slam` runs (workers, reading ahead); the peer's ratio is left out where it does not run."""
+    import argparse
+
+    from toolkit.bench import slam as bench
+
+    monkeypatch.setattr(bench, "_orbslam3_vocabulary", lambda root, args: "not installed (test)")
+    root = sequences["far_wall"].parent
+    args = argparse.Namespace(sequences=str(root), names=["far_wall"], vocabulary=None, workers=workers)
+    r = bench.run(args)
+    assert r["navmap_worker"] == r["ba_worker"] == workers and r["read_ahead"] == (workers == "process")
+    e = r["sequences"]["far_wall"]
+    assert e["frames"] == 13 and e["states"]["OK"] == 13 and e["ate_rmse_m"] < 0.06
+    assert e["tracking_fps"] > 0 and "fps_over_orbslam3" not in e and r["orbslam3"] == "not installed (test)"
+    assert ("ba_wait" in e["ms_per_frame"]) == (workers == "process" and e["local_ba"]["runs"] > 0)
