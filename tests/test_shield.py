@@ -72,7 +72,7 @@ def test_a_turn_that_blanked_the_view_is_turned_back_and_then_left_out_for_a_whi
     pose_up = (1.0, 2.5, np.pi / 2)  # facing +y, the wall at x = 0.75 to the left
     near = _map(wall_x=0.75)
     walled.choose(near, pose_up, [Action.TURN_RIGHT], n_features=1000)
-    back_gap = walled.free_space(near, pose_up, Action.TURN_LEFT)
+    back_gap = walled.free_space(near, pose_up, Action.TURN_LEFT, 1)
     chosen = walled.choose(near, pose_up, [Action.TURN_RIGHT, Action.TURN_LEFT], n_features=0)
     assert (chosen == Action.TURN_LEFT) == (back_gap >= walled.cfg.margin)
 

@@ -111,10 +111,12 @@ class ActionShield:
         n = max(1, math.ceil(abs(v) * duration / SUBSTEP_M), math.ceil(abs(w) * duration / 0.1))
         return integrate_arc(Pose2D(*pose), v, w, duration, n)
 
-    def free_space(self, nav: NavMapView, pose: tuple[float, float, float], action: Action) -> float:
-        """The smallest gap, m, between the body and a mapped obstacle along the action's sweep (inf: none
-        mapped near)."""
-        poses = self.swept(pose, action)
+    def free_space(
+        self, nav: NavMapView, pose: tuple[float, float, float], action: Action, steps: int | None = None
+    ) -> float:
+        """The smallest gap, m, between the body and a mapped obstacle along the sweep of ``steps`` (default
+        ``cfg.steps``) repeats of the action (inf: none mapped near)."""
+        poses = self.swept(pose, action, steps)
         field = nav.clearance
         rows = ((poses[:, 1] - nav.origin[1]) // nav.resolution).astype(int)
         cols = ((poses[:, 0] - nav.origin[0]) // nav.resolution).astype(int)
@@ -167,7 +169,8 @@ class ActionShield:
     def _choose(self, nav, pose, ranked: list[Action], landmarks, n_features: int | None) -> Action:
         back = _OPPOSITE_TURN.get(self._last)
         blank = self.cfg.undo_blank and n_features is not None and n_features < self.cfg.undo_blank
-        if blank and back in ranked and (nav is None or self.free_space(nav, pose, back) >= self.cfg.margin):
+        # one step back, checked over one step: it undoes a step, it does not set a course
+        if blank and back in ranked and (nav is None or self.free_space(nav, pose, back, 1) >= self.cfg.margin):
             self.undos += 1
             if self.cfg.undo_hold:
                 self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too
