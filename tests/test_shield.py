@@ -64,6 +64,9 @@ def test_a_turn_that_blanked_the_view_is_turned_back_and_then_left_out_for_a_whi
     # blank after a forward step: nothing to undo; with the option off, a blank view changes nothing
     assert shield.choose(nav, pose, [Action.FORWARD, Action.TURN_LEFT], n_features=1000) == Action.FORWARD
     assert shield.choose(nav, pose, [Action.FORWARD, Action.TURN_LEFT], n_features=0) == Action.FORWARD
+    # a view that was already sparse before the turn is not undone: only a turn that blanked it, never an undo
+    assert shield.choose(nav, pose, turning, n_features=20) == Action.TURN_RIGHT
+    assert shield.choose(nav, pose, turning, n_features=10) == Action.TURN_RIGHT and shield.undos == 1
     off = ActionShield(RobotConfig(), ShieldConfig())
     off.choose(nav, pose, turning, n_features=1000)
     assert off.choose(nav, pose, turning, n_features=0) == Action.TURN_RIGHT and off.undos == 0

@@ -67,9 +67,9 @@ class ShieldConfig(StrictModel):
     undo_blank: int = Field(
         0,
         ge=0,
-        description="undo a turn that blanked the view: where this frame has fewer ORB features and the last action "
-        "was a turn, turn back (the frame after shows the view the track was on: one RECENTLY_LOST frame, not a "
-        "loss) and leave that turn out for undo_hold steps (0: off)",
+        description="undo a turn that blanked the view: where this frame has fewer ORB features, the one before had "
+        "as many or more and the last action was a turn, turn back (the frame after shows the view the track was "
+        "on: one RECENTLY_LOST frame, not a loss) and leave that turn out for undo_hold steps (0: off)",
     )
     undo_hold: int = Field(4, ge=0, le=50, description="steps the undone turn is not taken again")
     view_fallback: str = Field(
@@ -94,6 +94,7 @@ class ActionShield:
         self.view_overrides = 0  # of which replaced for the view (``view_points``)
         self.undos = 0  # of which turns back out of a blank view (``undo_blank``)
         self._last: Action | None = None
+        self._prev_features: int | None = None  # the ORB count of the frame the last action was chosen on
         self._held: dict[Action, int] = {}  # undone turns -> steps they stay left out
 
     @property
@@ -102,7 +103,7 @@ class ActionShield:
 
     def reset(self) -> None:
         self.overrides = self.escapes = self.view_overrides = self.undos = 0
-        self._last, self._held = None, {}
+        self._last, self._held, self._prev_features = None, {}, None
 
     def swept(self, pose: tuple[float, float, float], action: Action, steps: int | None = None) -> np.ndarray:
         """(n, 3) poses along ``steps`` (default ``cfg.steps``) repeats of ``action`` from ``pose``."""
@@ -156,8 +157,9 @@ class ActionShield:
         margin and the view; where none does, the margin's choice stands (``view_fallback: policy``) or the one
         of them that keeps the most in view does (``most_in_view``): the view never overrules the body.
 
-        With ``undo_blank`` and ``n_features`` (this frame's ORB count), a turn that left fewer features is
-        turned back where that keeps margin, and is then left out of ``ranked`` for ``undo_hold`` steps."""
+        With ``undo_blank`` and ``n_features`` (this frame's ORB count), a turn that took the count from at least
+        ``undo_blank`` to below it is turned back where that keeps margin, and is then left out of ``ranked`` for
+        ``undo_hold`` steps."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
         chosen = self._choose(nav, pose, ranked, landmarks, n_features)
@@ -168,7 +170,16 @@ class ActionShield:
 
     def _choose(self, nav, pose, ranked: list[Action], landmarks, n_features: int | None) -> Action:
         back = _OPPOSITE_TURN.get(self._last)
-        blank = self.cfg.undo_blank and n_features is not None and n_features < self.cfg.undo_blank
+        # the turn blanked the view: this frame is below the threshold and the one it turned from was not (after
+        # turning back onto a view that stayed sparse, nothing is undone again: no rocking between two views)
+        was_seen, self._prev_features = self._prev_features, n_features
+        blank = (
+            self.cfg.undo_blank
+            and n_features is not None
+            and n_features < self.cfg.undo_blank
+            and was_seen is not None
+            and was_seen >= self.cfg.undo_blank
+        )
         # one step back, checked over one step: it undoes a step, it does not set a course
         if blank and back in ranked and (nav is None or self.free_space(nav, pose, back, 1) >= self.cfg.margin):
             self.undos += 1
