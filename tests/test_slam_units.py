@@ -204,18 +204,27 @@ def _synthetic_map(n_kf=4, n_points=400, seed=4):
     return m, poses, P
 
 
-def test_local_bundle_adjustment_corrects_a_perturbed_window_against_a_fixed_keyframe():
-    """Keyframe 0 outside the window is held fixed (the case where a hard NonlinearEquality constraint
-    made Levenberg-Marquardt give up and leave the window unchanged)."""
-    from toolkit.slam.bundle_adjustment import local_bundle_adjustment
-
+def _perturbed_map(wrong_match: bool = True):
+    """The synthetic map with keyframes 1-3 and every point moved off the truth (and one wrong match)."""
     m, poses, P = _synthetic_map()
     rng = np.random.default_rng(5)
     for k in (1, 2, 3):
         m.keyframes[k].T_wc = m.keyframes[k].T_wc @ exp_se3(np.r_[rng.normal(0, 0.004, 3), rng.normal(0, 0.02, 3)])
     for p in m.points.values():
         p.position = p.position + rng.normal(0, 0.01, 3)
-    stats = local_bundle_adjustment(m, [1, 2, 3], CAM, 1.2, iterations=10)
+    if wrong_match:
+        m.keyframes[3].features.uv[7] += 40.0  # that observation must go
+    return m, poses, P
+
+
+def test_local_bundle_adjustment_corrects_a_perturbed_window_against_a_fixed_keyframe():
+    """Keyframe 0 outside the window is held fixed (the case where a hard NonlinearEquality constraint
+    made Levenberg-Marquardt give up and leave the window unchanged)."""
+    from toolkit.slam.bundle_adjustment import apply_result, build_problem, solve
+
+    m, poses, P = _perturbed_map(wrong_match=False)
+    problem = build_problem(m, [1, 2, 3], CAM, 1.2, iterations=10)
+    stats = apply_result(m, problem, solve(problem))
     assert stats["keyframes"] == 3 and stats["fixed"] == 1
     assert np.allclose(m.keyframes[0].T_wc, poses[0])
     for k in (1, 2, 3):
@@ -224,24 +233,13 @@ def test_local_bundle_adjustment_corrects_a_perturbed_window_against_a_fixed_key
     assert np.median(np.linalg.norm(err, axis=1)) < 2e-3
 
 
-def _perturbed_map():
-    m, poses, P = _synthetic_map()
-    rng = np.random.default_rng(5)
-    for k in (1, 2, 3):
-        m.keyframes[k].T_wc = m.keyframes[k].T_wc @ exp_se3(np.r_[rng.normal(0, 0.004, 3), rng.normal(0, 0.02, 3)])
-    for p in m.points.values():
-        p.position = p.position + rng.normal(0, 0.01, 3)
-    m.keyframes[3].features.uv[7] += 40.0  # one wrong match: that observation must go
-    return m
-
-
 def test_a_bundle_adjustment_solved_in_the_worker_process_is_the_one_solved_here():
     """slam.ba.worker: process sends the problem as arrays; the worker's answer is bit for bit this process's,
     and written into the map it removes the same outlier observations."""
     from toolkit.slam.ba_worker import BAProcess
     from toolkit.slam.bundle_adjustment import apply_result, build_problem, solve
 
-    here, there = _perturbed_map(), _perturbed_map()
+    (here, _, _), (there, _, _) = _perturbed_map(), _perturbed_map()
     problem = build_problem(here, [1, 2, 3], CAM, 1.2, iterations=10)
     assert problem is not None and problem.fixed.sum() == 1 and len(problem.edge_point) == 4 * 400
     worker = BAProcess()
@@ -263,14 +261,14 @@ def test_reused_factors_solve_to_the_same_numbers_and_the_cache_stays_bounded():
     """FactorCache: an edge's factor made once per (point, keyframe, keypoint) and reused by later problems."""
     from toolkit.slam.bundle_adjustment import FactorCache, build_problem, solve
 
-    problem = build_problem(_perturbed_map(), [1, 2, 3], CAM, 1.2, iterations=10)
+    problem = build_problem(_perturbed_map()[0], [1, 2, 3], CAM, 1.2, iterations=10)
     cache = FactorCache()
     first, again, fresh = solve(problem, cache), solve(problem, cache), solve(problem)
     assert len(cache) == len(problem.edge_point)  # the second solve made none
     for r in (first, again):
         assert np.array_equal(r.poses, fresh.poses) and np.array_equal(r.positions, fresh.positions)
         assert np.array_equal(r.outliers, fresh.outliers)
-    smaller = build_problem(_perturbed_map(), [3], CAM, 1.2, iterations=10)
+    smaller = build_problem(_perturbed_map()[0], [3], CAM, 1.2, iterations=10)
     for _ in range(2):
         solve(smaller, cache)
     assert len(cache) <= 3 * len(smaller.edge_point)
@@ -280,7 +278,7 @@ def test_a_bundle_adjustment_for_keyframes_culled_meanwhile_skips_them():
     """A problem built at one keyframe is written in at the next; a keyframe culled in between is skipped."""
     from toolkit.slam.bundle_adjustment import apply_result, build_problem, solve
 
-    m = _perturbed_map()
+    m, _, _ = _perturbed_map()
     problem = build_problem(m, [1, 2, 3], CAM, 1.2, iterations=10)
     result = solve(problem)
     m.cull_keyframe(2, 1)

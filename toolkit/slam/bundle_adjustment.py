@@ -13,6 +13,10 @@ Noise: isotropic, sigma = ``pixel_sigma`` x 1.2^octave pixels, inside a Huber ke
 thresholds (sqrt 7.815 stereo, sqrt 5.991 mono). Optimiser: Levenberg-Marquardt (batch; the window is
 small, and LM re-linearises every iteration, which iSAM2 would only do lazily). Observations whose
 chi-square stays above the threshold afterwards are removed from the map.
+
+In three steps, so that the solve needs no map and runs in a worker process as well (``slam.ba.worker``):
+:func:`build_problem` (map -> arrays), :func:`solve` (arrays -> arrays, GTSAM), :func:`apply_result` (arrays ->
+map).
 """
 
 from __future__ import annotations
@@ -74,21 +78,6 @@ class BAResult:
     positions: np.ndarray | None = None  # (m, 3)
     outliers: np.ndarray | None = None  # (e,) bool: chi-square above ORB-SLAM's threshold afterwards
     iterations: int = 0  # 0: LM found no step that lowers the error (map unchanged)
-
-
-def local_bundle_adjustment(
-    slam_map: Map,
-    window: list[int],
-    camera: PinholeCamera,
-    scale_factor: float,
-    pixel_sigma: float = 1.0,
-    iterations: int = 8,
-) -> dict:
-    """Optimise the window's poses and points in place; returns statistics."""
-    problem = build_problem(slam_map, window, camera, scale_factor, pixel_sigma, iterations)
-    if problem is None:
-        return {"keyframes": 0, "points": 0, "removed": 0}
-    return apply_result(slam_map, problem, solve(problem))
 
 
 def build_problem(
