@@ -30,6 +30,9 @@
 # Flat-PPO-seen-long + shield 8 + clearance 3 (session 24): the same, its A* paths paying up to 3x a cell's cost next
 # to the inflation, falling to 1x 0.5 m beyond it (stack.clearance_cost / clearance_band, not in the paper): the lost
 # tracks of the row above came turning in place beside a plain wall, 1,000 ORB features to none in one 12 deg turn.
+# Flat-PPO-seen-long + shield 8 + undo 280 (session 24): the same, a turn after which the frame has fewer than 280
+# ORB features (Table 1's th_points) turned back at once and left out for 4 steps (shield.undo_blank, not in the
+# paper): the SLAM reports such a frame RECENTLY_LOST and only the third failed one LOST.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -51,7 +54,8 @@ methods:
   - {name: View planner, planner: view}
   - {name: Flat-PPO-seen-long-57 + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long-57/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Flat-PPO-seen-long + shield 8 + clearance 3, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}, stack: {clearance_cost: 3.0, clearance_band: 0.5}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + clearance 3]]
+  - {name: Flat-PPO-seen-long + shield 8 + undo 280, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + clearance 3], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + undo 280]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
