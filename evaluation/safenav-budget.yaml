@@ -19,6 +19,9 @@
 # - Safe-Nav-Flat-seen-long + shield 8 (session 21): the val selection after it (SR 0.34 [0.22, 0.48], CR 0.12 on
 #   the same 50 val runs): Flat-PPO continued with seen-map waypoints (policies/flat-ppo-seen-long.yaml, shipped
 #   after 22 of its 70 iterations), the same shield.
+# - Safe-Nav-Flat-seen-long + shield 8 + undo 280 (session 24): the val selection since (SR 0.40 [0.28, 0.54], SPL
+#   0.34, CR 0.20, TFR 0.26 on the same 50 val runs; p = 0.51 against the row above): the same policy and shield, a
+#   turn that took the ORB count below 280 turned back at once (shield.undo_blank, not in the paper).
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
@@ -35,7 +38,8 @@ methods:
   - {name: PPO, planner: policy, checkpoint: policies/trained/ppo_e2e/policy.pt, train_config: policies/ppo_e2e.yaml, learning: true}
   - {name: Safe-Nav-Flat + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Safe-Nav-Flat-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
-compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8]]
+  - {name: Safe-Nav-Flat-seen-long + shield 8 + undo 280, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280}}
+compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [Safe-Nav-Flat-seen-long + shield 8, Safe-Nav-Flat-seen-long + shield 8 + undo 280]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2
