@@ -33,6 +33,10 @@
 # Flat-PPO-seen-long + shield 8 + undo 280 (session 24): the same, a turn after which the frame has fewer than 280
 # ORB features (Table 1's th_points) turned back at once and left out for 4 steps (shield.undo_blank, not in the
 # paper): the SLAM reports such a frame RECENTLY_LOST and only the third failed one LOST.
+# Flat-PPO-seen-long + shield 8 + undo 280 + most steps (session 25): the same, where no action keeps the margin over
+# all 8 repeats the policy's first choice among those that keep it for the most repeats (shield.trapped: most_steps)
+# instead of the one whose 8-repeat sweep keeps the largest gap: on the test runs of the row above 29 of 40
+# collisions came in collision avoidance, every action's 8-step sweep short of the margin in narrow space.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -55,7 +59,9 @@ methods:
   - {name: Flat-PPO-seen-long-57 + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long-57/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Flat-PPO-seen-long + shield 8 + clearance 3, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}, stack: {clearance_cost: 3.0, clearance_band: 0.5}}
   - {name: Flat-PPO-seen-long + shield 8 + undo 280, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + clearance 3], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + undo 280]]
+  - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps}}
+  - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + clearance 3], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + undo 280], [Flat-PPO-seen-long + shield 8 + undo 280, Flat-PPO-seen-long + shield 8 + undo 280 + most steps]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

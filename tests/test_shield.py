@@ -201,3 +201,45 @@ class _Left(torch.nn.Module):
     def forward(self, x):
         n = next(iter(x.values())).shape[0]
         return torch.tensor([[2.0, 3.0, 1.0]]).repeat(n, 1), torch.zeros(n)
+
+
+def test_safe_steps_count_the_repeats_that_keep_the_margin():
+    shield = ActionShield(RobotConfig(), ShieldConfig(steps=8, margin=0.02))
+    pose = (1.0, 2.5, 0.0)
+    assert shield.safe_steps(_map(), pose, Action.FORWARD) == 8  # nothing mapped: every repeat clears
+    near, far = _map(wall_x=1.35), _map(wall_x=1.8)
+    assert shield.safe_steps(near, pose, Action.FORWARD) < shield.safe_steps(far, pose, Action.FORWARD) < 8
+    assert shield.safe_steps(near, pose, Action.TURN_LEFT) > shield.safe_steps(near, pose, Action.FORWARD)
+    # consistent with the gap: a sweep that keeps the margin over all repeats clears them all
+    for action in (Action.FORWARD, Action.TURN_LEFT, Action.BACKWARD):
+        clears = shield.free_space(far, pose, action) >= shield.cfg.margin
+        assert clears == (shield.safe_steps(far, pose, action) == 8)
+
+
+def test_trapped_most_steps_takes_the_policys_choice_among_the_longest_clear():
+    ranked = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]
+    nav, pose = _map(wall_x=1.3), (1.0, 2.5, -0.3)  # facing the wall, turned a little to the right
+    space = ActionShield(RobotConfig(), ShieldConfig(steps=8, trapped="most_space"))
+    steps = ActionShield(RobotConfig(), ShieldConfig(steps=8, trapped="most_steps"))
+    clear = [np.floor(steps.safe_steps(nav, pose, a)) for a in ranked]
+    assert max(steps.free_space(nav, pose, a) for a in ranked) < 0.02  # trapped over 8 repeats
+    assert clear[1] == clear[2] == max(clear) >= 1  # both turns clear as many repeats
+    assert space.choose(nav, pose, ranked) == Action.TURN_RIGHT  # its sweep keeps the larger gap
+    assert steps.choose(nav, pose, ranked) == Action.TURN_LEFT  # the policy preferred it, as long clear
+
+
+def test_trapped_with_escape_backs_up_until_a_turn_clears_three_repeats():
+    shield = ActionShield(RobotConfig(), ShieldConfig(steps=8, trapped="most_steps", escape=True))
+    ranked = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]
+    nav = _map(wall_x=1.26)
+    assert max(shield.safe_steps(nav, (1.0, 2.5, 0.0), a) for a in ranked) < 1  # every action closes in at once
+    assert shield.choose(nav, (1.0, 2.5, 0.0), ranked) == Action.BACKWARD and shield.escapes == 1
+    assert shield.choose(nav, (0.95, 2.5, 0.0), ranked) == Action.BACKWARD  # a turn clears 2 repeats: on back
+    assert np.floor(shield.safe_steps(nav, (0.90, 2.5, 0.0), Action.TURN_LEFT)) >= 3
+    assert shield.choose(nav, (0.90, 2.5, 0.0), ranked) == Action.TURN_LEFT and shield.escapes == 2
+    # a held-out turn is taken again where it alone keeps the margin (most_steps: the body before the view)
+    held = ActionShield(RobotConfig(), ShieldConfig(steps=1, trapped="most_steps", undo_blank=50))
+    held._held = {Action.TURN_LEFT: 3}
+    near = _map(wall_x=1.3)
+    assert held.free_space(near, (1.0, 2.5, 0.0), Action.FORWARD) < 0.02
+    assert held.choose(near, (1.0, 2.5, 0.0), [Action.FORWARD, Action.TURN_LEFT]) == Action.TURN_LEFT

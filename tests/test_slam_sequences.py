@@ -293,6 +293,17 @@ def test_bundle_adjustment_in_a_worker_process_is_deterministic_and_agrees_with_
     assert a["ate_rmse_m"] < 0.01 and abs(a["ate_rmse_m"] - inline["ate_rmse_m"]) < 0.002  # 0.49 / 0.48 cm
 
 
+def test_local_bundle_adjustment_every_second_keyframe_halves_the_runs_and_keeps_the_accuracy(sequences, tmp_path):
+    """slam.ba.every: 2 adjusts after every other keyframe (its window of 6 holds the one skipped): half the
+    solves, ATE within 2 mm of every keyframe's here (measured 0.48 / 0.50 cm)."""
+    seq = sequences["rotation"]
+    each = run_slam(seq, tmp_path / "each", SlamConfig())
+    second = run_slam(seq, tmp_path / "second", SlamConfig(ba={"every": 2}))
+    assert second["states"] == each["states"] and second["keyframes"] == each["keyframes"]
+    assert abs(second["local_ba"]["runs"] - each["local_ba"]["runs"] / 2) <= 1
+    assert second["ate_rmse_m"] < 0.01 and abs(second["ate_rmse_m"] - each["ate_rmse_m"]) < 0.002
+
+
 @pytest.mark.parametrize("workers", ["inline", "process"])
 def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monkeypatch, workers):
     """`safenav bench slam --workers`: inline runs every stage in one thread (the tracking thread's own speed),

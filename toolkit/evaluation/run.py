@@ -125,6 +125,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "view_fallback"): "policy",
     ("shield", "undo_blank"): 0,
     ("shield", "undo_hold"): 4,
+    ("shield", "trapped"): "most_space",
     ("switch",): None,
     ("view",): None,
     ("stack",): None,
@@ -135,6 +136,7 @@ _LATER_METHOD_DEFAULTS = {
 _LATER_CONFIG_DEFAULTS = {
     ("stack", "slam", "navmap", "worker"): "inline",
     ("stack", "slam", "ba", "worker"): "inline",
+    ("stack", "slam", "ba", "every"): 1,
     ("stack", "clearance_cost"): 0.0,
     ("stack", "clearance_band"): 0.3,
 }

@@ -40,6 +40,7 @@ from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import TrackingConfig
 
 SUBSTEP_M = 0.02  # swept-body sampling along an action's arc
+ESCAPE_CLEAR = 3  # trapped: most_steps with escape backs up until an action of the mode clears this many repeats
 
 
 class ShieldConfig(StrictModel):
@@ -72,6 +73,13 @@ class ShieldConfig(StrictModel):
         "on: one RECENTLY_LOST frame, not a loss) and leave that turn out for undo_hold steps (0: off)",
     )
     undo_hold: int = Field(4, ge=0, le=50, description="steps the undone turn is not taken again")
+    trapped: str = Field(
+        "most_space",
+        pattern="^(most_space|most_steps)$",
+        description="where no action keeps margin over all steps: most_space = the one whose sweep keeps the largest "
+        "gap (a contact at the eighth repeat ranks with one at the first); most_steps = the policy's first choice "
+        "among those that keep margin for the most whole repeats (what is closest in time is avoided first)",
+    )
     view_fallback: str = Field(
         "policy",
         pattern="^(policy|most_in_view)$",
@@ -117,16 +125,27 @@ class ActionShield:
     ) -> float:
         """The smallest gap, m, between the body and a mapped obstacle along the sweep of ``steps`` (default
         ``cfg.steps``) repeats of the action (inf: none mapped near)."""
+        return float(self._gaps(nav, self.swept(pose, action, steps)).min())
+
+    def safe_steps(self, nav: NavMapView, pose: tuple[float, float, float], action: Action) -> float:
+        """How many of ``cfg.steps`` repeats of the action keep ``margin`` from mapped obstacles, fractional where
+        the margin is lost within a repeat (``cfg.steps``: all keep it)."""
+        steps = self.cfg.steps
         poses = self.swept(pose, action, steps)
+        d = self._gaps(nav, poses)
+        bad = np.flatnonzero(d < self.cfg.margin)
+        return float(steps) if len(bad) == 0 else steps * bad[0] / len(poses)
+
+    def _gaps(self, nav: NavMapView, poses: np.ndarray) -> np.ndarray:
+        """Per pose, the gap, m, between the body and the nearest mapped obstacle (inf off the map)."""
         field = nav.clearance
         rows = ((poses[:, 1] - nav.origin[1]) // nav.resolution).astype(int)
         cols = ((poses[:, 0] - nav.origin[0]) // nav.resolution).astype(int)
         inside = (rows >= 0) & (rows < field.shape[0]) & (cols >= 0) & (cols < field.shape[1])
-        if not inside.any():
-            return math.inf
+        d = np.full(len(poses), math.inf)
         # half a cell of slack is lost to the grid: count it against the robot (as DWA does)
-        d = field[rows[inside], cols[inside]] - nav.resolution / 2
-        return float(d.min()) - self.robot.radius
+        d[inside] = field[rows[inside], cols[inside]] - nav.resolution / 2 - self.robot.radius
+        return d
 
     def in_view(self, pose: tuple[float, float, float], action: Action, landmarks: np.ndarray) -> int:
         """How many of ``landmarks`` (n, 3 map-frame points) the camera sees after ``view_steps`` repeats of
@@ -186,10 +205,20 @@ class ActionShield:
             if self.cfg.undo_hold:
                 self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too
             return back
-        ranked = [a for a in ranked if a not in self._held] or ranked
+        if self.cfg.trapped == "most_steps":
+            # held-out turns make way only where another action keeps the margin: the body before the view
+            free = [a for a in ranked if a not in self._held]
+            ranked = free + [a for a in ranked if a in self._held]
+        else:
+            ranked = [a for a in ranked if a not in self._held] or ranked
         gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
-        chosen = keep[0] if keep else ranked[int(np.argmax(gaps))]
+        if keep:
+            chosen = keep[0]
+        elif self.cfg.trapped == "most_steps" and nav is not None:
+            return self._least_trapped(nav, pose, ranked)
+        else:
+            chosen = ranked[int(np.argmax(gaps))]
         if keep and self.needs_landmarks and landmarks is not None:
             seen = [self.in_view(pose, a, landmarks) for a in keep]
             sighted = [a for a, n in zip(keep, seen, strict=True) if n >= self.cfg.view_points]
@@ -204,6 +233,22 @@ class ActionShield:
             chosen = Action.BACKWARD
             self.escapes += 1
         return chosen
+
+    def _least_trapped(self, nav: NavMapView, pose, ranked: list[Action]) -> Action:
+        """``trapped: most_steps``: the policy's order among the actions clear for the most whole repeats (where
+        none clears one, the one that goes farthest); with ``escape``, backward where no action of the mode clears
+        one repeat and backward does (the modes' turns drive forward: facing a wall they all close the gap)."""
+        safe = np.array([self.safe_steps(nav, pose, a) for a in ranked])
+        whole = np.floor(safe)
+        # once backing out, back on until an action of the mode clears ESCAPE_CLEAR repeats: one step back and
+        # two turns forward is the same trap again
+        needed = ESCAPE_CLEAR if self._last == Action.BACKWARD else 1
+        can_escape = self.cfg.escape and Action.BACKWARD not in ranked
+        if can_escape and whole.max() < needed and self.safe_steps(nav, pose, Action.BACKWARD) >= 1:
+            self.escapes += 1
+            return Action.BACKWARD
+        # argmax takes the first of equals: the policy's order
+        return ranked[int(np.argmax(whole))] if whole.max() >= 1 else ranked[int(np.argmax(safe))]
 
 
 _OPPOSITE_TURN = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}

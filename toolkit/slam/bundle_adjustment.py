@@ -163,17 +163,11 @@ def solve(problem: BAProblem, factors: FactorCache | None = None) -> BAResult:
         if is_fixed:
             graph.add(gtsam.PriorFactorPose3(X(k), pose, FIXED_POSE_NOISE))
     factors = factors if factors is not None else FactorCache()
-    factors.start(problem)
-    point_ids = problem.point_ids.tolist()
-    e_point, e_kf, e_kp = problem.edge_point.tolist(), problem.edge_kf.tolist(), problem.edge_kp.tolist()
-    l_keys = [L(pid) for pid in point_ids]
-    last = -1
-    for e, (j, r) in enumerate(zip(e_point, e_kf, strict=True)):
-        if j != last:  # edges come grouped by point, in point order
-            values.insert(l_keys[j], gtsam.Point3(problem.positions[j]))
-            last = j
-        graph.add(factors.get(problem, e, point_ids[j], kf_ids[r], e_kp[e]))
-    factors.finish()
+    l_keys = [L(pid) for pid in problem.point_ids.tolist()]
+    for key, position in zip(l_keys, problem.positions, strict=True):  # GTSAM's variable order: poses, then points
+        values.insert(key, gtsam.Point3(position))
+    for factor in factors.of(problem):
+        graph.add(factor)
     params = gtsam.LevenbergMarquardtParams()
     params.setMaxIterations(problem.iterations)
     try:
@@ -214,13 +208,20 @@ class FactorCache:
             self._K_mono = gtsam.Cal3_S2(fx, fy, 0.0, cx, cy)
         self._used = set()
 
-    def get(self, problem: BAProblem, e: int, pid: int, kf: int, kp: int):
-        key = (pid, kf, kp)
-        self._used.add(key)
-        factor = self._factors.get(key)
-        if factor is None:
-            factor = self._factors[key] = self._make(problem, e, pid, kf)
-        return factor
+    def of(self, problem: BAProblem) -> list:
+        """The factors of the problem's edges, in edge order (made where not cached)."""
+        self.start(problem)
+        pids = problem.point_ids[problem.edge_point].tolist()
+        kfs = problem.kf_ids[problem.edge_kf].tolist()
+        keys = list(zip(pids, kfs, problem.edge_kp.tolist(), strict=True))
+        cache = self._factors
+        for e, key in enumerate(keys):
+            if key not in cache:
+                cache[key] = self._make(problem, e, key[0], key[1])
+        self._used = set(keys)
+        out = [cache[key] for key in keys]
+        self.finish()
+        return out
 
     def _make(self, problem: BAProblem, e: int, pid: int, kf: int):
         u, v, z = (float(c) for c in problem.edge_uvz[e])

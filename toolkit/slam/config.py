@@ -118,6 +118,14 @@ class BAConfig(StrictModel):
     iterations: int = Field(5, ge=1, le=100, description="Levenberg-Marquardt iterations")
     pixel_sigma: float = Field(1.0, gt=0, description="px at octave 0 (scaled by 1.2^octave)")
     enabled: bool = True
+    every: int = Field(
+        1,
+        ge=1,
+        le=10,
+        description="local bundle adjustment after every n-th keyframe (1: ORB-SLAM's, after each; its window "
+        "holds the keyframes made since the last one too). ORB-SLAM aborts a local BA when the next keyframe "
+        "comes; skipping a fixed share instead keeps runs deterministic",
+    )
     worker: str = Field(
         "inline",
         pattern="^(inline|process)$",

@@ -132,6 +132,7 @@ class NavSLAM:
         self._ba_process = None
         self._factors = FactorCache()  # inline: the projection factors made for earlier adjustments
         self._ba_pending: list[tuple[BAProblem, str]] = []  # sent to the worker, not yet written in: (problem, kind)
+        self._keyframes_since_ba = 0  # keyframes made since the last local bundle adjustment (``ba.every``)
         if self.cfg.ba.worker == "process":
             from toolkit.slam.ba_worker import BAProcess
 
@@ -578,7 +579,9 @@ class NavSLAM:
         """Local mapping, loop closing and the navigation map, run when a keyframe is inserted."""
         t0 = time.perf_counter()
         self._cull_points(kf)
-        if self.cfg.ba.enabled and len(self.map.keyframes) >= 2:
+        self._keyframes_since_ba += 1
+        if self.cfg.ba.enabled and len(self.map.keyframes) >= 2 and self._keyframes_since_ba >= self.cfg.ba.every:
+            self._keyframes_since_ba = 0
             window = self.map.local_keyframes(kf.id, self.cfg.ba.window)
             problem = build_problem(
                 self.map,
