@@ -37,6 +37,11 @@
 # all 8 repeats the policy's first choice among those that keep it for the most repeats (shield.trapped: most_steps)
 # instead of the one whose 8-repeat sweep keeps the largest gap: on the test runs of the row above 29 of 40
 # collisions came in collision avoidance, every action's 8-step sweep short of the margin in narrow space.
+# Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape (session 25): the same, and where no action of the
+# mode clears one repeat, backward until one clears 3 (shield.escape).
+# ... + undo forward (session 25): a forward step that took the ORB count below 280 undone too, by a step back
+# (shield.undo_forward): of the 13 lost tracks of undo 280, the view went blank on a forward step after an undone
+# turn in several (val_000-0: 899, 324, 0 on three forward steps).
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
@@ -61,7 +66,8 @@ methods:
   - {name: Flat-PPO-seen-long + shield 8 + undo 280, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280}}
   - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps}}
   - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true}}
-compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + clearance 3], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + undo 280], [Flat-PPO-seen-long + shield 8 + undo 280, Flat-PPO-seen-long + shield 8 + undo 280 + most steps]]
+  - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true}}
+compare: [[BC-labels-more, Flat-DAgger], [BC-labels-more, Flat-CA], [Flat-DAgger, Flat-DAgger th_points 500], [Flat-DAgger, Flat-DAgger CA-back], [Flat-DAgger, Flat-PPO], [BC-labels-more, Flat-PPO], [Flat-PPO, Flat-PPO-seen], [Flat-PPO, Flat-PPO + shield 8], [BC-labels-more, Flat-PPO + shield 8], [BC-labels-more, BC-labels-more + shield 8], [Flat-PPO + shield 8, BC-labels-more + shield 8], [Flat-PPO + shield 8, Flat-PPO + shield 8 + view 280], [Flat-PPO + shield 8, Flat-PPO-seen-long + shield 8], [Flat-PPO-seen-long + shield 8, View planner], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long-57 + shield 8], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + clearance 3], [Flat-PPO-seen-long + shield 8, Flat-PPO-seen-long + shield 8 + undo 280], [Flat-PPO-seen-long + shield 8 + undo 280, Flat-PPO-seen-long + shield 8 + undo 280 + most steps], [Flat-PPO-seen-long + shield 8 + undo 280, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape], [Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

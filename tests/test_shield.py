@@ -130,7 +130,7 @@ def test_a_shielded_policy_escapes_backward_only_while_it_is_not_learning():
     assert _act(planner, _map(wall_x=1.20)) == Action.BACKWARD
     assert planner.stats()["shield_escapes"] == 1
     learning = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()}, collect=(Mode.NORMAL,), shield=guard)
-    with pytest.raises(ValueError, match="escape is for evaluation"):
+    with pytest.raises(ValueError, match="escape and shield.undo_forward are for evaluation"):
         _act(learning, _map(wall_x=1.20))
 
 
@@ -243,3 +243,22 @@ def test_trapped_with_escape_backs_up_until_a_turn_clears_three_repeats():
     near = _map(wall_x=1.3)
     assert held.free_space(near, (1.0, 2.5, 0.0), Action.FORWARD) < 0.02
     assert held.choose(near, (1.0, 2.5, 0.0), [Action.FORWARD, Action.TURN_LEFT]) == Action.TURN_LEFT
+
+
+def test_undo_forward_steps_back_out_of_a_view_a_forward_step_blanked():
+    shield = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50, undo_forward=True, undo_hold=2))
+    pose, nav = (1.0, 2.5, 0.0), _map()
+    ahead = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]  # a mode without backward
+    assert shield.choose(nav, pose, ahead, n_features=1000) == Action.FORWARD
+    assert shield.choose(nav, pose, ahead, n_features=3) == Action.BACKWARD and shield.undos == 1
+    assert shield.choose(nav, pose, ahead, n_features=1000) == Action.TURN_LEFT  # forward held out
+    # without undo_forward a forward step is never undone
+    plain = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50))
+    plain.choose(nav, pose, ahead, n_features=1000)
+    assert plain.choose(nav, pose, ahead, n_features=3) == Action.FORWARD and plain.undos == 0
+    # the step back must keep the margin: a wall just behind blocks it
+    walled = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50, undo_forward=True))
+    behind = _map(wall_x=0.75)
+    walled.choose(behind, pose, ahead, n_features=1000)
+    assert walled.free_space(behind, pose, Action.BACKWARD, 1) < walled.cfg.margin
+    assert walled.choose(behind, pose, ahead, n_features=3) != Action.BACKWARD

@@ -10,6 +10,7 @@ reads a YAML file, keeps the line of each key, and turns a ``ValidationError`` i
 from __future__ import annotations
 
 import difflib
+import json
 import re
 from pathlib import Path
 from typing import Annotated, Any, TypeVar, get_args, get_origin
@@ -221,6 +222,14 @@ def validate_model(data: dict[str, Any], model: type[M], source: str = "<config>
         return model.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, model, source, {})) from None
+
+
+def overridden_model(base: dict[str, Any], overrides: list[str], model: type[M], source: str = "--set") -> M:
+    """``model`` validated from ``base`` with command-line ``key.sub=value`` overrides applied on top."""
+    data = json.loads(json.dumps(base))
+    for text in overrides:
+        _set_dotted(data, *parse_override(text))
+    return validate_model(data, model, source)
 
 
 def _set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:

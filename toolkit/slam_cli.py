@@ -55,20 +55,12 @@ def _config(args: argparse.Namespace):
 
 
 def _given_config(args: argparse.Namespace):
-    from toolkit.config import load_yaml_model, parse_override, validate_model
+    from toolkit.config import load_yaml_model, overridden_model, parse_override
     from toolkit.slam.config import SlamConfig
 
-    overrides = dict(parse_override(o) for o in args.set)
     if args.config:
-        return load_yaml_model(args.config, SlamConfig, overrides)
-    data: dict = {}
-    for dotted, value in overrides.items():
-        cur = data
-        keys = dotted.split(".")
-        for k in keys[:-1]:
-            cur = cur.setdefault(k, {})
-        cur[keys[-1]] = value
-    return validate_model(data, SlamConfig, "--set")
+        return load_yaml_model(args.config, SlamConfig, dict(parse_override(o) for o in args.set))
+    return overridden_model({}, args.set, SlamConfig)
 
 
 def run(args: argparse.Namespace) -> None:

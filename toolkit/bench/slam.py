@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from toolkit.config import overridden_model
 from toolkit.record.sequences import SEQUENCES, render_sequence
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.run import run_slam
@@ -37,6 +38,13 @@ def add_parser(sub) -> None:
         default="process",
         help="process: Nav-SLAM's nav map and bundle adjustment in worker processes and the next frame read ahead "
         "in a thread (as `safenav slam` runs); inline: every stage in one thread (the tracking thread's own speed)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a Nav-SLAM config value (dotted key, YAML value; repeatable), e.g. --set ba.every=2",
     )
 
 
@@ -68,6 +76,9 @@ def run(args: argparse.Namespace) -> dict:
     result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": workers, "ba_worker": workers}
     result["read_ahead"] = workers == "process"
     result["fps_includes_image_reading"] = True
+    overrides = list(getattr(args, "set", []) or [])
+    if overrides:
+        result["slam_overrides"] = overrides
     for name in args.names:
         seq = root / name
         if not (seq / "associations.txt").is_file():
@@ -78,7 +89,7 @@ def run(args: argparse.Namespace) -> dict:
         seq = root / name
         out = root / f"{name}.out"
         # as `safenav slam` runs it (workers: process)
-        cfg = SlamConfig(navmap={"worker": workers}, ba={"worker": workers})
+        cfg = overridden_model({"navmap": {"worker": workers}, "ba": {"worker": workers}}, overrides, SlamConfig)
         m = run_slam(seq, out, cfg, read_ahead=workers == "process")
         ms = m["ms_per_frame"]
         entry = {

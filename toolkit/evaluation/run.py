@@ -126,6 +126,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "undo_blank"): 0,
     ("shield", "undo_hold"): 4,
     ("shield", "trapped"): "most_space",
+    ("shield", "undo_forward"): False,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

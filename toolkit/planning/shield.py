@@ -20,7 +20,7 @@ Undoing a blank turn (``undo_blank``, off by default): the lost tracks of the sh
 the spot, the ORB count falling from its cap of 1,000 to nearly none in one 12 deg turn, which no count
 threshold sees coming. The SLAM reports such a frame RECENTLY_LOST and only the third failed frame LOST, so
 turning straight back shows the tracked view again; the undone turn is then left out for a few steps so the
-policy finds another way.
+policy finds another way. With ``undo_forward`` a forward step that blanked the view is undone by a step back.
 """
 
 from __future__ import annotations
@@ -73,6 +73,12 @@ class ShieldConfig(StrictModel):
         "on: one RECENTLY_LOST frame, not a loss) and leave that turn out for undo_hold steps (0: off)",
     )
     undo_hold: int = Field(4, ge=0, le=50, description="steps the undone turn is not taken again")
+    undo_forward: bool = Field(
+        False,
+        description="with undo_blank, a forward step that blanked the view is undone too, by a step back (its exact "
+        "inverse, over space just crossed; the modes' turns drive forward, so turning back is not), and forward is "
+        "left out for undo_hold steps (evaluation only: the normal and collision-avoidance modes lack backward)",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -189,6 +195,8 @@ class ActionShield:
 
     def _choose(self, nav, pose, ranked: list[Action], landmarks, n_features: int | None) -> Action:
         back = _OPPOSITE_TURN.get(self._last)
+        if self.cfg.undo_forward and self._last == Action.FORWARD:
+            back = Action.BACKWARD
         # the turn blanked the view: this frame is below the threshold and the one it turned from was not (after
         # turning back onto a view that stayed sparse, nothing is undone again: no rocking between two views)
         was_seen, self._prev_features = self._prev_features, n_features
@@ -200,7 +208,8 @@ class ActionShield:
             and was_seen >= self.cfg.undo_blank
         )
         # one step back, checked over one step: it undoes a step, it does not set a course
-        if blank and back in ranked and (nav is None or self.free_space(nav, pose, back, 1) >= self.cfg.margin):
+        allowed = back in ranked or back == Action.BACKWARD
+        if blank and allowed and (nav is None or self.free_space(nav, pose, back, 1) >= self.cfg.margin):
             self.undos += 1
             if self.cfg.undo_hold:
                 self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too

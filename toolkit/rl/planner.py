@@ -219,7 +219,10 @@ class PolicyPlanner(LocalPlanner):
                 p.n_features if p is not None else None,
             )
             if action not in actions and buf is not None:  # an escape: an action outside the mode's policy
-                raise ValueError("shield.escape is for evaluation: a learning mode cannot take an action it lacks")
+                raise ValueError(
+                    "shield.escape and shield.undo_forward are for evaluation: a learning mode cannot take an action it "
+                    "lacks"
+                )
             a = actions.index(action) if action in actions else a
         if buf is not None:
             buf.add(x, a, float(torch.log(probs[a] + 1e-12)), float(value[0]))
