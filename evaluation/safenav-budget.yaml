@@ -22,6 +22,11 @@
 # - Safe-Nav-Flat-seen-long + shield 8 + undo 280 (session 24): the val selection since (SR 0.40 [0.28, 0.54], SPL
 #   0.34, CR 0.20, TFR 0.26 on the same 50 val runs; p = 0.51 against the row above): the same policy and shield, a
 #   turn that took the ORB count below 280 turned back at once (shield.undo_blank, not in the paper).
+# - Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward (session 25): the val selection
+#   since (SR 0.48, CR 0.02, TFR 0.26 on the same 50 val runs): the same, and where no action keeps the margin over
+#   the 8 repeats, the policy's choice among those clear for the most repeats, backing out where none clears one
+#   (shield.trapped: most_steps, escape), and a forward step that blanked the view undone by a step back
+#   (shield.undo_forward); none of it in the paper.
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
@@ -39,7 +44,8 @@ methods:
   - {name: Safe-Nav-Flat + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo/policy.pt, train_config: policies/flat-ppo.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Safe-Nav-Flat-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Safe-Nav-Flat-seen-long + shield 8 + undo 280, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280}}
-compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [Safe-Nav-Flat-seen-long + shield 8, Safe-Nav-Flat-seen-long + shield 8 + undo 280]]
+  - {name: Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true}}
+compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [Safe-Nav-Flat-seen-long + shield 8, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Safe-Nav-Flat-seen-long + shield 8 + undo 280, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Baseline-IL, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

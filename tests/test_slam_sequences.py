@@ -314,10 +314,12 @@ def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monk
 
     monkeypatch.setattr(bench, "_orbslam3_vocabulary", lambda root, args: "not installed (test)")
     root = sequences["far_wall"].parent
-    args = argparse.Namespace(sequences=str(root), names=["far_wall"], vocabulary=None, workers=workers)
+    given = ["ba.window=2"] if workers == "inline" else []  # --set: a SLAM value over the offline defaults
+    args = argparse.Namespace(sequences=str(root), names=["far_wall"], vocabulary=None, workers=workers, set=given)
     r = bench.run(args)
     assert r["navmap_worker"] == r["ba_worker"] == workers and r["read_ahead"] == (workers == "process")
     e = r["sequences"]["far_wall"]
+    assert e["ba_window"] == (2 if given else 3) and r.get("slam_overrides") == (given or None)
     assert e["frames"] == 13 and e["states"]["OK"] == 13 and e["ate_rmse_m"] < 0.06
     assert e["tracking_fps"] > 0 and "fps_over_orbslam3" not in e and r["orbslam3"] == "not installed (test)"
     assert ("ba_wait" in e["ms_per_frame"]) == (workers == "process" and e["local_ba"]["runs"] > 0)

@@ -558,3 +558,16 @@ def test_a_malformed_camera_file_is_one_clear_error(tmp_path, name, content, say
     path.write_bytes(b"fx: 500\nfy: 500\ncx: 319.5\ncy: 239.5\nwidth: 640\nheight: 480\n")
     if name.endswith(".yaml"):
         assert PinholeCamera.from_file(path).width == 640
+
+
+def test_offline_defaults_fill_only_what_the_config_leaves_unset():
+    """`safenav slam` and `bench slam`: workers and a local BA window of 3 unless the config says otherwise; the
+    navigation loop's defaults (inline, window 6) are the model's."""
+    from toolkit.slam.config import OFFLINE_BA_WINDOW, SlamConfig, offline_defaults
+
+    loop = SlamConfig()
+    assert (loop.ba.worker, loop.navmap.worker, loop.ba.window) == ("inline", "inline", 6)
+    off = offline_defaults(SlamConfig())
+    assert (off.ba.worker, off.navmap.worker, off.ba.window) == ("process", "process", OFFLINE_BA_WINDOW)
+    given = offline_defaults(SlamConfig(ba={"window": 6, "worker": "inline"}))
+    assert (given.ba.worker, given.navmap.worker, given.ba.window) == ("inline", "process", 6)

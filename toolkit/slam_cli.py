@@ -44,14 +44,9 @@ def add_parser(sub) -> None:
 
 
 def _config(args: argparse.Namespace):
-    cfg = _given_config(args)
-    # offline nothing reads the nav map per frame: unless told otherwise, worker processes build it and solve
-    # the bundle adjustments off the tracking path (docs/slam.md: the frames per second on 2 cores)
-    if "worker" not in cfg.navmap.model_fields_set:
-        cfg.navmap.worker = "process"
-    if "worker" not in cfg.ba.model_fields_set:
-        cfg.ba.worker = "process"
-    return cfg
+    from toolkit.slam.config import offline_defaults
+
+    return offline_defaults(_given_config(args))
 
 
 def _given_config(args: argparse.Namespace):

@@ -18,7 +18,7 @@ import numpy as np
 
 from toolkit.config import overridden_model
 from toolkit.record.sequences import SEQUENCES, render_sequence
-from toolkit.slam.config import SlamConfig
+from toolkit.slam.config import SlamConfig, offline_defaults
 from toolkit.slam.run import run_slam
 
 FEATURELESS_KEYPOINTS = 20
@@ -88,8 +88,9 @@ def run(args: argparse.Namespace) -> dict:
     for name in args.names:
         seq = root / name
         out = root / f"{name}.out"
-        # as `safenav slam` runs it (workers: process)
-        cfg = overridden_model({"navmap": {"worker": workers}, "ba": {"worker": workers}}, overrides, SlamConfig)
+        # as `safenav slam` runs it (workers: process, local BA window 3)
+        base = {"navmap": {"worker": workers}, "ba": {"worker": workers}}
+        cfg = offline_defaults(overridden_model(base, overrides, SlamConfig))
         m = run_slam(seq, out, cfg, read_ahead=workers == "process")
         ms = m["ms_per_frame"]
         entry = {
@@ -110,6 +111,7 @@ def run(args: argparse.Namespace) -> dict:
                 "fps",
                 "ms_per_frame_quarters",
                 "last_over_first_quarter",
+                "ba_window",
             )
         }
         entry["tracking_fps"] = round(1000.0 / max(ms.get("orb", 0) + ms.get("track", 0), 1e-6), 1)

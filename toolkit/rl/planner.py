@@ -220,8 +220,8 @@ class PolicyPlanner(LocalPlanner):
             )
             if action not in actions and buf is not None:  # an escape: an action outside the mode's policy
                 raise ValueError(
-                    "shield.escape and shield.undo_forward are for evaluation: a learning mode cannot take an action it "
-                    "lacks"
+                    "shield.escape and shield.undo_forward are for evaluation: a learning mode cannot take an "
+                    "action it lacks"
                 )
             a = actions.index(action) if action in actions else a
         if buf is not None:

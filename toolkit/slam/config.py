@@ -187,3 +187,20 @@ class SlamConfig(StrictModel):
     ba: BAConfig = BAConfig()
     loop: LoopConfig = LoopConfig()
     navmap: NavMapConfig = NavMapConfig()
+
+
+OFFLINE_BA_WINDOW = 3  # measured on the bench sequences: the same ATE as 6 (within 0.1 mm), a quarter less BA
+
+
+def offline_defaults(cfg: SlamConfig) -> SlamConfig:
+    """What ``safenav slam`` and ``bench slam`` run where the config leaves it unset: the nav map and the bundle
+    adjustment in worker processes (offline nothing reads the map per frame) and a local BA window of
+    ``OFFLINE_BA_WINDOW`` keyframes (docs/slam.md). The navigation loop keeps the model's defaults (inline, 6), so
+    committed evaluations stay what they were."""
+    if "worker" not in cfg.navmap.model_fields_set:
+        cfg.navmap.worker = "process"
+    if "worker" not in cfg.ba.model_fields_set:
+        cfg.ba.worker = "process"
+    if "window" not in cfg.ba.model_fields_set:
+        cfg.ba.window = OFFLINE_BA_WINDOW
+    return cfg

@@ -46,6 +46,7 @@ class LoopCloser:
         self.loops: list[tuple[int, int, int]] = []  # (current kf, matched kf, inliers)
         self.last_global_ba: dict | None = None  # statistics of the last global BA
         self._vectors: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe id -> Vocabulary.as_vector
+        self.verifications = 0
 
     def _scores(self, bow: dict[int, float]) -> dict[int, float]:
         kfs = self.slam.map.keyframes
@@ -88,6 +89,7 @@ class LoopCloser:
             if s >= threshold and k not in covis and kf.id - k >= cfg.min_keyframe_gap
         ]
         for cand in cands[:3]:
+            self.verifications += 1
             verified = self._verify(kf, cand)
             if verified is None:
                 continue

@@ -108,6 +108,7 @@ def _track_and_write(
         "culled_keyframes": slam.culled_keyframes,
         "map_points": len(slam.map.points),
         "loop_closures": slam.loop_closures,
+        "loop_verifications": slam.loop_closer.verifications if slam.loop_closer is not None else 0,
         "maps": {"started": slam.maps_started, "merged": slam.maps_merged},
         "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled},
         "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
@@ -115,6 +116,7 @@ def _track_and_write(
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
         "navmap_worker": slam.cfg.navmap.worker,  # process: `navmap` counts only handing keyframes over
         "ba_worker": slam.cfg.ba.worker,  # process: `local_ba` counts building the problems, `ba_wait` the waits
+        "ba_window": slam.cfg.ba.window,
         "read_ahead": read_ahead,  # True: `orb` counts the reader thread's time (beside tracking, not in its path)
         **_quarters(slam.frame_seconds),
     }
