@@ -304,6 +304,17 @@ def test_local_bundle_adjustment_every_second_keyframe_halves_the_runs_and_keeps
     assert second["ate_rmse_m"] < 0.01 and abs(second["ate_rmse_m"] - each["ate_rmse_m"]) < 0.002
 
 
+def test_the_loop_gate_turns_candidates_away_and_keeps_the_trajectory(sequences, tmp_path):
+    """slam.loop.gate_matches: a candidate whose own keyframe gives fewer ratio matches is not matched against its
+    local map; on the loop the same loop closes and the trajectory is the same, byte for byte."""
+    seq = sequences["loop"]
+    plain = run_slam(seq, tmp_path / "plain", SlamConfig())
+    gated = run_slam(seq, tmp_path / "gated", SlamConfig(loop={"gate_matches": 20}))
+    assert (tmp_path / "plain" / "trajectory.txt").read_bytes() == (tmp_path / "gated" / "trajectory.txt").read_bytes()
+    assert gated["loop_closures"] == plain["loop_closures"] >= 1 and plain["loop_gated"] == 0
+    assert gated["loop_verifications"] == plain["loop_verifications"] > gated["loop_gated"] > 0
+
+
 @pytest.mark.parametrize("workers", ["inline", "process"])
 def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monkeypatch, workers):
     """`safenav bench slam --workers`: inline runs every stage in one thread (the tracking thread's own speed),

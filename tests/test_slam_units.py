@@ -563,11 +563,12 @@ def test_a_malformed_camera_file_is_one_clear_error(tmp_path, name, content, say
 def test_offline_defaults_fill_only_what_the_config_leaves_unset():
     """`safenav slam` and `bench slam`: workers and a local BA window of 3 unless the config says otherwise; the
     navigation loop's defaults (inline, window 6) are the model's."""
-    from toolkit.slam.config import OFFLINE_BA_WINDOW, SlamConfig, offline_defaults
+    from toolkit.slam.config import OFFLINE_BA_WINDOW, OFFLINE_LOOP_GATE, SlamConfig, offline_defaults
 
     loop = SlamConfig()
     assert (loop.ba.worker, loop.navmap.worker, loop.ba.window) == ("inline", "inline", 6)
     off = offline_defaults(SlamConfig())
     assert (off.ba.worker, off.navmap.worker, off.ba.window) == ("process", "process", OFFLINE_BA_WINDOW)
+    assert loop.loop.gate_matches == 0 and off.loop.gate_matches == OFFLINE_LOOP_GATE
     given = offline_defaults(SlamConfig(ba={"window": 6, "worker": "inline"}))
     assert (given.ba.worker, given.navmap.worker, given.ba.window) == ("inline", "process", 6)

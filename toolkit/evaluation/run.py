@@ -138,6 +138,7 @@ _LATER_CONFIG_DEFAULTS = {
     ("stack", "slam", "navmap", "worker"): "inline",
     ("stack", "slam", "ba", "worker"): "inline",
     ("stack", "slam", "ba", "every"): 1,
+    ("stack", "slam", "loop", "gate_matches"): 0,
     ("stack", "clearance_cost"): 0.0,
     ("stack", "clearance_band"): 0.3,
 }

@@ -140,6 +140,12 @@ class LoopConfig(StrictModel):
     min_keyframe_gap: int = Field(10, ge=1, description="candidates must be this many keyframes older")
     min_score: float = Field(0.05, ge=0, description="BoW L1 similarity needed to consider a candidate")
     min_inliers: int = Field(40, ge=10, description="PnP inliers to accept a loop")
+    gate_matches: int = Field(
+        0,
+        ge=0,
+        description="ratio-test matches a candidate keyframe's own points must give before its local map is matched "
+        "and PnP run (0: off)",
+    )
     max_drift_ratio: float = Field(
         0.1, gt=0, description="largest accepted correction per metre (and degree) travelled since the matched keyframe"
     )
@@ -190,17 +196,20 @@ class SlamConfig(StrictModel):
 
 
 OFFLINE_BA_WINDOW = 3  # measured on the bench sequences: the same ATE as 6 (within 0.1 mm), a quarter less BA
+OFFLINE_LOOP_GATE = 20  # measured on the bench sequences: the same trajectories, byte for byte, a third less loop time
 
 
 def offline_defaults(cfg: SlamConfig) -> SlamConfig:
     """What ``safenav slam`` and ``bench slam`` run where the config leaves it unset: the nav map and the bundle
-    adjustment in worker processes (offline nothing reads the map per frame) and a local BA window of
-    ``OFFLINE_BA_WINDOW`` keyframes (docs/slam.md). The navigation loop keeps the model's defaults (inline, 6), so
-    committed evaluations stay what they were."""
+    adjustment in worker processes (offline nothing reads the map per frame), a local BA window of
+    ``OFFLINE_BA_WINDOW`` keyframes and the loop candidates' gate (docs/slam.md). The navigation loop keeps the
+    model's defaults (inline, window 6, no gate), so committed evaluations stay what they were."""
     if "worker" not in cfg.navmap.model_fields_set:
         cfg.navmap.worker = "process"
     if "worker" not in cfg.ba.model_fields_set:
         cfg.ba.worker = "process"
     if "window" not in cfg.ba.model_fields_set:
         cfg.ba.window = OFFLINE_BA_WINDOW
+    if "gate_matches" not in cfg.loop.model_fields_set:
+        cfg.loop.gate_matches = OFFLINE_LOOP_GATE
     return cfg

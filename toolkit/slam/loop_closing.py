@@ -46,7 +46,8 @@ class LoopCloser:
         self.loops: list[tuple[int, int, int]] = []  # (current kf, matched kf, inliers)
         self.last_global_ba: dict | None = None  # statistics of the last global BA
         self._vectors: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # keyframe id -> Vocabulary.as_vector
-        self.verifications = 0
+        self.verifications = 0  # candidates verified
+        self.gated = 0  # of which the gate turned away (``loop.gate_matches``)
 
     def _scores(self, bow: dict[int, float]) -> dict[int, float]:
         kfs = self.slam.map.keyframes
@@ -113,6 +114,9 @@ class LoopCloser:
 
     def _verify(self, kf: KeyFrame, cand: int):
         m, cfg = self.slam.map, self.slam.cfg
+        if cfg.loop.gate_matches and not self._passes_gate(kf, cand, cfg.loop.gate_matches):
+            self.gated += 1
+            return None
         local = m.local_keyframes(cand, 5)
         local = [k for k in local if kf.id - k >= cfg.loop.min_keyframe_gap // 2]
         ids = np.array(m.points_of(local), int)
@@ -134,6 +138,16 @@ class LoopCloser:
         if len(inl) < cfg.loop.min_inliers:
             return None
         return T_wc, [(int(kp), int(ids[row])) for row, kp in inl], len(inl)
+
+    def _passes_gate(self, kf: KeyFrame, cand: int, needed: int) -> bool:
+        """Whether the keyframe's descriptors find ``needed`` ratio-test matches among the candidate keyframe's own
+        points (a third of the local map the verification matches against: most candidates fail here, cheaply)."""
+        m = self.slam.map
+        ids = [int(i) for i in m.keyframes[cand].point_ids if i >= 0 and i in m.points]
+        if len(ids) < needed:
+            return False
+        D = np.array([m.points[i].descriptor for i in ids])
+        return len(match_ratio(kf.features.desc, D, ratio=self.slam.cfg.tracking.match_ratio)) >= needed
 
     def _plausible_correction(self, kf: KeyFrame, cand: int, T_wc_loop: np.ndarray) -> bool:
         """Drift grows with the distance travelled: a loop that asks for a correction far larger than

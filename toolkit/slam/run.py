@@ -109,6 +109,7 @@ def _track_and_write(
         "map_points": len(slam.map.points),
         "loop_closures": slam.loop_closures,
         "loop_verifications": slam.loop_closer.verifications if slam.loop_closer is not None else 0,
+        "loop_gated": slam.loop_closer.gated if slam.loop_closer is not None else 0,
         "maps": {"started": slam.maps_started, "merged": slam.maps_merged},
         "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled},
         "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
