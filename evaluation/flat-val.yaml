@@ -42,6 +42,11 @@
 # ... + undo forward (session 25): a forward step that took the ORB count below 280 undone too, by a step back
 # (shield.undo_forward): of the 13 lost tracks of undo 280, the view went blank on a forward step after an undone
 # turn in several (val_000-0: 899, 324, 0 on three forward steps).
+# (... + undo once -- the same, a step undone at most once from the same spot, shield.undo_repeats 1, session 26:
+# 9 of that row's 12 val timeouts rocked in place to the end, the same step from the same spot undone 100-220 times,
+# forward 839 -> 274 ORB features, back, forward ..., the held-out step the only one that kept the margin -- was
+# stopped after val_000, 001 and 003: 5 goals of 30 against 9, 0 gained, 4 lost; 6 timeouts became lost tracks and
+# 2 goals too: the blank steps it let stand lost the track; docs/policies.md.)
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav

@@ -262,3 +262,26 @@ def test_undo_forward_steps_back_out_of_a_view_a_forward_step_blanked():
     walled.choose(behind, pose, ahead, n_features=1000)
     assert walled.free_space(behind, pose, Action.BACKWARD, 1) < walled.cfg.margin
     assert walled.choose(behind, pose, ahead, n_features=3) != Action.BACKWARD
+
+
+def _rock(shield: ActionShield, times: int) -> list[Action]:
+    """Forward from one spot into a view that goes blank, ``times`` over (each undo returns to the spot)."""
+    start, ahead, nav = (1.0, 2.5, 0.0), (1.05, 2.5, 0.0), _map()
+    only_forward = [Action.FORWARD]  # as where the held-out step alone keeps the margin
+    taken = []
+    for _ in range(times):
+        assert shield.choose(nav, start, only_forward, n_features=1000) == Action.FORWARD
+        taken.append(shield.choose(nav, ahead, only_forward, n_features=3))
+    return taken
+
+
+def test_undo_repeats_lets_a_blank_step_stand_after_it_was_undone_from_the_same_spot():
+    unlimited = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50, undo_forward=True))
+    assert _rock(unlimited, 4) == [Action.BACKWARD] * 4  # session 25: rocking in place until the timeout
+    once = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50, undo_forward=True, undo_repeats=1))
+    assert _rock(once, 3) == [Action.BACKWARD, Action.FORWARD, Action.FORWARD] and once.undos == 1
+    # the same step from another spot is undone again
+    nav, elsewhere = _map(), (2.0, 1.0, 0.0)
+    assert once.choose(nav, elsewhere, [Action.FORWARD], n_features=1000) == Action.FORWARD
+    assert once.choose(nav, (2.05, 1.0, 0.0), [Action.FORWARD], n_features=3) == Action.BACKWARD
+    assert once.undos == 2

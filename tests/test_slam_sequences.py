@@ -334,3 +334,20 @@ def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monk
     assert e["frames"] == 13 and e["states"]["OK"] == 13 and e["ate_rmse_m"] < 0.06
     assert e["tracking_fps"] > 0 and "fps_over_orbslam3" not in e and r["orbslam3"] == "not installed (test)"
     assert ("ba_wait" in e["ms_per_frame"]) == (workers == "process" and e["local_ba"]["runs"] > 0)
+
+
+def test_point_culling_on_the_touched_points_leaves_none_the_whole_map_would_cull(sequences, tmp_path, monkeypatch):
+    """Point culling tests only the points whose test may have changed since they last passed (the map's
+    ``touched``); after every keyframe no point of the whole map fails the test, as with a scan of it all."""
+    from toolkit.slam.system import NavSLAM, fails_culling
+
+    cull, checked = NavSLAM._cull_points, []
+
+    def cull_and_check(self, kf):
+        cull(self, kf)
+        assert not [pid for pid, p in self.map.points.items() if fails_culling(p, kf.id)]
+        checked.append(len(self.map.touched) < len(self.map.points))
+
+    monkeypatch.setattr(NavSLAM, "_cull_points", cull_and_check)
+    run_slam(sequences["loop"], tmp_path / "out", SlamConfig())
+    assert len(checked) > 20 and sum(checked) > 0.8 * len(checked)

@@ -127,6 +127,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "undo_hold"): 4,
     ("shield", "trapped"): "most_space",
     ("shield", "undo_forward"): False,
+    ("shield", "undo_repeats"): 0,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

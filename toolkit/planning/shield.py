@@ -41,6 +41,7 @@ from toolkit.slam.config import TrackingConfig
 
 SUBSTEP_M = 0.02  # swept-body sampling along an action's arc
 ESCAPE_CLEAR = 3  # trapped: most_steps with escape backs up until an action of the mode clears this many repeats
+UNDO_SPOT_M, UNDO_SPOT_DEG = 0.05, 6.0  # undo_repeats: two steps start from the same spot within these (a turn: 12 deg)
 
 
 class ShieldConfig(StrictModel):
@@ -79,6 +80,15 @@ class ShieldConfig(StrictModel):
         "inverse, over space just crossed; the modes' turns drive forward, so turning back is not), and forward is "
         "left out for undo_hold steps (evaluation only: the normal and collision-avoidance modes lack backward)",
     )
+    undo_repeats: int = Field(
+        0,
+        ge=0,
+        le=100,
+        description="with undo_blank, the same step from the same spot (within UNDO_SPOT_M and UNDO_SPOT_DEG) is "
+        "undone at most this many times; after that the blank step stands (0: no limit; where the held-out step is "
+        "the only one that keeps the margin the policy takes it again at once, and the robot rocked in place "
+        "until the episode timed out)",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -110,6 +120,8 @@ class ActionShield:
         self._last: Action | None = None
         self._prev_features: int | None = None  # the ORB count of the frame the last action was chosen on
         self._held: dict[Action, int] = {}  # undone turns -> steps they stay left out
+        self._last_pose: tuple[float, float, float] | None = None  # where the last action was chosen
+        self._undone: list[tuple[Action, tuple[float, float, float]]] = []  # (step, its start pose) undone so far
 
     @property
     def needs_landmarks(self) -> bool:
@@ -118,6 +130,16 @@ class ActionShield:
     def reset(self) -> None:
         self.overrides = self.escapes = self.view_overrides = self.undos = 0
         self._last, self._held, self._prev_features = None, {}, None
+        self._last_pose, self._undone = None, []
+
+    def stats(self) -> dict[str, int]:
+        """This episode's counts, as the planners report them (``shield_overrides`` ...)."""
+        out = {"shield_overrides": self.overrides, "shield_escapes": self.escapes}
+        if self.needs_landmarks:
+            out["shield_view_overrides"] = self.view_overrides
+        if self.cfg.undo_blank:
+            out["shield_undos"] = self.undos
+        return out
 
     def swept(self, pose: tuple[float, float, float], action: Action, steps: int | None = None) -> np.ndarray:
         """(n, 3) poses along ``steps`` (default ``cfg.steps``) repeats of ``action`` from ``pose``."""
@@ -189,7 +211,7 @@ class ActionShield:
             raise ValueError("the shield needs at least one action to choose from")
         chosen = self._choose(nav, pose, ranked, landmarks, n_features)
         self.overrides += chosen != ranked[0]
-        self._last = chosen
+        self._last, self._last_pose = chosen, tuple(pose)
         self._held = {a: n - 1 for a, n in self._held.items() if n > 1}
         return chosen
 
@@ -208,9 +230,10 @@ class ActionShield:
             and was_seen >= self.cfg.undo_blank
         )
         # one step back, checked over one step: it undoes a step, it does not set a course
-        allowed = back in ranked or back == Action.BACKWARD
+        allowed = (back in ranked or back == Action.BACKWARD) and self._may_undo()
         if blank and allowed and (nav is None or self.free_space(nav, pose, back, 1) >= self.cfg.margin):
             self.undos += 1
+            self._undone.append((self._last, self._last_pose))
             if self.cfg.undo_hold:
                 self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too
             return back
@@ -242,6 +265,17 @@ class ActionShield:
             chosen = Action.BACKWARD
             self.escapes += 1
         return chosen
+
+    def _may_undo(self) -> bool:
+        """``undo_repeats``: whether the last step, from where it started, was undone fewer times than that."""
+        if not self.cfg.undo_repeats or self._last_pose is None:
+            return True
+        x, y, yaw = self._last_pose
+        same = 0
+        for action, (x0, y0, yaw0) in self._undone:
+            turn = abs(math.degrees(math.remainder(yaw - yaw0, 2 * math.pi)))
+            same += action == self._last and math.hypot(x - x0, y - y0) <= UNDO_SPOT_M and turn <= UNDO_SPOT_DEG
+        return same < self.cfg.undo_repeats
 
     def _least_trapped(self, nav: NavMapView, pose, ranked: list[Action]) -> Action:
         """``trapped: most_steps``: the policy's order among the actions clear for the most whole repeats (where

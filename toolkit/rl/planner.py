@@ -144,12 +144,7 @@ class PolicyPlanner(LocalPlanner):
             "mode_rewards": {k: round(v, 3) for k, v in self._mode_rewards.items()},
         }
         if self.shield is not None:
-            out["shield_overrides"] = self.shield.overrides
-            out["shield_escapes"] = self.shield.escapes
-            if self.shield.needs_landmarks:
-                out["shield_view_overrides"] = self.shield.view_overrides
-            if self.shield.cfg.undo_blank:
-                out["shield_undos"] = self.shield.undos
+            out.update(self.shield.stats())
         return out
 
     def step_info(self) -> dict[str, Any]:

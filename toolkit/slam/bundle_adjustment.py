@@ -298,6 +298,7 @@ def apply_result(slam_map: Map, problem: BAProblem, result: BAResult) -> dict:
         p = slam_map.points.get(int(p_))
         if p is None or p.observations.pop(int(k_), None) is None:
             continue
+        slam_map.touched.add(p.id)
         kf = slam_map.keyframes.get(int(k_))
         if kf is not None and kf.point_ids[i_] == p_:
             kf.point_ids[i_] = -1

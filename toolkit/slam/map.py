@@ -50,6 +50,9 @@ class Map:
         # its depth cloud (the nav map) follow the anchor's corrections
         self.culled: dict[int, tuple[int, np.ndarray, KeyFrame]] = {}
         self._next_point = 0
+        # points whose culling test may have changed since they last passed it (new, seen by a frame, an
+        # observation or their reference keyframe lost): point culling checks these, not the whole map
+        self.touched: set[int] = set()
 
     def new_point(self, position: np.ndarray, descriptor: np.ndarray, kf: KeyFrame, kp: int) -> MapPoint:
         angle = float(kf.features.angle[kp]) if kf.features.angle is not None else 0.0
@@ -57,6 +60,7 @@ class Map:
         self.points[p.id] = p
         kf.point_ids[kp] = p.id
         self._next_point += 1
+        self.touched.add(p.id)
         return p
 
     def add_observation(self, point_id: int, kf: KeyFrame, kp: int) -> None:
@@ -94,6 +98,7 @@ class Map:
             p = self.points.get(int(pid)) if pid >= 0 else None
             if p is None or p.observations.pop(kf_id, None) is None:
                 continue
+            self.touched.add(p.id)
             if not p.observations:
                 self.points.pop(p.id)
                 continue

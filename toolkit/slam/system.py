@@ -31,7 +31,7 @@ from toolkit.slam.bundle_adjustment import BAProblem, FactorCache, apply_result,
 from toolkit.slam.camera import PinholeCamera
 from toolkit.slam.config import SlamConfig
 from toolkit.slam.features import Features, ORBExtractor
-from toolkit.slam.map import KeyFrame, Map
+from toolkit.slam.map import KeyFrame, Map, MapPoint
 from toolkit.slam.matching import match_ratio, rotation_consistent, search_by_projection
 from toolkit.slam.pose import observations, pnp_ransac_colmap, pnp_ransac_opencv, refine_pose
 
@@ -57,6 +57,15 @@ class PreparedFrame:
     depth: np.ndarray
     features: Features
     seconds: float  # spent preparing it
+
+
+CULL_AGE = 3  # keyframes after its own by which a map point must be seen by a second keyframe (ORB-SLAM's)
+
+
+def fails_culling(p: MapPoint, kf_id: int) -> bool:
+    """ORB-SLAM's map point culling test at keyframe ``kf_id``: found in under a quarter of the frames it fell in
+    view of, or still seen by one keyframe ``CULL_AGE`` keyframes after its own."""
+    return (p.n_visible > 4 and p.found_ratio < 0.25) or (kf_id - p.ref_kf >= CULL_AGE and len(p.observations) < 2)
 
 
 @dataclass
@@ -421,11 +430,13 @@ class NavSLAM:
                 if len(inl3) > len(best):
                     best_T, best = T3, inl3
             _, vis = self._project(best_T, P)
-            for i in ids[vis & (ids >= 0)]:
-                self.map.points[int(i)].n_visible += 1
+            seen = ids[vis & (ids >= 0)].tolist()
+            for i in seen:
+                self.map.points[i].n_visible += 1
             for i in ids[best[:, 0]]:
                 if i >= 0:
                     self.map.points[int(i)].n_found += 1
+            self.map.touched.update(seen)  # only a point in view can fail the found-ratio test anew
         self._tick("track", t0)
         inliers = len(best)
         if inliers >= tc.min_inliers and np.all(np.isfinite(best_T)) and self._plausible(T_pred, best_T):
@@ -545,27 +556,28 @@ class NavSLAM:
         return kf
 
     def _cull_points(self, kf: KeyFrame) -> None:
-        for pid in list(self.map.points):
-            p = self.map.points[pid]
-            age = kf.id - p.ref_kf
-            if (p.n_visible > 4 and p.found_ratio < 0.25) or (age >= 3 and len(p.observations) < 2):
+        """ORB-SLAM's map point culling (:func:`fails_culling`). Only the map's ``touched`` points
+        are tested (the rest passed when last tested and nothing they depend on has changed since), so the cost
+        follows the local map, not the map; a point young enough to fail later by age stays touched."""
+        points, young = self.map.points, set()
+        for pid in sorted(self.map.touched):
+            p = points.get(pid)
+            if p is None:
+                continue
+            if fails_culling(p, kf.id):
                 self.map.erase_point(pid)
+            elif kf.id - p.ref_kf < CULL_AGE:
+                young.add(pid)
+        self.map.touched = young
 
     def _cull_keyframes(self, kf: KeyFrame) -> None:
         """ORB-SLAM's KeyFrameCulling: a keyframe covisible with the new one whose map points are nearly all
         (``culling_redundancy``) seen by ``culling_observers`` other keyframes adds nothing the map needs.
         The first keyframe (the map frame) and the new one stay."""
-        kc = self.cfg.keyframes
         for c in [k for k, _ in self.map.covisible(kf.id).most_common()]:
             if c == 0 or c == kf.id or c not in self.map.keyframes:
                 continue
-            points = self.map.points
-            ids = self.map.keyframes[c].point_ids
-            observers = [len(points[p].observations) for p in ids[ids >= 0].tolist() if p in points]
-            if not observers:
-                continue
-            redundant = sum(n - 1 >= kc.culling_observers for n in observers)
-            if redundant < kc.culling_redundancy * len(observers):
+            if not self._redundant(c):
                 continue
             anchor = next((k for k, _ in self.map.covisible(c).most_common() if k in self.map.keyframes), None)
             if anchor is None:
@@ -574,6 +586,26 @@ class NavSLAM:
             if self.loop_closer is not None:
                 self.loop_closer.forget(self.map.culled[c][2])
             self.culled_keyframes += 1
+
+    def _redundant(self, kf_id: int) -> bool:
+        """Whether ``culling_redundancy`` of the keyframe's map points are seen by ``culling_observers`` other
+        keyframes. Stops at the first point past the share that can be spared: most keyframes are not redundant."""
+        kc, points = self.cfg.keyframes, self.map.points
+        ids = self.map.keyframes[kf_id].point_ids
+        ids = ids[ids >= 0].tolist()
+        # more lonely points than this fail the test whatever the count of valid points (<= len(ids)) is
+        spare = (1.0 - kc.culling_redundancy) * len(ids) + 1e-6
+        valid = lonely = 0
+        for pid in ids:
+            p = points.get(pid)
+            if p is None:
+                continue
+            valid += 1
+            if len(p.observations) - 1 < kc.culling_observers:
+                lonely += 1
+                if lonely > spare:
+                    return False
+        return valid > 0 and valid - lonely >= kc.culling_redundancy * valid
 
     def _after_keyframe(self, kf: KeyFrame) -> bool:
         """Local mapping, loop closing and the navigation map, run when a keyframe is inserted."""
