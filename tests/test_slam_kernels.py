@@ -142,3 +142,36 @@ def test_the_compiled_distinctive_descriptor_is_the_numpy_medoid():
             descs[rng.integers(n)] = descs[0]  # a repeated observation: equal medians
             expected = int(np.argmin(np.median(hamming_matrix(descs, descs), axis=1)))
             assert distinctive_index(descs) == expected
+
+
+def _opencv_ratio_pairs(query: np.ndarray, train: np.ndarray, ratio: float, max_dist: int) -> np.ndarray:
+    """What match_ratio's first pass was: OpenCV's brute-force knnMatch(k=2) and Lowe's ratio test."""
+    import cv2
+
+    pairs = [
+        (m[0].queryIdx, m[0].trainIdx)
+        for m in cv2.BFMatcher(cv2.NORM_HAMMING).knnMatch(query, train, k=2)
+        if len(m) == 2 and m[0].distance < ratio * m[1].distance and m[0].distance <= max_dist
+    ]
+    return np.array(pairs, int).reshape(-1, 2)
+
+
+@pytest.mark.parametrize("n_train", [2, 3, 40, 700])
+def test_the_compiled_ratio_match_gives_opencvs_knn_pairs(n_train):
+    """Noisy copies of train descriptors (true matches), random ones (none) and exact duplicates in train
+    (ties: the ratio test must reject them)."""
+    from toolkit.slam.kernels import ratio_match_kernel
+
+    rng = np.random.default_rng(n_train)
+    train = rng.integers(0, 256, (n_train, 32), dtype=np.uint8)
+    if n_train > 3:
+        train[1] = train[0]
+    query = train[rng.integers(0, n_train, 400)]
+    noise = (rng.random(query.shape) < 0.04) * rng.integers(1, 256, query.shape)
+    query = (query ^ noise).astype(np.uint8)
+    query[:100] = rng.integers(0, 256, (100, 32), dtype=np.uint8)
+    words = [np.ascontiguousarray(a).view(np.uint64) for a in (query, train)]
+    for ratio, max_dist in ((0.8, 100), (0.6, 50)):
+        got = ratio_match_kernel(*words, ratio, max_dist)
+        want = _opencv_ratio_pairs(query, train, ratio, max_dist)
+        assert len(want) > 0 and np.array_equal(got, want)

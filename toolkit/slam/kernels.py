@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numba
 import numpy as np
+from numba import types
+from numba.extending import intrinsic
 
 POPCOUNT = np.array([bin(i).count("1") for i in range(256)], np.uint8)  # set bits of each byte value
 NO_SECOND = np.iinfo(np.int32).max
@@ -103,6 +105,53 @@ def search_by_projection_kernel(
         if owner[k] >= 0:
             out[i, 0], out[i, 1] = owner[k], k
             i += 1
+    return out
+
+
+@intrinsic
+def _popcount64(typingctx, x):
+    """The set bits of a uint64 (LLVM's ctpop: one POPCNT instruction where the CPU has it)."""
+    sig = types.uint64(types.uint64)
+
+    def codegen(context, builder, signature, args):
+        return builder.ctpop(args[0])
+
+    return sig, codegen
+
+
+@numba.njit(cache=True)
+def ratio_match_kernel(query: np.ndarray, train: np.ndarray, ratio: float, max_dist: int) -> np.ndarray:
+    """Brute-force nearest neighbours of (n, 4) uint64 descriptors (32 bytes each) under the Hamming distance:
+    (query, train) pairs, in query order, whose nearest train descriptor is within ``max_dist`` and below
+    ``ratio`` x the second nearest (what OpenCV's ``knnMatch(k=2)`` and Lowe's test give: with ``ratio`` < 1 a
+    pair that passes has a unique nearest, so ties cannot order it differently)."""
+    n, m = query.shape[0], train.shape[0]
+    best = np.full(n, -1, np.int64)
+    for i in range(n):
+        b_d, b_j, s_d = NO_SECOND, -1, NO_SECOND
+        q0, q1, q2, q3 = query[i, 0], query[i, 1], query[i, 2], query[i, 3]
+        for j in range(m):
+            d = np.int64(
+                _popcount64(q0 ^ train[j, 0])
+                + _popcount64(q1 ^ train[j, 1])
+                + _popcount64(q2 ^ train[j, 2])
+                + _popcount64(q3 ^ train[j, 3])
+            )
+            if d < b_d:
+                s_d, b_d, b_j = b_d, d, j
+            elif d < s_d:
+                s_d = d
+        if b_j >= 0 and s_d != NO_SECOND and b_d <= max_dist and b_d < ratio * s_d:
+            best[i] = b_j
+    count = 0
+    for i in range(n):
+        count += best[i] >= 0
+    out = np.empty((count, 2), np.int64)
+    k = 0
+    for i in range(n):
+        if best[i] >= 0:
+            out[k, 0], out[k, 1] = i, best[i]
+            k += 1
     return out
 
 

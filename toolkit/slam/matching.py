@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
-from toolkit.slam.kernels import POPCOUNT, search_by_projection_kernel
+from toolkit.slam.kernels import POPCOUNT, ratio_match_kernel, search_by_projection_kernel
 
 TH_HIGH = 100  # ORB-SLAM's descriptor distance thresholds
 TH_LOW = 50
@@ -43,19 +42,23 @@ def match_ratio(query: np.ndarray, train: np.ndarray, ratio: float = 0.8, max_di
     """Mutual-best brute-force matches passing Lowe's ratio test: array of (query_idx, train_idx)."""
     if len(query) < 2 or len(train) < 2:
         return np.zeros((0, 2), int)
-    bf = cv2.BFMatcher(cv2.NORM_HAMMING)
-    pairs = []
-    for m in bf.knnMatch(query, train, k=2):
-        if len(m) == 2 and m[0].distance < ratio * m[1].distance and m[0].distance <= max_dist:
-            pairs.append((m[0].queryIdx, m[0].trainIdx))
-    if not pairs:
+    # compiled (POPCNT on 64-bit words): the same pairs as OpenCV's knnMatch(k=2) and the ratio test, a third to a
+    # fifth of its time, most of which went to building a DMatch object per neighbour
+    pairs = ratio_match_kernel(_words(query), _words(train), float(ratio), int(max_dist)).astype(int)
+    if not len(pairs):
         return np.zeros((0, 2), int)
-    pairs = np.array(pairs, int)
     # one query per train descriptor: keep the closest
     d = hamming(query[pairs[:, 0]], train[pairs[:, 1]])
     order = np.lexsort((d, pairs[:, 1]))
     first = np.r_[True, pairs[order[1:], 1] != pairs[order[:-1], 1]]
     return pairs[order[first]]
+
+
+def _words(desc: np.ndarray) -> np.ndarray:
+    """(n, 32) uint8 descriptors as (n, 4) uint64 words."""
+    if desc.ndim != 2 or desc.shape[1] != 32:
+        raise ValueError(f"ORB descriptors are (n, 32) bytes, got an array of shape {desc.shape}")
+    return np.ascontiguousarray(desc, np.uint8).view(np.uint64)
 
 
 def search_by_projection(
