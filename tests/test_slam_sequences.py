@@ -326,7 +326,10 @@ def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monk
     monkeypatch.setattr(bench, "_orbslam3_vocabulary", lambda root, args: "not installed (test)")
     root = sequences["far_wall"].parent
     given = ["ba.window=2"] if workers == "inline" else []  # --set: a SLAM value over the offline defaults
-    args = argparse.Namespace(sequences=str(root), names=["far_wall"], vocabulary=None, workers=workers, set=given)
+    repeat = 2 if workers == "inline" else 1  # --repeat: the run of median FPS, every run's FPS beside it
+    args = argparse.Namespace(
+        sequences=str(root), names=["far_wall"], vocabulary=None, workers=workers, set=given, repeat=repeat
+    )
     r = bench.run(args)
     assert r["navmap_worker"] == r["ba_worker"] == workers and r["read_ahead"] == (workers == "process")
     e = r["sequences"]["far_wall"]
@@ -334,6 +337,8 @@ def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monk
     assert e["frames"] == 13 and e["states"]["OK"] == 13 and e["ate_rmse_m"] < 0.06
     assert e["tracking_fps"] > 0 and "fps_over_orbslam3" not in e and r["orbslam3"] == "not installed (test)"
     assert ("ba_wait" in e["ms_per_frame"]) == (workers == "process" and e["local_ba"]["runs"] > 0)
+    if repeat > 1:
+        assert len(e["fps_runs"]) == repeat and e["fps"] in e["fps_runs"]
 
 
 def test_point_culling_on_the_touched_points_leaves_none_the_whole_map_would_cull(sequences, tmp_path, monkeypatch):

@@ -40,6 +40,13 @@ def add_parser(sub) -> None:
         "in a thread (as `safenav slam` runs); inline: every stage in one thread (the tracking thread's own speed)",
     )
     p.add_argument(
+        "--repeat",
+        type=int,
+        default=1,
+        help="runs of each system per sequence, alternating Nav-SLAM and ORB-SLAM3 (FPS: the median of each, and "
+        "their ratio; ORB-SLAM3's threads moved from 15 to 26 FPS between runs minutes apart on this 2-core machine)",
+    )
+    p.add_argument(
         "--set",
         action="append",
         default=[],
@@ -91,7 +98,14 @@ def run(args: argparse.Namespace) -> dict:
         # as `safenav slam` runs it (workers: process, local BA window 3)
         base = {"navmap": {"worker": workers}, "ba": {"worker": workers}}
         cfg = offline_defaults(overridden_model(base, overrides, SlamConfig))
-        m = run_slam(seq, out, cfg, read_ahead=workers == "process")
+        repeat = max(1, int(getattr(args, "repeat", 1) or 1))
+        peer_runs: list[dict] = []
+        runs = []
+        for _ in range(repeat):  # alternating, so both see the machine's slow and fast minutes alike
+            runs.append(run_slam(seq, out, cfg, read_ahead=workers == "process"))
+            if isinstance(result["orbslam3"], dict):  # right after Nav-SLAM on the same frames
+                peer_runs.append(_orbslam3(root, name, peer))
+        m = _median_run(runs)
         ms = m["ms_per_frame"]
         entry = {
             k: m.get(k)
@@ -125,13 +139,25 @@ def run(args: argparse.Namespace) -> dict:
         if name == "featureless_return":
             entry["ok_after_trackable_frames"] = _recovery_latency(out)
         result["sequences"][name] = entry
-        if isinstance(result["orbslam3"], dict):  # right after Nav-SLAM on the same frames: the ratio of one run
-            peer_entry = result["orbslam3"][name] = _orbslam3(root, name, peer)
+        if repeat > 1:
+            entry["fps_runs"] = [r["fps"] for r in runs]
+        if peer_runs:
+            peer_entry = result["orbslam3"][name] = _median_run(peer_runs)
             entry["fps_over_orbslam3"] = round(entry["fps"] / max(peer_entry["fps"], 1e-9), 2)
+            if repeat > 1:
+                peer_entry["fps_runs"] = [r["fps"] for r in peer_runs]
+                entry["fps_over_orbslam3_runs"] = [
+                    round(a["fps"] / max(b["fps"], 1e-9), 2) for a, b in zip(runs, peer_runs, strict=True)
+                ]
     fps = [e["tracking_fps"] for e in result["sequences"].values()]
     result["tracking_fps_median"] = float(np.median(fps)) if fps else None
     result["outputs"] = str(root)
     return result
+
+
+def _median_run(runs: list[dict]) -> dict:
+    """The run of median FPS (the lower middle one of an even count): its figures, all from one run."""
+    return sorted(runs, key=lambda r: r["fps"])[(len(runs) - 1) // 2]
 
 
 def _orbslam3_vocabulary(root: Path, args: argparse.Namespace) -> str:
