@@ -96,15 +96,21 @@ def search_by_projection_kernel(
         k = best_k[p]
         if k >= 0 and (owner[k] < 0 or best_d[p] < best_d[owner[k]]):
             owner[k] = p
+    return _defined_pairs(owner, True)
+
+
+@numba.njit(cache=True)
+def _defined_pairs(of: np.ndarray, value_first: bool) -> np.ndarray:
+    """(index, of[index]) rows (or (of[index], index) with ``value_first``) where ``of`` is >= 0, by index."""
     count = 0
-    for k in range(n):
-        count += owner[k] >= 0
+    for i in range(of.shape[0]):
+        count += of[i] >= 0
     out = np.empty((count, 2), np.int64)
-    i = 0
-    for k in range(n):
-        if owner[k] >= 0:
-            out[i, 0], out[i, 1] = owner[k], k
-            i += 1
+    k = 0
+    for i in range(of.shape[0]):
+        if of[i] >= 0:
+            out[k, 0], out[k, 1] = (of[i], i) if value_first else (i, of[i])
+            k += 1
     return out
 
 
@@ -143,16 +149,7 @@ def ratio_match_kernel(query: np.ndarray, train: np.ndarray, ratio: float, max_d
                 s_d = d
         if b_j >= 0 and s_d != NO_SECOND and b_d <= max_dist and b_d < ratio * s_d:
             best[i] = b_j
-    count = 0
-    for i in range(n):
-        count += best[i] >= 0
-    out = np.empty((count, 2), np.int64)
-    k = 0
-    for i in range(n):
-        if best[i] >= 0:
-            out[k, 0], out[k, 1] = i, best[i]
-            k += 1
-    return out
+    return _defined_pairs(best, False)
 
 
 @numba.njit(cache=True)
