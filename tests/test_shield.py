@@ -285,3 +285,41 @@ def test_undo_repeats_lets_a_blank_step_stand_after_it_was_undone_from_the_same_
     assert once.choose(nav, elsewhere, [Action.FORWARD], n_features=1000) == Action.FORWARD
     assert once.choose(nav, (2.05, 1.0, 0.0), [Action.FORWARD], n_features=3) == Action.BACKWARD
     assert once.undos == 2
+
+
+def test_undo_handover_gives_the_steps_after_an_undo_to_tracking_failure_avoidance():
+    """shield.undo_handover: for undo_hold steps after an undo the planner acts in tracking-failure avoidance where
+    the switching picks normal (the undone view is back, so the switching alone would never hand over)."""
+    shield = ActionShield(
+        RobotConfig(), ShieldConfig(undo_blank=50, undo_forward=True, undo_hold=2, undo_handover=True)
+    )
+    nav, pose, ahead = _map(), (1.0, 2.5, 0.0), [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]
+    assert shield.choose(nav, pose, ahead, n_features=1000) == Action.FORWARD and not shield.hands_over
+    assert shield.choose(nav, pose, ahead, n_features=3) == Action.BACKWARD and shield.undos == 1
+    handed = []
+    for _ in range(4):
+        handed.append(shield.hands_over)
+        shield.choose(nav, pose, ahead, n_features=1000)
+    assert handed == [True, True, False, False]
+    off = ActionShield(RobotConfig(), ShieldConfig(undo_blank=50, undo_forward=True))
+    off.choose(nav, pose, ahead, n_features=1000)
+    off.choose(nav, pose, ahead, n_features=3)
+    assert off.undos == 1 and not off.hands_over
+
+
+class _Back(torch.nn.Module):
+    """A tracking-failure-avoidance network that always prefers backward (its fourth action)."""
+
+    def forward(self, x):
+        n = next(iter(x.values())).shape[0]
+        return torch.tensor([[1.0, 2.0, 0.0, 3.0]]).repeat(n, 1), torch.zeros(n)
+
+
+def test_a_policy_acts_in_tracking_failure_avoidance_while_the_shield_hands_over():
+    tfa = Mode.TRACKING_FAILURE_AVOIDANCE
+    cfg = PolicyConfig(modes=(Mode.NORMAL, tfa))
+    guard = ActionShield(RobotConfig(), ShieldConfig(enabled=True, undo_blank=50, undo_handover=True))
+    planner = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed(), tfa: _Back()}, shield=guard)
+    assert _act(planner, _map()) == Action.FORWARD and planner.last_mode == Mode.NORMAL  # 500 features: normal
+    guard._undo_age = 1  # as the step of an undo leaves it: the next one is the first of undo_hold after it
+    assert _act(planner, _map()) == Action.BACKWARD and planner.last_mode == tfa

@@ -128,6 +128,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "trapped"): "most_space",
     ("shield", "undo_forward"): False,
     ("shield", "undo_repeats"): 0,
+    ("shield", "undo_handover"): False,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

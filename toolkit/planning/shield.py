@@ -89,6 +89,12 @@ class ShieldConfig(StrictModel):
         "the only one that keeps the margin the policy takes it again at once, and the robot rocked in place "
         "until the episode timed out)",
     )
+    undo_handover: bool = Field(
+        False,
+        description="with undo_blank, the steps after an undo (undo_hold of them) are the tracking-failure-avoidance "
+        "mode's where the switching would pick normal (the mode that learnt to keep the features in view; the "
+        "switching gave it no step there, the undo having restored the view at once)",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -122,6 +128,7 @@ class ActionShield:
         self._held: dict[Action, int] = {}  # undone turns -> steps they stay left out
         self._last_pose: tuple[float, float, float] | None = None  # where the last action was chosen
         self._undone: list[tuple[Action, tuple[float, float, float]]] = []  # (step, its start pose) undone so far
+        self._undo_age: int | None = None  # steps since the last undo
 
     @property
     def needs_landmarks(self) -> bool:
@@ -130,7 +137,12 @@ class ActionShield:
     def reset(self) -> None:
         self.overrides = self.escapes = self.view_overrides = self.undos = 0
         self._last, self._held, self._prev_features = None, {}, None
-        self._last_pose, self._undone = None, []
+        self._last_pose, self._undone, self._undo_age = None, [], None
+
+    @property
+    def hands_over(self) -> bool:
+        """``undo_handover``: whether this step falls in the ``undo_hold`` steps after an undo."""
+        return self.cfg.undo_handover and self._undo_age is not None and 1 <= self._undo_age <= self.cfg.undo_hold
 
     def stats(self) -> dict[str, int]:
         """This episode's counts, as the planners report them (``shield_overrides`` ...)."""
@@ -213,6 +225,8 @@ class ActionShield:
         self.overrides += chosen != ranked[0]
         self._last, self._last_pose = chosen, tuple(pose)
         self._held = {a: n - 1 for a, n in self._held.items() if n > 1}
+        if self._undo_age is not None:
+            self._undo_age += 1
         return chosen
 
     def _choose(self, nav, pose, ranked: list[Action], landmarks, n_features: int | None) -> Action:
@@ -234,6 +248,7 @@ class ActionShield:
         if blank and allowed and (nav is None or self.free_space(nav, pose, back, 1) >= self.cfg.margin):
             self.undos += 1
             self._undone.append((self._last, self._last_pose))
+            self._undo_age = 0  # counted up as this step is chosen: the next step is the first after the undo
             if self.cfg.undo_hold:
                 self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too
             return back
