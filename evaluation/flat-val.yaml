@@ -47,6 +47,10 @@
 # forward 839 -> 274 ORB features, back, forward ..., the held-out step the only one that kept the margin -- was
 # stopped after val_000, 001 and 003: 5 goals of 30 against 9, 0 gained, 4 lost; 6 timeouts became lost tracks and
 # 2 goals too: the blank steps it let stand lost the track; docs/policies.md.)
+# (... + handover -- the same, the 4 steps after an undo acted by the tracking-failure-avoidance mode where the
+# switching picks normal, shield.undo_handover, session 26: the undo restores the view at once, so the switching never
+# gave that mode a step there -- was stopped after val_000 and 001: 3 goals of 20 against 8, 2 gained, 7 lost, 12
+# timeouts against 5; docs/policies.md.)
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
