@@ -185,8 +185,9 @@ class PolicyPlanner(LocalPlanner):
         sig = _signals(inp.obs, p, target, self.cfg.far)
         mode = self.switch.update(sig.d_min, sig.n_features, inp.waypoint.is_goal)
         tfa = Mode.TRACKING_FAILURE_AVOIDANCE
-        if self.shield is not None and self.shield.hands_over and mode == Mode.NORMAL and tfa in self.cfg.modes:
-            mode = tfa if not inp.waypoint.is_goal else mode  # shield.undo_handover (the paper's goal exception)
+        handed = self.shield is not None and self.shield.hands_over and not inp.waypoint.is_goal  # as the switching
+        if handed and mode == Mode.NORMAL and tfa in self.cfg.modes:  # shield.undo_handover
+            mode = tfa
         if self.cfg.observation.map_rays.count:
             self._rays = map_rays(inp.navmap, inp.pose, self.cfg.observation.map_rays)
         if self.cfg.observation.scan.bins:
