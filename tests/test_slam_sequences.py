@@ -293,6 +293,40 @@ def test_bundle_adjustment_in_a_worker_process_is_deterministic_and_agrees_with_
     assert a["ate_rmse_m"] < 0.01 and abs(a["ate_rmse_m"] - inline["ate_rmse_m"]) < 0.002  # 0.49 / 0.48 cm
 
 
+def test_bundle_adjustment_never_waited_for_agrees_with_the_deterministic_worker(sequences, tmp_path, monkeypatch):
+    """slam.ba.worker: async (ORB-SLAM's local-mapping timing): an adjustment is written in at the first frame after
+    the worker solved it, and the keyframes made while it was busy join the next window. Here the worker is made to
+    look busy for two polls after each submission, so keyframes are deferred whatever the machine's speed: the same
+    tracking states as the deterministic worker, its frames a median 1 mm from it (measured 0.7 mm; one frame tracked
+    on a map three frames stale 1.7 cm), its ATE within 2 mm (0.60 against 0.49 cm), less waiting."""
+    from toolkit.slam.ba_worker import BAProcess
+
+    polls = {"n": 0}
+    ready, submit = BAProcess.ready, BAProcess.submit
+
+    def slow_ready(self):
+        polls["n"] += 1
+        return polls["n"] > 2 and ready(self)
+
+    def counted_submit(self, problem):
+        polls["n"] = 0
+        submit(self, problem)
+
+    monkeypatch.setattr(BAProcess, "ready", slow_ready)
+    monkeypatch.setattr(BAProcess, "submit", counted_submit)
+    seq = sequences["rotation"]
+    det = run_slam(seq, tmp_path / "process", SlamConfig(ba={"worker": "process"}))
+    asy = run_slam(seq, tmp_path / "async", SlamConfig(ba={"worker": "async"}))
+    assert asy["ba_worker"] == "async" and asy["states"] == det["states"]
+    assert asy["local_ba"]["deferred"] > 0 and asy["local_ba"]["runs"] >= 3
+    assert asy["ms_per_frame"].get("ba_wait", 0.0) < det["ms_per_frame"]["ba_wait"]
+    _, Td = read_trajectory(tmp_path / "process" / "trajectory.txt")
+    _, Ta = read_trajectory(tmp_path / "async" / "trajectory.txt")
+    apart = np.linalg.norm(Ta[:, :3, 3] - Td[:, :3, 3], axis=1)
+    assert np.median(apart) < 0.002 and apart.max() < 0.03
+    assert asy["ate_rmse_m"] < 0.01 and abs(asy["ate_rmse_m"] - det["ate_rmse_m"]) < 0.002
+
+
 def test_local_bundle_adjustment_every_second_keyframe_halves_the_runs_and_keeps_the_accuracy(sequences, tmp_path):
     """slam.ba.every: 2 adjusts after every other keyframe (its window of 6 holds the one skipped): half the
     solves, ATE within 2 mm of every keyframe's here (measured 0.48 / 0.50 cm)."""
@@ -315,7 +349,7 @@ def test_the_loop_gate_turns_candidates_away_and_keeps_the_trajectory(sequences,
     assert gated["loop_verifications"] == plain["loop_verifications"] > gated["loop_gated"] > 0
 
 
-@pytest.mark.parametrize("workers", ["inline", "process"])
+@pytest.mark.parametrize("workers", ["inline", "process", "async"])
 def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monkeypatch, workers):
     """`safenav bench slam --workers`: inline runs every stage in one thread (the tracking thread's own speed),
     process as `safenav slam` runs (workers, reading ahead); the peer's ratio is left out where it does not run."""
@@ -331,12 +365,14 @@ def test_bench_slam_prints_each_sequence_with_how_its_stages_ran(sequences, monk
         sequences=str(root), names=["far_wall"], vocabulary=None, workers=workers, set=given, repeat=repeat
     )
     r = bench.run(args)
-    assert r["navmap_worker"] == r["ba_worker"] == workers and r["read_ahead"] == (workers == "process")
+    assert r["ba_worker"] == workers and r["read_ahead"] == (workers != "inline")
+    assert r["navmap_worker"] == ("inline" if workers == "inline" else "process")
     e = r["sequences"]["far_wall"]
     assert e["ba_window"] == (2 if given else 3) and r.get("slam_overrides") == (given or None)
     assert e["frames"] == 13 and e["states"]["OK"] == 13 and e["ate_rmse_m"] < 0.06
     assert e["tracking_fps"] > 0 and "fps_over_orbslam3" not in e and r["orbslam3"] == "not installed (test)"
-    assert ("ba_wait" in e["ms_per_frame"]) == (workers == "process" and e["local_ba"]["runs"] > 0)
+    if workers != "async":  # async waits only where a loop correction or the end needs the map adjusted
+        assert ("ba_wait" in e["ms_per_frame"]) == (workers == "process" and e["local_ba"]["runs"] > 0)
     if repeat > 1:
         assert len(e["fps_runs"]) == repeat and e["fps"] in e["fps_runs"]
 

@@ -1,6 +1,7 @@
 """Nav-SLAM building blocks on synthetic data (fast)."""
 
 import math
+import time
 
 import cv2
 import numpy as np
@@ -244,8 +245,15 @@ def test_a_bundle_adjustment_solved_in_the_worker_process_is_the_one_solved_here
     assert problem is not None and problem.fixed.sum() == 1 and len(problem.edge_point) == 4 * 400
     worker = BAProcess()
     try:
+        assert not worker.ready()  # nothing asked: never waits, nothing to receive
         worker.submit(build_problem(there, [1, 2, 3], CAM, 1.2, iterations=10))
+        for _ in range(500):  # async polls until the answer is in (ready() never blocks)
+            if worker.ready():
+                break
+            time.sleep(0.01)
+        assert worker.ready()  # stays ready until received
         remote = worker.result()
+        assert not worker.ready()
     finally:
         worker.close()
     local = solve(problem)

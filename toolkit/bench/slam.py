@@ -34,10 +34,12 @@ def add_parser(sub) -> None:
     )
     p.add_argument(
         "--workers",
-        choices=("process", "inline"),
+        choices=("process", "async", "inline"),
         default="process",
         help="process: Nav-SLAM's nav map and bundle adjustment in worker processes and the next frame read ahead "
-        "in a thread (as `safenav slam` runs); inline: every stage in one thread (the tracking thread's own speed)",
+        "in a thread (as `safenav slam` runs; deterministic); async: the same, the bundle adjustment never waited "
+        "for (ORB-SLAM's local mapping timing, slam.ba.worker: async; not deterministic); inline: every stage in "
+        "one thread (the tracking thread's own speed)",
     )
     p.add_argument(
         "--repeat",
@@ -80,8 +82,9 @@ def run(args: argparse.Namespace) -> dict:
     root = Path(args.sequences) if args.sequences else Path(tempfile.mkdtemp(prefix="safenav-slam-"))
     # FPS of both systems count reading the images (PNG decoding) inside the timed loop
     workers = getattr(args, "workers", "process")
-    result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": workers, "ba_worker": workers}
-    result["read_ahead"] = workers == "process"
+    navmap_worker = "inline" if workers == "inline" else "process"
+    result: dict = {"benchmark": "slam", "sequences": {}, "navmap_worker": navmap_worker, "ba_worker": workers}
+    result["read_ahead"] = workers != "inline"
     result["fps_includes_image_reading"] = True
     overrides = list(getattr(args, "set", []) or [])
     if overrides:
@@ -96,13 +99,13 @@ def run(args: argparse.Namespace) -> dict:
         seq = root / name
         out = root / f"{name}.out"
         # as `safenav slam` runs it (workers: process, local BA window 3)
-        base = {"navmap": {"worker": workers}, "ba": {"worker": workers}}
+        base = {"navmap": {"worker": navmap_worker}, "ba": {"worker": workers}}
         cfg = offline_defaults(overridden_model(base, overrides, SlamConfig))
         repeat = max(1, int(getattr(args, "repeat", 1) or 1))
         peer_runs: list[dict] = []
         runs = []
         for _ in range(repeat):  # alternating, so both see the machine's slow and fast minutes alike
-            runs.append(run_slam(seq, out, cfg, read_ahead=workers == "process"))
+            runs.append(run_slam(seq, out, cfg, read_ahead=workers != "inline"))
             if isinstance(result["orbslam3"], dict):  # right after Nav-SLAM on the same frames
                 peer_runs.append(_orbslam3(root, name, peer))
         m = _median_run(runs)

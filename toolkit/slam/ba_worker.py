@@ -36,6 +36,10 @@ class BAProcess:
     def submit(self, problem: BAProblem) -> None:
         self._worker.send("solve", problem)
 
+    def ready(self) -> bool:
+        """Whether the oldest problem not yet answered is solved (:meth:`result` would not wait)."""
+        return self._worker.ready()
+
     def result(self) -> BAResult:
         """The answer to the oldest problem not yet answered (waits for it)."""
         return self._worker.receive()

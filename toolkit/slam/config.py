@@ -128,10 +128,13 @@ class BAConfig(StrictModel):
     )
     worker: str = Field(
         "inline",
-        pattern="^(inline|process)$",
+        pattern="^(inline|process|async)$",
         description="inline: each keyframe's bundle adjustment is solved and written into the map before the next "
         "frame; process: solved in a worker process while the next frames are tracked, written in before the next "
-        "keyframe (deterministic: the same frames give the same trajectory; `safenav slam` uses it)",
+        "keyframe (deterministic: the same frames give the same trajectory; `safenav slam` uses it); async: in the "
+        "worker as ORB-SLAM's local mapping runs, never waited for: written in at the first frame after it is "
+        "solved, and a keyframe made while one is being solved has its adjustment started then, over the newest "
+        "window (not deterministic: the result depends on the machine's timing)",
     )
 
 

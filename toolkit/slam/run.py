@@ -111,12 +111,13 @@ def _track_and_write(
         "loop_verifications": slam.loop_closer.verifications if slam.loop_closer is not None else 0,
         "loop_gated": slam.loop_closer.gated if slam.loop_closer is not None else 0,
         "maps": {"started": slam.maps_started, "merged": slam.maps_merged},
-        "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled},
+        "local_ba": {"runs": slam.ba_runs, "stalled": slam.ba_stalled, "deferred": slam.ba_deferred},
         "states": {s.value: sum(1 for x in states if x == s) for s in TrackingState},
         "lost_frames": sum(1 for x in states if x == TrackingState.LOST),
         "ms_per_frame": {k: round(v / n * 1000, 2) for k, v in slam.timings.items()},
         "navmap_worker": slam.cfg.navmap.worker,  # process: `navmap` counts only handing keyframes over
-        "ba_worker": slam.cfg.ba.worker,  # process: `local_ba` counts building the problems, `ba_wait` the waits
+        # process / async: `local_ba` counts building the problems (async: and writing them in), `ba_wait` the waits
+        "ba_worker": slam.cfg.ba.worker,
         "ba_window": slam.cfg.ba.window,
         "read_ahead": read_ahead,  # True: `orb` counts the reader thread's time (beside tracking, not in its path)
         **_quarters(slam.frame_seconds),

@@ -121,6 +121,7 @@ class NavSLAM:
         self.map_id, self.maps_started, self.maps_merged = 0, 1, 0
         self._lost_trackable = 0  # LOST frames in a row that had a view to start a new map on
         self.ba_runs, self.ba_stalled = 0, 0  # local BAs, and those that left the window unchanged
+        self.ba_deferred = 0  # async: keyframes whose adjustment waited for the worker (joined to a later window)
         self._T_last = self.T0.copy()
         self._velocity: np.ndarray | None = None
         self._odom: np.ndarray | None = None  # motion prior accumulated since the last tracked pose
@@ -142,7 +143,9 @@ class NavSLAM:
         self._factors = FactorCache()  # inline: the projection factors made for earlier adjustments
         self._ba_pending: list[tuple[BAProblem, str]] = []  # sent to the worker, not yet written in: (problem, kind)
         self._keyframes_since_ba = 0  # keyframes made since the last local bundle adjustment (``ba.every``)
-        if self.cfg.ba.worker == "process":
+        self._ba_async = self.cfg.ba.worker == "async"
+        self._ba_deferred: list[int] = []  # async: keyframes made while the worker was busy, adjusted when it is free
+        if self.cfg.ba.worker in ("process", "async"):
             from toolkit.slam.ba_worker import BAProcess
 
             self._ba_process = BAProcess()
@@ -225,6 +228,8 @@ class NavSLAM:
         d, feats = prepared.depth, prepared.features
         self.timings["orb"] += prepared.seconds
         is_kf, loop = False, False
+        if self._ba_async and (self._ba_pending or self._ba_deferred):
+            self._poll_mapping()
         if self.state == TrackingState.NOT_INITIALIZED:
             # anchored where this frame is: the start pose moved by the motion prior since frame 0 (a map that
             # initialises at frame k > 0 must not put frame k at frame 0's pose)
@@ -248,7 +253,7 @@ class NavSLAM:
                 if self._need_keyframe(inliers, len(matches), feats, T_wc):
                     self._last_frame = None  # its points are in the map now
                     t1 = time.perf_counter()
-                    if self._ba_pending:  # this frame was tracked against the map before the adjustment
+                    if self._ba_pending and not self._ba_async:  # tracked against the map before the adjustment
                         self.sync_mapping()
                         T_wc = self._T_last = self._refit(T_wc, matches, feats)
                     kf = self._create_keyframe(feats, d, T_wc, matches, t)
@@ -614,17 +619,11 @@ class NavSLAM:
         self._keyframes_since_ba += 1
         if self.cfg.ba.enabled and len(self.map.keyframes) >= 2 and self._keyframes_since_ba >= self.cfg.ba.every:
             self._keyframes_since_ba = 0
-            window = self.map.local_keyframes(kf.id, self.cfg.ba.window)
-            problem = build_problem(
-                self.map,
-                window,
-                self.camera,
-                self.cfg.orb.scale_factor,
-                self.cfg.ba.pixel_sigma,
-                self.cfg.ba.iterations,
-            )
-            if problem is not None:
-                self.adjust(problem, "local")
+            if self._ba_async and self._ba_pending:
+                self.ba_deferred += 1
+                self._ba_deferred.append(kf.id)  # ORB-SLAM aborts the running adjustment; ours runs on, these after
+            else:
+                self._local_bundle_adjustment(kf.id)
         if self.cfg.keyframes.culling:
             self._cull_keyframes(kf)
         self._tick("local_ba", t0)
@@ -641,6 +640,39 @@ class NavSLAM:
         return closed
 
     # ---- bundle adjustment, in this process or a worker ----------------------------------------------------
+    def _local_bundle_adjustment(self, kf_id: int, also: list[int] = ()) -> None:
+        """The local bundle adjustment of keyframe ``kf_id``'s window (``ba.window`` covisible keyframes), with
+        the keyframes ``also`` added (those no adjustment has had yet)."""
+        window = self.map.local_keyframes(kf_id, self.cfg.ba.window)
+        window += [k for k in also if k not in window and k in self.map.keyframes]
+        problem = build_problem(
+            self.map, window, self.camera, self.cfg.orb.scale_factor, self.cfg.ba.pixel_sigma, self.cfg.ba.iterations
+        )
+        if problem is not None:
+            self.adjust(problem, "local")
+
+    def _poll_mapping(self) -> None:
+        """``ba.worker: async``: write in the adjustments the worker has solved (never waits), then start the one
+        a keyframe deferred while the worker was busy, over the newest keyframe's window."""
+        t0 = time.perf_counter()
+        applied = False
+        while self._ba_pending and self._ba_process.ready():
+            problem, kind = self._ba_pending.pop(0)
+            self._record_ba(kind, apply_result(self.map, problem, self._ba_process.result()))
+            applied = True
+        if applied:
+            self._map_epoch += 1
+        if self._ba_deferred and not self._ba_pending:
+            self._adjust_deferred()
+        self._tick("local_ba", t0)
+
+    def _adjust_deferred(self) -> None:
+        """The local bundle adjustment of the newest keyframe's window with the deferred keyframes added."""
+        deferred, self._ba_deferred = self._ba_deferred, []
+        newest = max((k.id for k in self.map.keyframes.values() if k.map_id == self.map_id), default=None)
+        if newest is not None:
+            self._local_bundle_adjustment(newest, deferred)
+
     def adjust(self, problem: BAProblem, kind: str) -> dict | None:
         """Solve a bundle adjustment (``kind``: local, or global after a loop) and write it into the map now
         (``ba.worker: inline``: returns its statistics), or send it to the worker, to be written in at the next
@@ -654,11 +686,14 @@ class NavSLAM:
     def sync_mapping(self) -> None:
         """Write every bundle adjustment sent to the worker into the map, in order (waits for them). Called at
         fixed points of the sequence (a new keyframe, a loop correction, reading the trajectory), so the result
-        does not depend on the worker's timing."""
-        if not self._ba_pending:
+        does not depend on the worker's timing (``async``: the keyframes deferred meanwhile are adjusted too)."""
+        if not self._ba_pending and not self._ba_deferred:
             return
         t0 = time.perf_counter()
-        while self._ba_pending:
+        while self._ba_pending or self._ba_deferred:
+            if not self._ba_pending:
+                self._adjust_deferred()
+                continue
             problem, kind = self._ba_pending.pop(0)
             self._record_ba(kind, apply_result(self.map, problem, self._ba_process.result()))
         self._map_epoch += 1

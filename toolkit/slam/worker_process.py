@@ -67,6 +67,7 @@ class WorkerProcess:
             target=_serve, args=(make_handler, args, answered, self._inbox, self._outbox), daemon=True, name=name
         )
         self._proc.start()
+        self._arrived: list = []  # answers taken off the queue by :meth:`ready`, not yet received
         self._finalizer = weakref.finalize(self, _stop, self._proc, self._inbox)
 
     def send(self, kind: str, payload) -> None:
@@ -74,14 +75,23 @@ class WorkerProcess:
         self.check_alive()
         self._inbox.put((kind, payload))
 
+    def ready(self) -> bool:
+        """Whether the next answer has arrived (:meth:`receive` would not wait); never waits."""
+        if not self._arrived:
+            try:
+                self._arrived.append(self._outbox.get_nowait())
+            except queue.Empty:
+                return False
+        return True
+
     def receive(self):
         """The next answer, waiting for it (and for every message sent before the one it answers)."""
-        while True:
+        while not self._arrived:
             try:
-                status, value = self._outbox.get(timeout=5.0)
-                break
+                self._arrived.append(self._outbox.get(timeout=5.0))
             except queue.Empty:  # check the worker is alive, then keep waiting
                 self.check_alive()
+        status, value = self._arrived.pop(0)
         if status == "error":
             raise self._error(f"the {self._name} failed:\n{value}")
         return value
