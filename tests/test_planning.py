@@ -123,6 +123,35 @@ def test_a_clearance_cost_keeps_the_path_in_the_middle_of_a_room():
     assert cost[20, 40] == 1.0 and 1.0 < cost[6, 40] <= 4.0 and not np.isfinite(cost[3, 40])
 
 
+def test_a_blank_spot_cost_sends_the_next_plan_the_other_way_round_an_obstacle():
+    """stack.blank_cost: cells near a spot where a forward step blanked the view cost more, so A* takes the other
+    way round a pillar where there is one, and the same way where there is none (a cost, never a wall)."""
+    from toolkit.planning.stack import spot_costs
+
+    grid = np.zeros((60, 60), np.int8)
+    grid[25:35, 25:35] = 100  # a pillar between start and goal, ways round it above and below
+    start, goal, inflation = (0.4, 1.5), (2.6, 1.5), 0.2
+    plain = plan_on_map(grid, (0.0, 0.0), 0.05, start, goal, inflation)
+    side = np.sign(np.median(plain.path[:, 1]) - 1.5)  # the side the paper's A* goes round
+    spot = (1.5, 1.5 + side * 0.55)  # on that side of the pillar
+    extra = spot_costs(grid.shape, (0.0, 0.0), 0.05, [spot], 10.0, 0.3)
+    assert extra[int(spot[1] / 0.05), 30] == 10.0 and extra[5, 5] == 0.0
+    other = plan_on_map(grid, (0.0, 0.0), 0.05, start, goal, inflation, extra_cost=extra)
+    assert plain.found and other.found and np.sign(np.median(other.path[:, 1]) - 1.5) == -side
+    corridor = np.zeros((20, 60), np.int8)
+    corridor[:6, :] = corridor[-6:, :] = 100  # one way only: the plan goes through the spot anyway
+    through = plan_on_map(
+        corridor,
+        (0.0, 0.0),
+        0.05,
+        (0.3, 0.5),
+        (2.7, 0.5),
+        0.1,
+        extra_cost=spot_costs((20, 60), (0, 0), 0.05, [(1.5, 0.5)], 10.0, 0.3),
+    )
+    assert through.found and np.abs(through.path[:, 0] - 1.5).min() < 0.05
+
+
 def test_waypoint_is_0_6_m_along_the_path_or_the_goal():
     path = np.array([[0.0, 0.0], [0.4, 0.0], [0.4, 2.0]])
     w = local_waypoint(path, 0.0, 0.0, 0.0, (0.4, 2.0))

@@ -143,6 +143,8 @@ _LATER_CONFIG_DEFAULTS = {
     ("stack", "slam", "loop", "gate_matches"): 0,
     ("stack", "clearance_cost"): 0.0,
     ("stack", "clearance_band"): 0.3,
+    ("stack", "blank_cost"): 0.0,
+    ("stack", "blank_radius"): 0.3,
 }
 
 

@@ -66,6 +66,7 @@ def costs_from_map(
     clearance: np.ndarray | None = None,
     clearance_cost: float = 0.0,
     clearance_band: float = 0.3,
+    extra_cost: np.ndarray | None = None,
 ) -> np.ndarray:
     """Cell costs: inf within ``inflation_m`` of an occupied cell, ``unknown_cost`` on unknown cells, else 1, plus
     up to ``clearance_cost`` near the inflation (decaying to 0 at ``clearance_band`` m beyond it). Pass
@@ -75,6 +76,8 @@ def costs_from_map(
     cost = np.where(grid == UNKNOWN, unknown_cost, 1.0)
     if clearance_cost > 0:
         cost = cost + clearance_cost * np.clip(1.0 - (clearance - inflation_m) / clearance_band, 0.0, 1.0)
+    if extra_cost is not None:
+        cost = cost + extra_cost
     cost[clearance <= inflation_m] = np.inf
     return cost
 
@@ -90,9 +93,13 @@ def plan_on_map(
     clearance: np.ndarray | None = None,
     clearance_cost: float = 0.0,
     clearance_band: float = 0.3,
+    extra_cost: np.ndarray | None = None,
 ) -> PlanResult:
-    """A* between world points on a navigation map (rows = y, cols = x; ``origin`` = lower-left corner)."""
-    cost = costs_from_map(grid, resolution, inflation_m, unknown_cost, clearance, clearance_cost, clearance_band)
+    """A* between world points on a navigation map (rows = y, cols = x; ``origin`` = lower-left corner);
+    ``extra_cost``: per cell, added to each free or unknown cell's cost."""
+    cost = costs_from_map(
+        grid, resolution, inflation_m, unknown_cost, clearance, clearance_cost, clearance_band, extra_cost
+    )
 
     def cell(p):
         return (

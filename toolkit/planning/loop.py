@@ -124,7 +124,7 @@ def run_episode(
             break
         path, nav = None, None
         if wp is None:
-            wp, nav, path = stack.waypoint(p)
+            wp, nav, path = stack.waypoint(p, getattr(planner, "blank_spots", ()))
             held_steps = 0
             last_plan_failed = nav is not None and path is None and not wp.is_goal
             no_path_plans += last_plan_failed

@@ -59,6 +59,14 @@ class StackConfig(StrictModel):
         "it (0: the paper's A*; not in the paper: paths through the middle of free space turn away from walls)",
     )
     clearance_band: float = Field(0.3, gt=0, description="m beyond the inflation over which clearance_cost decays")
+    blank_cost: float = Field(
+        0.0,
+        ge=0,
+        description="A* extra cost of a cell within blank_radius of a spot where a forward step blanked the view "
+        "(the shield's undo_forward reports them; 0: off, the paper's A*; not in the paper: the next plan looks "
+        "for a way that does not face the same blank wall)",
+    )
+    blank_radius: float = Field(0.3, gt=0, description="m around a blank spot that blank_cost covers")
     map_every: int = Field(4, ge=1, description="ground_truth pose: integrate every n-th depth frame")
     proxy_min_features: int = Field(50, ge=0, description="ground_truth pose: fewer ORB features = a failed frame")
     proxy_frames: int = Field(3, ge=1, description="ground_truth pose: failed frames in a row = tracking failure")
@@ -185,14 +193,22 @@ class NavStack:
         ok = f.depth > 0
         return transform(self.T_map_camera(p), self.camera.backproject(f.uv[ok], f.depth[ok]))
 
+    def _blank_costs(self, nav: NavMapView, spots) -> np.ndarray | None:
+        if not self.cfg.blank_cost or not len(spots):
+            return None
+        return spot_costs(nav.grid.shape, nav.origin, nav.resolution, spots, self.cfg.blank_cost, self.cfg.blank_radius)
+
     def map_view(self, *points) -> NavMapView | None:
         """The observed part of the nav map around the given points (None before the first keyframe)."""
         if self.navmap is None:
             return None
         return crop_navmap(self.navmap, *points)
 
-    def waypoint(self, p: Perception) -> tuple[Waypoint, NavMapView | None, np.ndarray | None]:
-        """The local waypoint ``d_s`` ahead on the A* path from the robot to the goal, the map view and path."""
+    def waypoint(
+        self, p: Perception, blank_spots: list[tuple[float, float]] = ()
+    ) -> tuple[Waypoint, NavMapView | None, np.ndarray | None]:
+        """The local waypoint ``d_s`` ahead on the A* path from the robot to the goal, the map view and path;
+        ``blank_spots`` (map frame) cost ``blank_cost`` more within ``blank_radius``."""
         x, y, yaw = p.pose
         nav = self.map_view((x, y), self.goal)
         path = None
@@ -208,9 +224,23 @@ class NavStack:
                 clearance=nav.clearance,  # one distance transform per step, shared with DWA
                 clearance_cost=self.cfg.clearance_cost,
                 clearance_band=self.cfg.clearance_band,
+                extra_cost=self._blank_costs(nav, blank_spots),
             )
             path = plan.path
         return local_waypoint(path, x, y, yaw, self.goal, self.cfg.waypoint_distance), nav, path
+
+
+def spot_costs(
+    shape: tuple[int, int], origin: tuple[float, float], resolution: float, spots, cost: float, radius: float
+) -> np.ndarray:
+    """``cost`` on every cell whose centre lies within ``radius`` of one of ``spots`` (world x, y), else 0."""
+    ys = origin[1] + (np.arange(shape[0]) + 0.5) * resolution
+    xs = origin[0] + (np.arange(shape[1]) + 0.5) * resolution
+    out = np.zeros(shape)
+    for sx, sy in spots:
+        near = (ys[:, None] - sy) ** 2 + (xs[None, :] - sx) ** 2 <= radius**2
+        out[near] = cost
+    return out
 
 
 def crop_navmap(navmap: NavMap, *points, pad_m: float = 1.5) -> NavMapView:

@@ -138,6 +138,11 @@ class PolicyPlanner(LocalPlanner):
         if self.shield is not None:
             self.shield.reset()
 
+    @property
+    def blank_spots(self) -> list[tuple[float, float]]:
+        """Where the shield undid a forward step that blanked the view (for ``stack.blank_cost``)."""
+        return self.shield.blank_spots if self.shield is not None else []
+
     def stats(self) -> dict[str, Any]:
         out = {
             "mode_steps": dict(self._mode_steps),
