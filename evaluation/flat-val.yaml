@@ -53,7 +53,8 @@
 # timeouts against 5; docs/policies.md.)
 # ... + blank cost 5 (session 27): where the shield undid a forward step that blanked the view, the next A* plans
 # charge 5 more per cell within 0.3 m (stack.blank_cost), so a robot rocking at a blank wall gets a waypoint on
-# another way round where the map has one; one setting, chosen before the run.
+# another way round where the map has one; one setting, chosen before the run. Result: the same 24 goals of 50 (0
+# gained, 0 lost), 41 runs step for step the same: the spot is where the robot stands, so every plan pays alike.
 # Selection only: the test split waits for the winner (evaluation/safenav-budget.yaml).
 name: flat-val
 dataset: data/pointnav-safenav
