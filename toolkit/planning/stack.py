@@ -237,7 +237,7 @@ def spot_costs(
     ys = origin[1] + (np.arange(shape[0]) + 0.5) * resolution
     xs = origin[0] + (np.arange(shape[1]) + 0.5) * resolution
     out = np.zeros(shape)
-    for sx, sy in spots:
+    for sx, sy in set(spots):  # a robot rocking at one blank wall reports the same spot many times
         near = (ys[:, None] - sy) ** 2 + (xs[None, :] - sx) ** 2 <= radius**2
         out[near] = cost
     return out
