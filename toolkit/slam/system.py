@@ -640,7 +640,7 @@ class NavSLAM:
         return closed
 
     # ---- bundle adjustment, in this process or a worker ----------------------------------------------------
-    def _local_bundle_adjustment(self, kf_id: int, also: list[int] = ()) -> None:
+    def _local_bundle_adjustment(self, kf_id: int, also: tuple[int, ...] | list[int] = ()) -> None:
         """The local bundle adjustment of keyframe ``kf_id``'s window (``ba.window`` covisible keyframes), with
         the keyframes ``also`` added (those no adjustment has had yet)."""
         window = self.map.local_keyframes(kf_id, self.cfg.ba.window)
