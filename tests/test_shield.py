@@ -252,7 +252,7 @@ def test_undo_forward_steps_back_out_of_a_view_a_forward_step_blanked():
     assert shield.choose(nav, pose, ahead, n_features=1000) == Action.FORWARD
     assert shield.choose(nav, pose, ahead, n_features=3) == Action.BACKWARD and shield.undos == 1
     assert shield.choose(nav, pose, ahead, n_features=1000) == Action.TURN_LEFT  # forward held out
-    assert shield.blank_spots == [(1.0, 2.5)]  # where the blank view was, for the stack's A* (stack.blank_cost)
+    assert shield.blank_spots == [(1.0, 2.5, 0.0)]  # where the blank view was and its heading (stack.blank_cost)
     shield.reset()
     assert shield.blank_spots == []
     # without undo_forward a forward step is never undone

@@ -40,3 +40,19 @@ def test_landmarks_are_the_frames_keypoints_with_depth_in_the_map_frame():
     assert len(marks) == int((p.features.depth > 0).sum()) > 100
     ahead = marks[:, 0] - robot.camera.mount_forward
     assert np.allclose(ahead, 2.0, atol=0.01) and (marks[:, 1] > -0.05).all()  # 2 m ahead, to the left
+
+
+def test_blank_ahead_prices_the_cells_the_blank_view_looked_at_not_the_spot():
+    """stack.blank_ahead: the disc that blank_cost covers sits that far ahead of the spot along its heading."""
+    from toolkit.planning.local import NavMapView
+
+    nav = NavMapView(np.zeros((40, 40), np.int8), (0.0, 0.0), 0.05)
+    spot = [(1.0, 1.0, math.pi / 2), (1.0, 1.0, math.pi / 2)]  # facing +y; reported twice, priced once
+    cfg = dict(pose="ground_truth", blank_cost=5.0, blank_radius=0.2)
+    on = NavStack(StackConfig(**cfg), RobotConfig(), np.eye(4), np.array([1.0, 1.8]))._blank_costs(nav, spot)
+    ahead = NavStack(StackConfig(**cfg, blank_ahead=0.5), RobotConfig(), np.eye(4), np.array([1.0, 1.8]))
+    shifted = ahead._blank_costs(nav, spot)
+    assert on[20, 20] == 5.0 and on[30, 20] == 0.0  # rows are y: (1.0, 1.0) is cell (20, 20), 1.5 is row 30
+    assert shifted[20, 20] == 0.0 and shifted[30, 20] == 5.0 and shifted.max() == 5.0
+    assert (shifted > 0).sum() == (on > 0).sum()
+    assert ahead._blank_costs(nav, []) is None

@@ -145,6 +145,7 @@ _LATER_CONFIG_DEFAULTS = {
     ("stack", "clearance_band"): 0.3,
     ("stack", "blank_cost"): 0.0,
     ("stack", "blank_radius"): 0.3,
+    ("stack", "blank_ahead"): 0.0,
 }
 
 

@@ -129,7 +129,8 @@ class ActionShield:
         self._last_pose: tuple[float, float, float] | None = None  # where the last action was chosen
         self._undone: list[tuple[Action, tuple[float, float, float]]] = []  # (step, its start pose) undone so far
         self._undo_age: int | None = None  # steps since the last undo
-        self.blank_spots: list[tuple[float, float]] = []  # where a forward step blanked the view (map frame, m)
+        # where a forward step blanked the view: (x, y, heading) in the map frame (m, rad), for the stack's A*
+        self.blank_spots: list[tuple[float, float, float]] = []
 
     @property
     def needs_landmarks(self) -> bool:
@@ -251,7 +252,7 @@ class ActionShield:
             self.undos += 1
             self._undone.append((self._last, self._last_pose))
             if self._last == Action.FORWARD:  # the stack's A* can price the spot (``stack.blank_cost``)
-                self.blank_spots.append((float(pose[0]), float(pose[1])))
+                self.blank_spots.append((float(pose[0]), float(pose[1]), float(pose[2])))
             self._undo_age = 0  # counted up as this step is chosen: the next step is the first after the undo
             if self.cfg.undo_hold:
                 self._held[self._last] = self.cfg.undo_hold + 1  # counted down after this step too

@@ -67,6 +67,12 @@ class StackConfig(StrictModel):
         "for a way that does not face the same blank wall)",
     )
     blank_radius: float = Field(0.3, gt=0, description="m around a blank spot that blank_cost covers")
+    blank_ahead: float = Field(
+        0.0,
+        ge=0,
+        description="m ahead of a blank spot, along the heading the robot faced there, where the disc that "
+        "blank_cost covers is centred (0: on the spot; ahead: the cells the blank view looked at)",
+    )
     map_every: int = Field(4, ge=1, description="ground_truth pose: integrate every n-th depth frame")
     proxy_min_features: int = Field(50, ge=0, description="ground_truth pose: fewer ORB features = a failed frame")
     proxy_frames: int = Field(3, ge=1, description="ground_truth pose: failed frames in a row = tracking failure")
@@ -196,7 +202,10 @@ class NavStack:
     def _blank_costs(self, nav: NavMapView, spots) -> np.ndarray | None:
         if not self.cfg.blank_cost or not len(spots):
             return None
-        return spot_costs(nav.grid.shape, nav.origin, nav.resolution, spots, self.cfg.blank_cost, self.cfg.blank_radius)
+        ahead = self.cfg.blank_ahead
+        centres = [(round(x + ahead * math.cos(h), 3), round(y + ahead * math.sin(h), 3)) for x, y, h in spots]
+        cost, radius = self.cfg.blank_cost, self.cfg.blank_radius
+        return spot_costs(nav.grid.shape, nav.origin, nav.resolution, centres, cost, radius)
 
     def map_view(self, *points) -> NavMapView | None:
         """The observed part of the nav map around the given points (None before the first keyframe)."""
@@ -205,10 +214,11 @@ class NavStack:
         return crop_navmap(self.navmap, *points)
 
     def waypoint(
-        self, p: Perception, blank_spots: list[tuple[float, float]] = ()
+        self, p: Perception, blank_spots: list[tuple[float, float, float]] = ()
     ) -> tuple[Waypoint, NavMapView | None, np.ndarray | None]:
         """The local waypoint ``d_s`` ahead on the A* path from the robot to the goal, the map view and path;
-        ``blank_spots`` (map frame) cost ``blank_cost`` more within ``blank_radius``."""
+        ``blank_spots`` ((x, y, heading), map frame) cost ``blank_cost`` more within ``blank_radius`` of the point
+        ``blank_ahead`` along the heading."""
         x, y, yaw = p.pose
         nav = self.map_view((x, y), self.goal)
         path = None

@@ -139,8 +139,8 @@ class PolicyPlanner(LocalPlanner):
             self.shield.reset()
 
     @property
-    def blank_spots(self) -> list[tuple[float, float]]:
-        """Where the shield undid a forward step that blanked the view (for ``stack.blank_cost``)."""
+    def blank_spots(self) -> list[tuple[float, float, float]]:
+        """Where the shield undid a forward step that blanked the view, (x, y, heading) (for ``stack.blank_cost``)."""
         return self.shield.blank_spots if self.shield is not None else []
 
     def stats(self) -> dict[str, Any]:
