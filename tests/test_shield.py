@@ -326,3 +326,23 @@ def test_a_policy_acts_in_tracking_failure_avoidance_while_the_shield_hands_over
     assert _act(planner, _map()) == Action.FORWARD and planner.last_mode == Mode.NORMAL  # 500 features: normal
     guard._undo_age = 1  # as the step of an undo leaves it: the next one is the first of undo_hold after it
     assert _act(planner, _map()) == Action.BACKWARD and planner.last_mode == tfa
+
+
+def test_held_back_steps_back_where_only_the_undone_forward_step_keeps_the_margin():
+    """shield.held_back: in a corridor where forward alone keeps the margin, the undone forward step is not taken
+    again at once (the robot rocked forward and back at one blank view): it backs up while forward is held out."""
+    grid = np.zeros((100, 100), np.int8)
+    grid[44, :] = grid[56, :] = 100  # a corridor along x, 0.6 m wide: an 8-repeat turn reaches a wall
+    corridor = NavMapView(grid, (0.0, 0.0), RES)
+    start, ahead = (1.0, 2.525, 0.0), (1.05, 2.525, 0.0)
+    ranked = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]
+    base = dict(undo_blank=50, undo_forward=True, undo_hold=2, steps=8, trapped="most_steps")
+    taken = {}
+    for held_back in (False, True):
+        shield = ActionShield(RobotConfig(), ShieldConfig(**base, held_back=held_back))
+        assert [shield.free_space(corridor, start, a) >= 0.02 for a in ranked] == [True, False, False]
+        assert shield.choose(corridor, start, ranked, n_features=1000) == Action.FORWARD
+        assert shield.choose(corridor, ahead, ranked, n_features=3) == Action.BACKWARD  # the undo
+        taken[held_back] = [shield.choose(corridor, start, ranked, n_features=1000) for _ in range(3)]
+    assert taken[False][0] == Action.FORWARD  # the held-out step again at once: the rocking
+    assert taken[True] == [Action.BACKWARD, Action.BACKWARD, Action.FORWARD]  # back while held, then on

@@ -129,6 +129,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "undo_forward"): False,
     ("shield", "undo_repeats"): 0,
     ("shield", "undo_handover"): False,
+    ("shield", "held_back"): False,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

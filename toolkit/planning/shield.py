@@ -95,6 +95,13 @@ class ShieldConfig(StrictModel):
         "mode's where the switching would pick normal (the mode that learnt to keep the features in view; the "
         "switching gave it no step there, the undo having restored the view at once)",
     )
+    held_back: bool = Field(
+        False,
+        description="with undo_blank: where the only actions that keep the margin over all steps are held out by "
+        "an undo, step back (where that keeps the margin over one repeat) instead of taking the undone step again "
+        "at once (in a corridor, forward alone kept the margin and the robot rocked forward and back at a blank "
+        "view until the episode timed out); the held steps back leave room for a turn and the next plan",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -265,6 +272,9 @@ class ActionShield:
             ranked = [a for a in ranked if a not in self._held] or ranked
         gaps = [self.free_space(nav, pose, a) if nav is not None else math.inf for a in ranked]
         keep = [a for a, gap in zip(ranked, gaps, strict=True) if gap >= self.cfg.margin]
+        if self._backs_out_of_held(nav, pose, keep):
+            self.escapes += 1
+            return Action.BACKWARD
         if keep:
             chosen = keep[0]
         elif self.cfg.trapped == "most_steps" and nav is not None:
@@ -285,6 +295,14 @@ class ActionShield:
             chosen = Action.BACKWARD
             self.escapes += 1
         return chosen
+
+    def _backs_out_of_held(self, nav: NavMapView | None, pose, keep: list[Action]) -> bool:
+        """``held_back``: every action that keeps the margin is held out by an undo, and a step back keeps it."""
+        if not (keep and self.cfg.held_back and Action.BACKWARD not in keep):
+            return False
+        if not all(a in self._held for a in keep):
+            return False
+        return nav is None or self.free_space(nav, pose, Action.BACKWARD, 1) >= self.cfg.margin
 
     def _may_undo(self) -> bool:
         """``undo_repeats``: whether the last step, from where it started, was undone fewer times than that."""
