@@ -27,6 +27,10 @@
 #   the 8 repeats, the policy's choice among those clear for the most repeats, backing out where none clears one
 #   (shield.trapped: most_steps, escape), and a forward step that blanked the view undone by a step back
 #   (shield.undo_forward); none of it in the paper.
+# - ... + blank ahead 5 + held back (session 28): the val selection since (SR 0.52 [0.39, 0.65], CR 0.02, TFR 0.16
+#   on the same 50 val runs): the same, later A* plans charging 5 more per cell within 0.3 m of the point 0.5 m
+#   ahead of where a forward step blanked the view (stack.blank_ahead), and where only the held-out (undone) step
+#   keeps the margin, a step back instead of that step again (shield.held_back); none of it in the paper.
 name: safenav-budget
 dataset: data/pointnav-safenav
 split: test
@@ -45,7 +49,8 @@ methods:
   - {name: Safe-Nav-Flat-seen-long + shield 8, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: Safe-Nav-Flat-seen-long + shield 8 + undo 280, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280}}
   - {name: Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true}}
-compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [Safe-Nav-Flat-seen-long + shield 8, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Safe-Nav-Flat-seen-long + shield 8 + undo 280, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Baseline-IL, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward]]
+  - {name: Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true, held_back: true}, stack: {blank_cost: 5.0, blank_radius: 0.3, blank_ahead: 0.5}}
+compare: [[DWA, Safe-Nav-IL], [Baseline-IL, Safe-Nav-IL], [Safe-Nav-PPO, Safe-Nav-IL], [Baseline-PPO, Safe-Nav-PPO], [DWA, Safe-Nav-Flat + shield 8], [Safe-Nav-IL, Safe-Nav-Flat + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8], [Safe-Nav-Flat + shield 8, Safe-Nav-Flat-seen-long + shield 8], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [Safe-Nav-Flat-seen-long + shield 8, Safe-Nav-Flat-seen-long + shield 8 + undo 280], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Safe-Nav-Flat-seen-long + shield 8 + undo 280, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Baseline-IL, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward], [Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [DWA, Safe-Nav-Flat-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

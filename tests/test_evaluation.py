@@ -147,6 +147,26 @@ def test_a_rerun_reuses_finished_parts_only_while_the_method_and_simulator_are_u
     assert run(methods=changed) == 4  # another simulator: nothing made with the old one is reused
 
 
+def test_a_part_is_stale_when_the_dataset_under_its_folder_holds_other_episodes(tmp_path):
+    """The part key names the dataset's folder, not its contents: a regenerated dataset whose episodes differ
+    (ids or goals) must not reuse the old rows."""
+    from types import SimpleNamespace
+
+    from toolkit.evaluation.run import _read_part
+
+    def episode(eid, x):
+        return SimpleNamespace(episode_id=eid, goal=SimpleNamespace(position=[x, 2.0, 0.0]))
+
+    rows = [{"episode_id": "s-0", "goal": [1.0, 2.0]}, {"episode_id": "s-1", "goal": [3.25, 2.0]}]
+    path = tmp_path / "part.json"
+    path.write_text(json.dumps({"key": "k", "rows": rows}))
+    same = [episode("s-0", 1.0), episode("s-1", 3.2500001)]
+    assert _read_part(path, "k", same) == rows and _read_part(path, "k") == rows
+    assert _read_part(path, "other", same) is None
+    assert _read_part(path, "k", [episode("s-0", 1.0), episode("s-1", 3.4)]) is None  # a goal moved
+    assert _read_part(path, "k", same[:1]) is None  # fewer episodes than the part holds
+
+
 def test_a_missing_checkpoint_names_the_file_and_the_training_command(dataset, tmp_path):
     cfg = _cfg(
         dataset,

@@ -180,13 +180,28 @@ def part_path(out: Path, method: str, scene: str, trial: int) -> Path:
     return confined(Path(out) / "parts", method, f"{scene}_t{trial}.json")
 
 
-def _read_part(path: Path, key: str) -> list[dict] | None:
-    """The rows of a finished part made under ``key``, else None (missing, stale or unreadable)."""
+def _read_part(path: Path, key: str, episodes: list | None = None) -> list[dict] | None:
+    """The rows of a finished part made under ``key``, else None (missing, stale or unreadable). With
+    ``episodes`` (the dataset's, in order) the rows must be theirs too: the key names the dataset's folder, not
+    its contents, so a dataset regenerated with other episodes makes its old parts stale."""
     try:
         part = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return part["rows"] if isinstance(part, dict) and part.get("key") == key else None
+    if not (isinstance(part, dict) and part.get("key") == key):
+        return None
+    rows = part["rows"]
+    if episodes is not None and _episode_marks(rows) != [_episode_mark(e) for e in episodes]:
+        return None
+    return rows
+
+
+def _episode_mark(ep) -> tuple[str, list[float]]:
+    return ep.episode_id, [round(float(v), 3) for v in ep.goal.position[:2]]
+
+
+def _episode_marks(rows: list[dict]) -> list[tuple[str, list[float]]]:
+    return [(r.get("episode_id"), r.get("goal")) for r in rows]
 
 
 def eval_job(
@@ -284,7 +299,7 @@ def _evaluate(cfg: EvalConfig, digests: dict, out: Path, workers_lock: Path) -> 
         for scene, eps in by_scene.items():
             for trial in range(cfg.trials):
                 total += len(eps)
-                if _read_part(part_path(out, m.name, scene, trial), keys[m.name]) is not None:
+                if _read_part(part_path(out, m.name, scene, trial), keys[m.name], eps) is not None:
                     continue
                 ep_json = [e.model_dump(mode="json") for e in eps]
                 jobs.append(
@@ -306,7 +321,7 @@ def _evaluate(cfg: EvalConfig, digests: dict, out: Path, workers_lock: Path) -> 
         for scene in by_scene:
             for trial in range(cfg.trials):
                 path = part_path(out, m.name, scene, trial)
-                part = _read_part(path, keys[m.name])
+                part = _read_part(path, keys[m.name], by_scene[scene])
                 if part is None:
                     raise DataError(f"{path} was not written; rerun the evaluation")
                 rows += part
