@@ -1,0 +1,29 @@
+# Selection on apartments that span the featureless range as the test split does (datasets/pointnav-safenav-valwide.yaml:
+# 5 new apartments, walls 0 -> 0.9, floor 0 -> 0.7, furniture 0 -> 0.6 plain in order, their first 10 episodes, Nav-SLAM in the
+# loop, 500 steps). The val split of evaluation/flat-val.yaml has no apartment plainer than walls 0.39, and its SR
+# overstated test's by 0.2-0.25 for every selected row (docs/evaluation.md, "Why the val split overstates the test
+# split"); this split is the one to select on from session 29.
+# - The session-28 selection (evaluation/flat-val.yaml's last row: val SR 0.52, test 0.28).
+# - View planner (session 22, toolkit/experts/viewplan.py): no learned mode, the Safe expert's view-aware lattice on
+#   the robot's own nav map and texture map; on flat-val's feature-rich apartments it collided (CR 0.42), but it is
+#   the one method without privileged knowledge that plans its views.
+# - DWA: the classic local planner on the same SLAM map.
+# - Oracle (privileged: true map and pose, shortest path, no view) and Safe expert (privileged: the rendered views
+#   too): how much of each apartment a path that ignores the views, and one that plans them, can reach.
+name: flat-valwide
+dataset: data/pointnav-safenav-valwide
+split: val
+episodes_per_scene: 10
+trials: 1
+methods:
+  - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true, held_back: true}, stack: {blank_cost: 5.0, blank_radius: 0.3, blank_ahead: 0.5}}
+  - {name: DWA, planner: dwa}
+  - {name: View planner, planner: view}
+  - {name: Oracle, planner: oracle}
+  - {name: Safe expert, planner: expert}
+compare: [[DWA, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [Oracle, Safe expert]]
+env: {max_episode_steps: 500}
+stack: {pose: slam}
+workers: 2
+figure_episodes: 2
+rerun_episodes: 0
