@@ -7,6 +7,9 @@
 # - View planner (session 22, toolkit/experts/viewplan.py): no learned mode, the Safe expert's view-aware lattice on
 #   the robot's own nav map and texture map; on flat-val's feature-rich apartments it collided (CR 0.42), but it is
 #   the one method without privileged knowledge that plans its views.
+# - View planner + shield 8 (session 29): the same behind the policies' nav-map shield (margin 0.02 m over 8 repeats of
+#   each action; toolkit/planning/shielded.py): its collisions came from plans that hug what the map shows, which the
+#   shield's look-ahead keeps clear of; one setting, the policies' own, chosen before the run.
 # - DWA: the classic local planner on the same SLAM map.
 # - Oracle (privileged: true map and pose, shortest path, no view) and Safe expert (privileged: the rendered views
 #   too): how much of each apartment a path that ignores the views, and one that plans them, can reach.
@@ -18,10 +21,11 @@ trials: 1
 methods:
   - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true, held_back: true}, stack: {blank_cost: 5.0, blank_radius: 0.3, blank_ahead: 0.5}}
   - {name: DWA, planner: dwa}
-  - {name: View planner, planner: view}
   - {name: Oracle, planner: oracle}
+  - {name: View planner + shield 8, planner: view, shield: {enabled: true, margin: 0.02, steps: 8}}
+  - {name: View planner, planner: view}
   - {name: Safe expert, planner: expert}
-compare: [[DWA, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [Oracle, Safe expert]]
+compare: [[DWA, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner + shield 8, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner, View planner + shield 8], [Oracle, Safe expert]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

@@ -199,3 +199,29 @@ def test_carried_features_of_two_rendered_views():
     assert turned.sees(here) == 0
     blocked = RenderedView(len(wall), wall, T, np.full_like(depth, 0.5), camera)
     assert blocked.sees(here) == 0
+
+
+def test_successors_are_the_simulator_arcs_to_the_last_bit():
+    """The scalar successor must give exactly the poses of integrate_arc (the simulator's motion model), and
+    refuse exactly the steps whose sub-poses come too close to a wall: a plan is replayed action by action."""
+    from toolkit.sim.kinematics import integrate_arc
+
+    spec, grid = _room()
+    planner = LatticePlanner(grid, ROBOT, (4.2, 1.5), 0.2, ViewCounts(_synthetic_map(grid), grid, 60))
+    rng = np.random.default_rng(3)
+    blocked = 0
+    for x, y, yaw in zip(rng.uniform(0, 5, 400), rng.uniform(0, 3, 400), rng.uniform(-4, 4, 400), strict=True):
+        pose = Pose2D(float(x), float(y), float(yaw))
+        for a in Action:
+            v, w = ROBOT.velocities(a)
+            pts = integrate_arc(pose, v, w, ROBOT.action_duration, 2)
+            cells = [grid.world_to_cell(px, py) for px, py, _ in pts]
+            clear = all(grid.in_bounds(r, c) and grid.clearance[r, c] > planner.min_clear for r, c in cells)
+            got = planner.successor(pose, a)
+            blocked += got is None
+            if not clear:
+                assert got is None
+                continue
+            ex, ey, eyaw = pts[-1]
+            assert got == Pose2D(float(ex), float(ey), float((eyaw + math.pi) % (2 * math.pi) - math.pi))
+    assert 0 < blocked < 1600  # both kinds were checked

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from toolkit.planning.local import LocalPlannerInput, NavMapView
+from toolkit.errors import ConfigError
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput, NavMapView
 from toolkit.planning.path import Waypoint
 from toolkit.planning.shield import ActionShield, ShieldConfig
+from toolkit.planning.shielded import ShieldedPlanner
 from toolkit.rl.modes import Mode
 from toolkit.rl.planner import PolicyConfig, PolicyPlanner
 from toolkit.robot import Action, RobotConfig
@@ -88,7 +90,7 @@ class _Fixed(torch.nn.Module):
         return torch.tensor([[3.0, 2.0, 1.0]]).repeat(n, 1), torch.zeros(n)
 
 
-def _act(planner: PolicyPlanner, nav: NavMapView | None) -> Action:
+def _act(planner: LocalPlanner, nav: NavMapView | None) -> Action:
     depth = np.full((480, 640), 2.0, np.float32)
     obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": depth}
     perception = SimpleNamespace(n_features=500, features=SimpleNamespace(uv=np.zeros((0, 2))))
@@ -108,6 +110,49 @@ def test_a_shielded_policy_takes_its_next_choice_only_where_its_first_would_hit_
     plain = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed()})
     assert not plain.needs_navmap and _act(plain, _map(wall_x=1.30)) == Action.FORWARD
     assert "shield_overrides" not in plain.stats()
+
+
+class _Straight(LocalPlanner):
+    """A planner that gives one action, forward, and remembers what the shield took instead."""
+
+    def __init__(self):
+        self.overruled_by: list[Action] = []
+
+    def act(self, inp: LocalPlannerInput) -> Action:
+        return Action.FORWARD
+
+    def overruled(self, action: Action) -> None:
+        self.overruled_by.append(action)
+
+
+def test_a_planner_that_gives_one_action_runs_behind_the_shield_and_hears_where_it_was_overruled():
+    inner = _Straight()
+    shielded = ShieldedPlanner(inner, ActionShield(RobotConfig(), ShieldConfig(enabled=True)))
+    assert shielded.needs_navmap and not shielded.needs_landmarks
+    assert _act(shielded, _map()) == Action.FORWARD and inner.overruled_by == []
+    assert _act(shielded, _map(wall_x=1.30)) == Action.TURN_LEFT  # forward, then left, right in their order
+    assert inner.overruled_by == [Action.TURN_LEFT] and shielded.stats()["shield_overrides"] == 1
+    shielded.reset()
+    assert shielded.stats()["shield_overrides"] == 0
+
+
+def test_a_method_config_puts_the_view_planner_behind_the_shield_and_refuses_a_shielded_dwa():
+    from toolkit.experts.viewplan import ViewPlanner
+    from toolkit.planners import make_planner
+    from toolkit.planning.dwa import DWAConfig
+
+    env = SimpleNamespace(robot=RobotConfig())
+    on = ShieldConfig(enabled=True, steps=8)
+    view = make_planner(SimpleNamespace(planner="view", view=None, shield=on, env=env), None)
+    assert isinstance(view, ShieldedPlanner) and isinstance(view.inner, ViewPlanner)
+    assert view.needs_landmarks  # the view planner's texture map reads them
+    view.inner._plan = [(Action.FORWARD, 300.0)]
+    view.inner.overruled(Action.TURN_LEFT)  # the plan started where the robot no longer goes: plan anew
+    assert view.inner._plan == []
+    plain = make_planner(SimpleNamespace(planner="view", view=None, shield=ShieldConfig(), env=env), None)
+    assert isinstance(plain, ViewPlanner)
+    with pytest.raises(ConfigError, match="leave shield.enabled false"):
+        make_planner(SimpleNamespace(planner="dwa", dwa=DWAConfig(), shield=on, env=env), None)
 
 
 def test_facing_a_wall_closely_the_escape_backs_up_where_every_turn_would_close_the_gap():

@@ -15,6 +15,7 @@ from toolkit.io import atomic_write_text, json_text
 from toolkit.planners import PLANNER_PATTERN, make_planner, with_action_mode
 from toolkit.planning.dwa import DWAConfig
 from toolkit.planning.loop import EpisodeOutcome, run_episode
+from toolkit.planning.shield import ShieldConfig
 from toolkit.planning.stack import StackConfig
 from toolkit.progress import progress
 from toolkit.scenes.spec import SceneSpec
@@ -42,6 +43,11 @@ class NavigateConfig(StrictModel):
     )
     view: dict[str, Any] = Field(
         default_factory=dict, description="planner 'view': ViewPlannerConfig settings (docs/planning.md)"
+    )
+    shield: ShieldConfig = Field(
+        ShieldConfig(),
+        description="discrete planners (not dwa): replace actions that would hit the nav map's obstacles "
+        "(docs/configs.md, methods[].shield)",
     )
 
 

@@ -31,8 +31,20 @@ PLANNER_PATTERN = "^(" + "|".join(PLANNERS) + ")$"
 
 def make_planner(cfg, env) -> LocalPlanner:
     """The local planner a config names (``planner``, ``checkpoint``, ``deterministic``, ``seed``,
-    ``dwa``, ``expert``, ``view``, ``dataset``, ``env``) for an env; the oracle and the Safe expert read the env's
-    ground truth."""
+    ``dwa``, ``expert``, ``view``, ``shield``, ``dataset``, ``env``) for an env; the oracle and the Safe expert read
+    the env's ground truth. A discrete planner other than the policy (which ranks its own actions for the shield)
+    with ``shield.enabled`` runs behind the shield (:class:`~toolkit.planning.shielded.ShieldedPlanner`)."""
+    planner = _make_unshielded(cfg, env)
+    shield = getattr(cfg, "shield", None)
+    if cfg.planner == "policy" or shield is None or not shield.enabled:
+        return planner
+    from toolkit.planning.shield import ActionShield
+    from toolkit.planning.shielded import ShieldedPlanner
+
+    return ShieldedPlanner(planner, ActionShield(cfg.env.robot, shield))
+
+
+def _make_unshielded(cfg, env) -> LocalPlanner:
     if cfg.planner == "dwa":
         return DWA(cfg.env.robot, cfg.dwa)
     if cfg.planner == "oracle":

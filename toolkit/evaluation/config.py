@@ -28,7 +28,8 @@ class MethodConfig(StrictModel):
     expert: SafeExpertConfig = SafeExpertConfig()
     view: ViewPlannerConfig | None = Field(None, description="planner view: the view-aware planner's settings")
     shield: ShieldConfig = Field(
-        ShieldConfig(), description="planner policy: replace actions that would hit the nav map's obstacles"
+        ShieldConfig(),
+        description="discrete planners (not dwa): replace actions that would hit the nav map's obstacles",
     )
     modes: tuple[Mode, ...] | None = Field(
         None,

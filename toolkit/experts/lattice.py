@@ -40,7 +40,7 @@ from toolkit.episodes.geodesic import GridGraph
 from toolkit.robot import Action, RobotConfig
 from toolkit.scenes.occupancy import OccupancyGrid
 from toolkit.scenes.trackability import TrackabilityMap
-from toolkit.sim.kinematics import Pose2D, integrate_arc
+from toolkit.sim.kinematics import Pose2D
 
 ACTIONS = (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT, Action.BACKWARD)
 
@@ -220,23 +220,37 @@ class LatticePlanner:
             dist = np.full(mask.shape, np.inf)
         self.h_steps = dist * grid.resolution / self.step_len  # forward steps to go, lower bound
         self._clear = grid.clearance
+        self._velocities = {a: robot.velocities(a) for a in ACTIONS}
 
     # ---- kinematics ---------------------------------------------------------------------------------
     def successor(self, pose: Pose2D, action: Action) -> Pose2D | None:
-        """The pose after ``action`` when every sub-pose keeps the planning clearance, else None."""
-        v, w = self.robot.velocities(action)
-        pts = integrate_arc(pose, v, w, self.robot.action_duration, 2)
+        """The pose after ``action`` when every sub-pose keeps the planning clearance, else None.
+
+        The arc of :func:`~toolkit.sim.kinematics.integrate_arc` at its two sub-step ends, in scalar arithmetic
+        (the same operations in the same order, so the same poses): the search calls this for every action of
+        every expansion, and numpy's per-call cost on two points was most of the planner's time."""
+        v, w = self._velocities[action]
+        dur = self.robot.action_duration
+        sin0, cos0 = math.sin(pose.yaw), math.cos(pose.yaw)
         behind = self.backward_clearance if action == Action.BACKWARD else None
-        for x, y, _ in pts:
-            r, c = self.grid.world_to_cell(x, y)
-            if not (0 <= r < self._clear.shape[0] and 0 <= c < self._clear.shape[1]):
+        rows, cols = self._clear.shape
+        res, (ox, oy) = self.grid.resolution, self.grid.origin
+        for k in (1, 2):
+            t = dur * k / 2
+            yaw = pose.yaw + w * t
+            if abs(w) < 1e-9:
+                x, y = pose.x + v * t * cos0, pose.y + v * t * sin0
+            else:
+                x = pose.x + v / w * (math.sin(yaw) - sin0)
+                y = pose.y - v / w * (math.cos(yaw) - cos0)
+            r, c = math.floor((y - oy) / res), math.floor((x - ox) / res)  # OccupancyGrid.world_to_cell
+            if not (0 <= r < rows and 0 <= c < cols):
                 return None
             if self._clear[r, c] <= self.min_clear:
                 return None
             if behind is not None and behind[r, c] <= self.robot.radius:
                 return None
-        x, y, yaw = pts[-1]
-        return Pose2D(float(x), float(y), float((yaw + math.pi) % (2 * math.pi) - math.pi))
+        return Pose2D(x, y, (yaw + math.pi) % (2 * math.pi) - math.pi)
 
     def heuristic(self, x: float, y: float) -> float:
         r, c = self.grid.world_to_cell(x, y)

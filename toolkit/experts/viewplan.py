@@ -177,6 +177,10 @@ class ViewPlanner(LocalPlanner):
         self._followed += 1
         return action
 
+    def overruled(self, action: Action) -> None:
+        """The shield took another action: the plan no longer starts where the robot will be; plan anew."""
+        self._plan, self._predicted = [], None
+
     def _new_plan(self, inp: LocalPlannerInput, nav: NavMapView, start: Pose2D, n_now: int) -> list:
         lat_cfg = self.cfg.lattice
         views = PredictedViews(self.tex, nav, self.robot, self.cfg)

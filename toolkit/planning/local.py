@@ -78,6 +78,10 @@ class LocalPlanner(ABC):
     def feedback(self, fb: StepFeedback) -> None:  # noqa: B027 (only learning planners listen)
         """Called after every step with its consequences (before the next ``act``)."""
 
+    def overruled(self, action: Any) -> None:  # noqa: B027 (only planners that follow a plan listen)
+        """Called when a wrapper (the shield, :mod:`toolkit.planning.shielded`) took ``action`` instead of the one
+        ``act`` returned."""
+
     def step_info(self) -> dict[str, Any]:
         """What the planner decided this step, for recorders (e.g. its mode and the last reward)."""
         return {}
