@@ -20,9 +20,9 @@ episodes_per_scene: 10
 trials: 1
 methods:
   - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true, held_back: true}, stack: {blank_cost: 5.0, blank_radius: 0.3, blank_ahead: 0.5}}
+  - {name: View planner + shield 8, planner: view, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: DWA, planner: dwa}
   - {name: Oracle, planner: oracle}
-  - {name: View planner + shield 8, planner: view, shield: {enabled: true, margin: 0.02, steps: 8}}
   - {name: View planner, planner: view}
   - {name: Safe expert, planner: expert}
 compare: [[DWA, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner + shield 8, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner, View planner + shield 8], [Oracle, Safe expert]]
