@@ -151,6 +151,10 @@ def test_a_method_config_puts_the_view_planner_behind_the_shield_and_refuses_a_s
     assert view.inner._plan == []
     plain = make_planner(SimpleNamespace(planner="view", view=None, shield=ShieldConfig(), env=env), None)
     assert isinstance(plain, ViewPlanner)
+    from toolkit.navigate import NavigateConfig  # safenav navigate reads the same block
+
+    nav_cfg = NavigateConfig(dataset="data/x", planner="view", shield={"enabled": True, "steps": 8})
+    assert isinstance(make_planner(nav_cfg, None), ShieldedPlanner)
     with pytest.raises(ConfigError, match="leave shield.enabled false"):
         make_planner(SimpleNamespace(planner="dwa", dwa=DWAConfig(), shield=on, env=env), None)
 
