@@ -395,3 +395,25 @@ def test_held_back_steps_back_where_only_the_undone_forward_step_keeps_the_margi
         taken[held_back] = [shield.choose(corridor, start, ranked, n_features=1000) for _ in range(3)]
     assert taken[False][0] == Action.FORWARD  # the held-out step again at once: the rocking
     assert taken[True] == [Action.BACKWARD, Action.BACKWARD, Action.FORWARD]  # back while held, then on
+
+
+def test_a_spot_the_robot_keeps_coming_back_to_joins_the_blank_spots_once():
+    """shield.stuck_revisits: the deterministic policy and shield repeated one cycle of turns and escapes to the
+    step limit with 1,000 features in view (flat-valwide, session 29); the third start from one spot reports it."""
+    cycle = [(1.0, 2.5, 0.0), (1.04, 2.5, 0.2), (1.08, 2.5, 0.0), (1.04, 2.5, -0.2)]  # back to the start each time
+    ranked = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]
+    shield = ActionShield(RobotConfig(), ShieldConfig(stuck_revisits=3))
+    for lap in range(3):
+        for pose in cycle:
+            shield.choose(_map(), pose, ranked)
+        assert len(shield.blank_spots) == (1 if lap == 2 else 0), lap
+    assert shield.blank_spots == [cycle[0]] and shield.stats()["shield_stuck"] == 1
+    for pose in cycle * 3:  # still cycling: the first spot is not reported again, the next one is
+        shield.choose(_map(), pose, ranked)
+    assert shield.blank_spots == cycle[:2]
+    moving = ActionShield(RobotConfig(), ShieldConfig(stuck_revisits=3))
+    for i in range(40):  # a robot on its way never returns to a spot (0.1 m a forward step)
+        moving.choose(_map(), (0.5 + 0.1 * i, 2.5, 0.0), ranked)
+    assert moving.blank_spots == [] and "shield_stuck" not in ActionShield(RobotConfig(), ShieldConfig()).stats()
+    shield.reset()
+    assert shield.blank_spots == [] and shield.stats()["shield_stuck"] == 0

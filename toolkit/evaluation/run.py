@@ -130,6 +130,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "undo_repeats"): 0,
     ("shield", "undo_handover"): False,
     ("shield", "held_back"): False,
+    ("shield", "stuck_revisits"): 0,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

@@ -26,6 +26,7 @@ policy finds another way. With ``undo_forward`` a forward step that blanked the 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 from pydantic import Field
@@ -42,6 +43,7 @@ from toolkit.slam.config import TrackingConfig
 SUBSTEP_M = 0.02  # swept-body sampling along an action's arc
 ESCAPE_CLEAR = 3  # trapped: most_steps with escape backs up until an action of the mode clears this many repeats
 UNDO_SPOT_M, UNDO_SPOT_DEG = 0.05, 6.0  # undo_repeats: two steps start from the same spot within these (a turn: 12 deg)
+STUCK_WINDOW = 36  # stuck_revisits counts the returns to a spot among this many last steps
 
 
 class ShieldConfig(StrictModel):
@@ -102,6 +104,15 @@ class ShieldConfig(StrictModel):
         "at once (in a corridor, forward alone kept the margin and the robot rocked forward and back at a blank "
         "view until the episode timed out); the held steps back leave room for a turn and the next plan",
     )
+    stuck_revisits: int = Field(
+        0,
+        ge=0,
+        le=STUCK_WINDOW,
+        description="where a step starts from the same spot (within UNDO_SPOT_M and UNDO_SPOT_DEG) for the Nth time "
+        "among the last STUCK_WINDOW steps, the spot joins the blank spots, so the stack's blank_cost prices the "
+        "cells ahead of it in the next plans and the waypoint can move to another way round (0: off; the "
+        "deterministic policy and shield can repeat one cycle of turns and escapes to the step limit)",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -136,6 +147,8 @@ class ActionShield:
         self._last_pose: tuple[float, float, float] | None = None  # where the last action was chosen
         self._undone: list[tuple[Action, tuple[float, float, float]]] = []  # (step, its start pose) undone so far
         self._undo_age: int | None = None  # steps since the last undo
+        self._recent: deque[tuple[float, float, float]] = deque(maxlen=STUCK_WINDOW)  # where the last steps began
+        self.stuck = 0  # spots reported as stuck (``stuck_revisits``)
         # where a forward step blanked the view: (x, y, heading) in the map frame (m, rad), for the stack's A*
         self.blank_spots: list[tuple[float, float, float]] = []
 
@@ -148,6 +161,8 @@ class ActionShield:
         self._last, self._held, self._prev_features = None, {}, None
         self._last_pose, self._undone, self._undo_age = None, [], None
         self.blank_spots = []
+        self._recent.clear()
+        self.stuck = 0
 
     @property
     def hands_over(self) -> bool:
@@ -161,6 +176,8 @@ class ActionShield:
             out["shield_view_overrides"] = self.view_overrides
         if self.cfg.undo_blank:
             out["shield_undos"] = self.undos
+        if self.cfg.stuck_revisits:
+            out["shield_stuck"] = self.stuck
         return out
 
     def swept(self, pose: tuple[float, float, float], action: Action, steps: int | None = None) -> np.ndarray:
@@ -231,6 +248,8 @@ class ActionShield:
         ``undo_hold`` steps."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
+        if self.cfg.stuck_revisits:
+            self._note_revisit(pose)
         chosen = self._choose(nav, pose, ranked, landmarks, n_features)
         self.overrides += chosen != ranked[0]
         self._last, self._last_pose = chosen, tuple(pose)
@@ -304,15 +323,23 @@ class ActionShield:
             return False
         return nav is None or self.free_space(nav, pose, Action.BACKWARD, 1) >= self.cfg.margin
 
+    def _note_revisit(self, pose) -> None:
+        """``stuck_revisits``: report this spot with the blank spots once it is the Nth return among the last
+        STUCK_WINDOW steps, once per spot; the count then starts again (the cycle's other spots would follow at
+        once, and the next plan needs steps to show whether it leads out)."""
+        here = (float(pose[0]), float(pose[1]), float(pose[2]))
+        returns = 1 + sum(_same_spot(here, p) for p in self._recent)
+        self._recent.append(here)
+        if returns >= self.cfg.stuck_revisits and not any(_same_spot(here, p) for p in self.blank_spots):
+            self.blank_spots.append(here)
+            self.stuck += 1
+            self._recent.clear()
+
     def _may_undo(self) -> bool:
         """``undo_repeats``: whether the last step, from where it started, was undone fewer times than that."""
         if not self.cfg.undo_repeats or self._last_pose is None:
             return True
-        x, y, yaw = self._last_pose
-        same = 0
-        for action, (x0, y0, yaw0) in self._undone:
-            turn = abs(math.degrees(math.remainder(yaw - yaw0, 2 * math.pi)))
-            same += action == self._last and math.hypot(x - x0, y - y0) <= UNDO_SPOT_M and turn <= UNDO_SPOT_DEG
+        same = sum(action == self._last and _same_spot(self._last_pose, at) for action, at in self._undone)
         return same < self.cfg.undo_repeats
 
     def _least_trapped(self, nav: NavMapView, pose, ranked: list[Action]) -> Action:
@@ -333,3 +360,9 @@ class ActionShield:
 
 
 _OPPOSITE_TURN = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}
+
+
+def _same_spot(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+    """Two poses within UNDO_SPOT_M and UNDO_SPOT_DEG of each other."""
+    turn = abs(math.degrees(math.remainder(a[2] - b[2], 2 * math.pi)))
+    return math.hypot(a[0] - b[0], a[1] - b[1]) <= UNDO_SPOT_M and turn <= UNDO_SPOT_DEG
