@@ -14,6 +14,8 @@
 #   Stopped after val_000 and 001 (moved last, so the rows above run first): the spots were found (2-20 a run)
 #   but 16 of the 20 runs took the same actions step for step; the plans' waypoints do not steer a robot that the
 #   shield's trapped rules drive (0 goals gained or lost, a timeout became a collision; docs/policies.md, session 29).
+# - ... + stuck 3 hold (session 29, not run yet): the same, and the step last taken from the spot held out for
+#   undo_hold (4) steps (shield.stuck_hold), so what the shield allows there changes and the cycle's first step with it.
 # - View planner + shield 8 (session 29): the same behind the policies' nav-map shield (margin 0.02 m over 8 repeats of
 #   each action; toolkit/planning/shielded.py): its collisions came from plans that hug what the map shows, which the
 #   shield's look-ahead keeps clear of; one setting, the policies' own, chosen before the run.
@@ -33,7 +35,8 @@ methods:
   - {name: View planner, planner: view}
   - {name: Safe expert, planner: expert}
   - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back + stuck 3, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true, held_back: true, stuck_revisits: 3}, stack: {blank_cost: 5.0, blank_radius: 0.3, blank_ahead: 0.5}}
-compare: [[DWA, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back + stuck 3], [View planner + shield 8, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner, View planner + shield 8], [Oracle, Safe expert]]
+  - {name: Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back + stuck 3 hold, planner: policy, checkpoint: policies/trained/flat-ppo-seen-long/policy.pt, train_config: policies/flat-ppo-seen-long.yaml, deterministic: true, learning: true, shield: {enabled: true, margin: 0.02, steps: 8, undo_blank: 280, trapped: most_steps, escape: true, undo_forward: true, held_back: true, stuck_revisits: 3, stuck_hold: true}, stack: {blank_cost: 5.0, blank_radius: 0.3, blank_ahead: 0.5}}
+compare: [[DWA, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back + stuck 3], [Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back + stuck 3 hold], [View planner + shield 8, Flat-PPO-seen-long + shield 8 + undo 280 + most steps + escape + undo forward + blank ahead 5 + held back], [View planner, View planner + shield 8], [Oracle, Safe expert]]
 env: {max_episode_steps: 500}
 stack: {pose: slam}
 workers: 2

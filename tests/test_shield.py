@@ -417,3 +417,17 @@ def test_a_spot_the_robot_keeps_coming_back_to_joins_the_blank_spots_once():
     assert moving.blank_spots == [] and "shield_stuck" not in ActionShield(RobotConfig(), ShieldConfig()).stats()
     shield.reset()
     assert shield.blank_spots == [] and shield.stats()["shield_stuck"] == 0
+
+
+def test_stuck_hold_leaves_out_the_step_last_taken_from_the_spot_it_keeps_coming_back_to():
+    """shield.stuck_hold: pricing the spot did not change the cycle (the shield's choices do not follow the
+    waypoint there), so the step last taken from the spot is held out for undo_hold steps, as an undone turn."""
+    cycle = [(1.0, 2.5, 0.0), (1.04, 2.5, 0.2), (1.08, 2.5, 0.0), (1.04, 2.5, -0.2)]
+    ranked = [Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT]
+    taken = {}
+    for hold in (False, True):
+        shield = ActionShield(RobotConfig(), ShieldConfig(stuck_revisits=3, stuck_hold=hold, undo_hold=2))
+        taken[hold] = [shield.choose(_map(), pose, ranked) for pose in cycle * 3]
+    assert taken[False] == [Action.FORWARD] * 12
+    # the third start from the first spot: forward, taken there twice, is left out for that step and the next two
+    assert taken[True] == [Action.FORWARD] * 8 + [Action.TURN_LEFT] * 3 + [Action.FORWARD]

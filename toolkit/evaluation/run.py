@@ -131,6 +131,7 @@ _LATER_METHOD_DEFAULTS = {
     ("shield", "undo_handover"): False,
     ("shield", "held_back"): False,
     ("shield", "stuck_revisits"): 0,
+    ("shield", "stuck_hold"): False,
     ("switch",): None,
     ("view",): None,
     ("stack",): None,

@@ -113,6 +113,11 @@ class ShieldConfig(StrictModel):
         "cells ahead of it in the next plans and the waypoint can move to another way round (0: off; the "
         "deterministic policy and shield can repeat one cycle of turns and escapes to the step limit)",
     )
+    stuck_hold: bool = Field(
+        False,
+        description="with stuck_revisits: the action last taken from the spot is held out for undo_hold steps, as an "
+        "undone turn is (the plan's new waypoint did not change what the shield's trapped rules chose there)",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -147,7 +152,8 @@ class ActionShield:
         self._last_pose: tuple[float, float, float] | None = None  # where the last action was chosen
         self._undone: list[tuple[Action, tuple[float, float, float]]] = []  # (step, its start pose) undone so far
         self._undo_age: int | None = None  # steps since the last undo
-        self._recent: deque[tuple[float, float, float]] = deque(maxlen=STUCK_WINDOW)  # where the last steps began
+        # where the last steps began, and what was chosen there
+        self._recent: deque[tuple[tuple[float, float, float], Action]] = deque(maxlen=STUCK_WINDOW)
         self.stuck = 0  # spots reported as stuck (``stuck_revisits``)
         # where a forward step blanked the view: (x, y, heading) in the map frame (m, rad), for the stack's A*
         self.blank_spots: list[tuple[float, float, float]] = []
@@ -248,9 +254,12 @@ class ActionShield:
         ``undo_hold`` steps."""
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
+        here = (float(pose[0]), float(pose[1]), float(pose[2]))
         if self.cfg.stuck_revisits:
-            self._note_revisit(pose)
+            self._note_revisit(here)
         chosen = self._choose(nav, pose, ranked, landmarks, n_features)
+        if self.cfg.stuck_revisits:
+            self._recent.append((here, chosen))
         self.overrides += chosen != ranked[0]
         self._last, self._last_pose = chosen, tuple(pose)
         self._held = {a: n - 1 for a, n in self._held.items() if n > 1}
@@ -323,17 +332,19 @@ class ActionShield:
             return False
         return nav is None or self.free_space(nav, pose, Action.BACKWARD, 1) >= self.cfg.margin
 
-    def _note_revisit(self, pose) -> None:
+    def _note_revisit(self, here: tuple[float, float, float]) -> None:
         """``stuck_revisits``: report this spot with the blank spots once it is the Nth return among the last
         STUCK_WINDOW steps, once per spot; the count then starts again (the cycle's other spots would follow at
-        once, and the next plan needs steps to show whether it leads out)."""
-        here = (float(pose[0]), float(pose[1]), float(pose[2]))
-        returns = 1 + sum(_same_spot(here, p) for p in self._recent)
-        self._recent.append(here)
-        if returns >= self.cfg.stuck_revisits and not any(_same_spot(here, p) for p in self.blank_spots):
-            self.blank_spots.append(here)
-            self.stuck += 1
-            self._recent.clear()
+        once, and the next plan needs steps to show whether it leads out). With ``stuck_hold``, the action last
+        chosen here is held out from this step on."""
+        before = [action for at, action in self._recent if _same_spot(here, at)]
+        if 1 + len(before) < self.cfg.stuck_revisits or any(_same_spot(here, p) for p in self.blank_spots):
+            return
+        self.blank_spots.append(here)
+        self.stuck += 1
+        self._recent.clear()
+        if self.cfg.stuck_hold and self.cfg.undo_hold and before:
+            self._held[before[-1]] = self.cfg.undo_hold + 1  # counted down after this step too
 
     def _may_undo(self) -> bool:
         """``undo_repeats``: whether the last step, from where it started, was undone fewer times than that."""
