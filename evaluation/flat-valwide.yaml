@@ -14,7 +14,7 @@
 #   Stopped after val_000 and 001 (moved last, so the rows above run first): the spots were found (2-20 a run)
 #   but 16 of the 20 runs took the same actions step for step; the plans' waypoints do not steer a robot that the
 #   shield's trapped rules drive (0 goals gained or lost, a timeout became a collision; docs/policies.md, session 29).
-# - ... + stuck 3 hold (session 29, not run yet): the same, and the step last taken from the spot held out for
+# - ... + stuck 3 hold (session 29; val_000 and 001 run: 11 goals of 20, the selection 9): the same, and the step last taken from the spot held out for
 #   undo_hold (4) steps (shield.stuck_hold), so what the shield allows there changes and the cycle's first step with it.
 # - View planner + shield 8 (session 29): the same behind the policies' nav-map shield (margin 0.02 m over 8 repeats of
 #   each action; toolkit/planning/shielded.py): its collisions came from plans that hug what the map shows, which the
