@@ -11,7 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from toolkit.errors import ConfigError
-from toolkit.planning.local import LocalPlanner, LocalPlannerInput
+from toolkit.planning.local import LocalPlanner, LocalPlannerInput, StepFeedback
 from toolkit.planning.shield import ActionShield
 from toolkit.robot import Action
 
@@ -54,7 +54,7 @@ class ShieldedPlanner(LocalPlanner):
             self.inner.overruled(chosen)
         return chosen
 
-    def feedback(self, fb) -> None:
+    def feedback(self, fb: StepFeedback) -> None:
         self.inner.feedback(fb)
 
     def step_info(self) -> dict[str, Any]:
