@@ -90,12 +90,12 @@ class _Fixed(torch.nn.Module):
         return torch.tensor([[3.0, 2.0, 1.0]]).repeat(n, 1), torch.zeros(n)
 
 
-def _act(planner: LocalPlanner, nav: NavMapView | None) -> Action:
+def _act(planner: LocalPlanner, nav: NavMapView | None, n_features: int = 500, goal=None) -> Action:
     depth = np.full((480, 640), 2.0, np.float32)
     obs = {"rgb": np.zeros((480, 640, 3), np.uint8), "depth": depth}
-    perception = SimpleNamespace(n_features=500, features=SimpleNamespace(uv=np.zeros((0, 2))))
+    perception = SimpleNamespace(n_features=n_features, features=SimpleNamespace(uv=np.zeros((0, 2))))
     wp = Waypoint(np.array([1.6, 2.5]), 0.6, 0.0, False)
-    return planner.act(LocalPlannerInput(obs, (1.0, 2.5, 0.0), wp, nav, perception))
+    return planner.act(LocalPlannerInput(obs, (1.0, 2.5, 0.0), wp, nav, perception, goal=goal))
 
 
 def test_a_shielded_policy_takes_its_next_choice_only_where_its_first_would_hit_the_map():
@@ -431,3 +431,73 @@ def test_stuck_hold_leaves_out_the_step_last_taken_from_the_spot_it_keeps_coming
     assert taken[False] == [Action.FORWARD] * 12
     # the third start from the first spot: forward, taken there twice, is left out for that step and the next two
     assert taken[True] == [Action.FORWARD] * 8 + [Action.TURN_LEFT] * 3 + [Action.FORWARD]
+
+
+def test_the_progress_watchdog_goes_bold_after_patience_steps_without_progress_and_for_bold_steps():
+    from toolkit.planning.shield import ProgressWatchdog
+
+    dog = ProgressWatchdog(patience=3, bold_steps=2)
+    assert [dog.update(d) for d in (5.0, 4.7, 4.6, 4.6, 4.6)] == [
+        False
+    ] * 5  # 4.7: progress; then 3 idle steps: patience
+    assert [dog.update(4.6) for _ in range(3)] == [True, True, False]  # the spell, then patience from here
+    assert [dog.update(4.6) for _ in range(3)] == [False, False, True] and dog.spells == 2 and dog.bold_total == 3
+    moving = ProgressWatchdog(patience=3, bold_steps=2)
+    assert not any(moving.update(5.0 - 0.3 * i) for i in range(15))  # nearer every step: never bold
+    off = ProgressWatchdog(patience=0, bold_steps=2)
+    assert not any(off.update(5.0) for _ in range(50))
+    dog.reset()
+    assert not dog.bold and dog.spells == dog.bold_total == 0
+
+
+def test_a_bold_spell_suspends_the_undo_rules_but_not_the_margin():
+    """shield.patience: while bold, a turn that blanks the view stands (a timeout fails like a lost track), and
+    the margin still replaces an action that would hit the map."""
+    cfg = ShieldConfig(enabled=True, undo_blank=50, undo_forward=True, patience=2, bold_steps=5)
+    shield = ActionShield(RobotConfig(), cfg)
+    nav, pose, goal = _map(), (1.0, 2.5, 0.0), (4.0, 2.5)
+    turning = [Action.TURN_RIGHT, Action.FORWARD, Action.TURN_LEFT]
+    bold = []
+    for features in (1000, 3, 1000, 3, 1000, 3):
+        bold.append(shield.note_progress(pose, goal))
+        shield.choose(nav, pose, turning, n_features=features)
+    assert bold == [False, False, False, True, True, True]  # two idle steps, then the spell
+    assert shield.undos == 1  # the first blank turn only: the later ones came in the spell
+    assert shield.stats()["shield_bold_spells"] == 1 and shield.stats()["shield_bold_steps"] == 3
+    assert (
+        shield.note_progress(pose, goal)
+        and shield.choose(_map(wall_x=1.30), pose, [Action.FORWARD, Action.TURN_LEFT]) == Action.TURN_LEFT
+    )
+    assert not shield.note_progress(pose, None)  # no goal given: nothing to measure
+
+
+def test_a_bold_policy_acts_in_the_normal_mode_where_the_switching_picks_another():
+    tfa = Mode.TRACKING_FAILURE_AVOIDANCE
+    cfg = PolicyConfig(modes=(Mode.NORMAL, tfa))
+    guard = ActionShield(RobotConfig(), ShieldConfig(enabled=True, patience=2, bold_steps=3))
+    planner = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed(), tfa: _Back()}, shield=guard)
+    modes = []
+    for _ in range(5):
+        _act(planner, _map(), n_features=100, goal=(4.0, 2.5))  # 100 features: the switching picks tfa
+        modes.append(planner.last_mode)
+    assert modes == [Mode.NORMAL, tfa, tfa, Mode.NORMAL, Mode.NORMAL]  # D_points = 2 steps, then the spell
+
+
+def test_bold_reverse_backs_towards_the_waypoint_turning_its_back_to_it_first():
+    from toolkit.planning.shield import reverse_ranking
+
+    assert reverse_ranking(np.pi)[0] == Action.BACKWARD  # straight behind: back
+    assert reverse_ranking(np.radians(-170))[0] == Action.BACKWARD  # within the 20 deg cone
+    assert reverse_ranking(0.0)[0] == Action.TURN_RIGHT  # ahead: either way round is 180 deg (remainder: -pi)
+    assert reverse_ranking(np.radians(30))[:2] == [Action.TURN_RIGHT, Action.BACKWARD]  # ahead-left: back swings
+    assert reverse_ranking(np.radians(-30))[0] == Action.TURN_LEFT
+    assert (
+        reverse_ranking(np.radians(150))[0] == Action.TURN_RIGHT
+    )  # behind-left, 30 deg clockwise of the back: turn right
+    tfa = Mode.TRACKING_FAILURE_AVOIDANCE
+    cfg = PolicyConfig(modes=(Mode.NORMAL, tfa))
+    guard = ActionShield(RobotConfig(), ShieldConfig(enabled=True, patience=1, bold_steps=3, bold="reverse"))
+    planner = PolicyPlanner(cfg, {Mode.NORMAL: _Fixed(), tfa: _Back()}, shield=guard)
+    taken = [_act(planner, _map(), goal=(4.0, 2.5)) for _ in range(4)]  # the waypoint 0.6 m ahead
+    assert taken[:2] == [Action.FORWARD, Action.FORWARD] and taken[2:] == [Action.TURN_RIGHT] * 2
+    assert ShieldConfig(patience=1).bold == "normal" and guard.bold_ranking(0.0) == reverse_ranking(0.0)

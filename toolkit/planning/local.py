@@ -35,7 +35,7 @@ class LocalPlannerInput:
     navmap: NavMapView | None = None
     perception: Any = None  # the stack's Perception of this frame (features, tracking state)
     velocity: tuple[float, float] = (0.0, 0.0)  # the last commanded (v, omega)
-    goal: tuple[float, float] | None = None  # the PointGoal in the map frame (end-to-end policies)
+    goal: tuple[float, float] | None = None  # the PointGoal in the map frame (end-to-end policies, shield.patience)
     landmarks: np.ndarray | None = None  # map-frame points the tracker can match (planners with needs_landmarks)
     T_map_camera: np.ndarray | None = None  # the camera pose (optical frame) behind ``pose``
 

@@ -44,6 +44,8 @@ SUBSTEP_M = 0.02  # swept-body sampling along an action's arc
 ESCAPE_CLEAR = 3  # trapped: most_steps with escape backs up until an action of the mode clears this many repeats
 UNDO_SPOT_M, UNDO_SPOT_DEG = 0.05, 6.0  # undo_repeats: two steps start from the same spot within these (a turn: 12 deg)
 STUCK_WINDOW = 36  # stuck_revisits counts the returns to a spot among this many last steps
+PROGRESS_M = 0.25  # patience: a step counts as progress where the goal is this much nearer than ever before
+REVERSE_CONE_DEG = 20.0  # bold: reverse steps back once the waypoint is this near straight behind
 
 
 class ShieldConfig(StrictModel):
@@ -118,6 +120,25 @@ class ShieldConfig(StrictModel):
         description="with stuck_revisits: the action last taken from the spot is held out for undo_hold steps, as an "
         "undone turn is (the plan's new waypoint did not change what the shield's trapped rules chose there)",
     )
+    patience: int = Field(
+        0,
+        ge=0,
+        le=1000,
+        description="the progress watchdog: after this many steps in which the estimated pose came no PROGRESS_M "
+        "nearer the goal than ever before, the next bold_steps steps are bold: the normal mode acts wherever the "
+        "switching would pick another, and the undo, held-back and stuck rules are suspended; only the margin (and "
+        "trapped / escape) stands (0: off; a timeout fails as a lost track or a collision does, and 20 of the "
+        "selection's 27 timeouts on flat-valwide were exact cycles of normal, avoidance and shield steps)",
+    )
+    bold_steps: int = Field(30, ge=1, le=500, description="with patience: how many steps a bold spell lasts")
+    bold: str = Field(
+        "normal",
+        pattern="^(normal|reverse)$",
+        description="with patience, what drives a bold spell: normal = the normal mode (towards the waypoint, the "
+        "camera ahead); reverse = back towards the waypoint, the camera facing away from it: turn until the waypoint "
+        "lies within REVERSE_CONE_DEG behind, then step back (the Safe expert's way past a featureless stretch: "
+        "facing the goal showed a blank wall and lost the track within three frames)",
+    )
     trapped: str = Field(
         "most_space",
         pattern="^(most_space|most_steps)$",
@@ -155,6 +176,7 @@ class ActionShield:
         # where the last steps began, and what was chosen there
         self._recent: deque[tuple[tuple[float, float, float], Action]] = deque(maxlen=STUCK_WINDOW)
         self.stuck = 0  # spots reported as stuck (``stuck_revisits``)
+        self.watchdog = ProgressWatchdog(cfg.patience, cfg.bold_steps)
         # where a forward step blanked the view: (x, y, heading) in the map frame (m, rad), for the stack's A*
         self.blank_spots: list[tuple[float, float, float]] = []
 
@@ -169,11 +191,35 @@ class ActionShield:
         self.blank_spots = []
         self._recent.clear()
         self.stuck = 0
+        self.watchdog.reset()
+
+    @property
+    def bold(self) -> bool:
+        """``patience``: whether this step falls in a bold spell (the last :meth:`note_progress` said so)."""
+        return self.watchdog.bold
+
+    def note_progress(self, pose: tuple[float, float, float], goal) -> bool:
+        """``patience``: count this step's distance from the estimated pose to the goal; whether it is bold."""
+        if goal is None:
+            return False
+        return self.watchdog.update(math.hypot(float(goal[0]) - pose[0], float(goal[1]) - pose[1]))
+
+    def bold_ranking(self, waypoint_angle: float) -> list[Action] | None:
+        """``bold: reverse`` in a bold spell: the actions in the order that backs towards a waypoint at
+        ``waypoint_angle`` (rad, left positive); None where the step is not bold or ``bold`` is ``normal``."""
+        if not self.bold or self.cfg.bold != "reverse":
+            return None
+        return reverse_ranking(waypoint_angle)
 
     @property
     def hands_over(self) -> bool:
         """``undo_handover``: whether this step falls in the ``undo_hold`` steps after an undo."""
-        return self.cfg.undo_handover and self._undo_age is not None and 1 <= self._undo_age <= self.cfg.undo_hold
+        return (
+            self.cfg.undo_handover
+            and not self.bold
+            and self._undo_age is not None
+            and 1 <= self._undo_age <= self.cfg.undo_hold
+        )
 
     def stats(self) -> dict[str, int]:
         """This episode's counts, as the planners report them (``shield_overrides`` ...)."""
@@ -184,6 +230,9 @@ class ActionShield:
             out["shield_undos"] = self.undos
         if self.cfg.stuck_revisits:
             out["shield_stuck"] = self.stuck
+        if self.cfg.patience:
+            out["shield_bold_spells"] = self.watchdog.spells
+            out["shield_bold_steps"] = self.watchdog.bold_total
         return out
 
     def swept(self, pose: tuple[float, float, float], action: Action, steps: int | None = None) -> np.ndarray:
@@ -255,10 +304,15 @@ class ActionShield:
         if not ranked:
             raise ValueError("the shield needs at least one action to choose from")
         here = (float(pose[0]), float(pose[1]), float(pose[2]))
-        if self.cfg.stuck_revisits:
+        stuck_rule = self.cfg.stuck_revisits and not self.bold
+        if stuck_rule:
             self._note_revisit(here)
-        chosen = self._choose(nav, pose, ranked, landmarks, n_features)
-        if self.cfg.stuck_revisits:
+        if self.bold:  # the view's rules are suspended: the margin alone
+            self._held, self._prev_features = {}, None
+            chosen = self._choose(nav, pose, ranked, None, None)
+        else:
+            chosen = self._choose(nav, pose, ranked, landmarks, n_features)
+        if stuck_rule:
             self._recent.append((here, chosen))
         self.overrides += chosen != ranked[0]
         self._last, self._last_pose = chosen, tuple(pose)
@@ -368,6 +422,53 @@ class ActionShield:
             return Action.BACKWARD
         # argmax takes the first of equals: the policy's order
         return ranked[int(np.argmax(whole))] if whole.max() >= 1 else ranked[int(np.argmax(safe))]
+
+
+class ProgressWatchdog:
+    """``patience`` / ``bold_steps``: after ``patience`` steps without coming PROGRESS_M nearer the goal than the best
+    so far, ``bold_steps`` bold steps; the count then starts again from where the spell ended (0 patience: never)."""
+
+    def __init__(self, patience: int, bold_steps: int):
+        self.patience, self.bold_steps = patience, bold_steps
+        self.reset()
+
+    def reset(self) -> None:
+        self.best = math.inf  # the nearest the goal has been
+        self.idle = 0  # steps since it was
+        self.left = 0  # bold steps left in this spell, this one included
+        self.spells = self.bold_total = 0
+
+    @property
+    def bold(self) -> bool:
+        return self.left > 0
+
+    def update(self, distance: float) -> bool:
+        """Count a step taken at ``distance`` m from the goal; whether it is bold."""
+        if self.left > 0:
+            self.left -= 1
+            if self.left == 0:  # the spell is over: patience again, from here
+                self.best, self.idle = distance, 0
+        if distance < self.best - PROGRESS_M or self.best == math.inf:
+            self.best, self.idle = distance, 0
+        elif self.left == 0:
+            self.idle += 1
+            if self.patience and self.idle > self.patience:
+                self.left, self.idle = self.bold_steps, 0
+                self.spells += 1
+        self.bold_total += self.left > 0
+        return self.left > 0
+
+
+def reverse_ranking(waypoint_angle: float) -> list[Action]:
+    """Backing towards a waypoint at ``waypoint_angle`` (rad, left positive): a step back where it lies within
+    REVERSE_CONE_DEG of straight behind, else the turn that brings it there (turning left swings the back left
+    too); the shield takes the first that keeps the margin."""
+    behind = math.remainder(waypoint_angle - math.pi, 2 * math.pi)  # the waypoint's bearing from the back
+    turn = Action.TURN_LEFT if behind > 0 else Action.TURN_RIGHT
+    other = _OPPOSITE_TURN[turn]
+    if abs(math.degrees(behind)) <= REVERSE_CONE_DEG:
+        return [Action.BACKWARD, turn, other, Action.FORWARD]
+    return [turn, Action.BACKWARD, other, Action.FORWARD]
 
 
 _OPPOSITE_TURN = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}

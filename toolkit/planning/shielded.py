@@ -46,8 +46,9 @@ class ShieldedPlanner(LocalPlanner):
         self.shield.reset()
 
     def act(self, inp: LocalPlannerInput) -> Action:
+        self.shield.note_progress(inp.pose, inp.goal)  # shield.patience: the view's rules rest in a bold spell
         wanted = self.inner.act(inp)
-        ranked = [wanted] + [a for a in self.actions if a != wanted]
+        ranked = self.shield.bold_ranking(inp.waypoint.angle) or [wanted] + [a for a in self.actions if a != wanted]
         n_features = inp.perception.n_features if inp.perception is not None else None
         chosen = self.shield.choose(inp.navmap, inp.pose, ranked, inp.landmarks, n_features)
         if chosen != wanted:

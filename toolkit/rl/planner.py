@@ -193,6 +193,9 @@ class PolicyPlanner(LocalPlanner):
         handed = self.shield is not None and self.shield.hands_over and not inp.waypoint.is_goal  # as the switching
         if handed and mode == Mode.NORMAL and tfa in self.cfg.modes:  # shield.undo_handover
             mode = tfa
+        bold = self.shield is not None and self.shield.note_progress(inp.pose, inp.goal)
+        if bold and Mode.NORMAL in self.cfg.modes:  # shield.patience: the switching suspended for the spell
+            mode = Mode.NORMAL
         if self.cfg.observation.map_rays.count:
             self._rays = map_rays(inp.navmap, inp.pose, self.cfg.observation.map_rays)
         if self.cfg.observation.scan.bins:
@@ -215,10 +218,11 @@ class PolicyPlanner(LocalPlanner):
         action = actions[a]
         if self.shield is not None:  # the policy's choice first, then the rest by probability
             order = [a] + [int(i) for i in torch.argsort(probs, descending=True) if int(i) != a]
+            reverse = self.shield.bold_ranking(inp.waypoint.angle)  # shield.bold: reverse drives the spell
             action = self.shield.choose(
                 inp.navmap,
                 inp.pose,
-                [actions[i] for i in order],
+                reverse or [actions[i] for i in order],
                 inp.landmarks,
                 p.n_features if p is not None else None,
             )
