@@ -224,3 +224,17 @@ def test_settings_that_would_exhaust_the_machine_are_refused(config, model_path,
     key, value = parse_override(override)
     with pytest.raises(ConfigError, match=key.split(".")[-1]):
         load_yaml_model(REPO / config, model, {key: value})
+
+
+def test_a_free_form_label_becomes_a_safe_name_that_stays_apart_from_its_neighbours():
+    """safenav eval names a method's Rerun recording after its row; a row such as "Safe expert" or one of 140
+    characters crashed the evaluation after its last run (session 30)."""
+    from toolkit.config import check_safe_name, safe_name_from
+
+    assert safe_name_from("safenav-budget-Safe expert") == "safenav-budget-Safe-expert"
+    long_a = "safenav-budget-" + "Safe-Nav-Flat + shield 8 + undo 280 " * 4 + "+ stuck 3 hold"
+    long_b = long_a.replace("hold", "stop")
+    a, b = safe_name_from(long_a), safe_name_from(long_b)
+    assert len(a) <= 128 and a != b and a.startswith("safenav-budget-Safe-Nav-Flat-shield-8")
+    for name in (a, b, safe_name_from("..+ odd / label ...x"), safe_name_from("")):
+        assert check_safe_name(name) == name

@@ -10,6 +10,7 @@ reads a YAML file, keeps the line of each key, and turns a ``ValidationError`` i
 from __future__ import annotations
 
 import difflib
+import hashlib
 import json
 import re
 from pathlib import Path
@@ -38,6 +39,19 @@ def check_safe_name(value: str, what: str = "name", spaces: bool = False) -> str
             "most 128 characters (it becomes a file or folder name)"
         )
     return value
+
+
+def safe_name_from(label: str, limit: int = 128) -> str:
+    """A safe name (:func:`check_safe_name`) for a free-form label such as a method's row name: every run of other
+    characters becomes one '-', and a name longer than ``limit`` keeps its start and ends in 8 hex digits of the
+    label's SHA-256, so two long labels that differ only at their ends stay apart."""
+    name = re.sub(r"\.{2,}", ".", re.sub(r"[^A-Za-z0-9_.\-]+", "-", label)).strip("-.") or "unnamed"
+    if not name[0].isalnum():
+        name = "n" + name
+    if len(name) > limit:
+        digest = hashlib.sha256(label.encode()).hexdigest()[:8]
+        name = f"{name[: limit - 9].rstrip('-.')}-{digest}"
+    return name
 
 
 SafeName = Annotated[str, AfterValidator(lambda v: check_safe_name(v))]

@@ -21,6 +21,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from toolkit.config import safe_name_from
 from toolkit.episodes.dataset import check_scenes, load_split
 from toolkit.episodes.episode import PointNavEpisode, group_by_scene
 from toolkit.errors import DataError
@@ -354,7 +355,7 @@ def record_views(cfg: EvalConfig, by_scene: dict, scenes: dict, out: Path) -> li
             if not (folder / "episode.rrd").is_file():
                 seed = trial_seed(cfg.seed, ep.episode_id, 0)
                 rc = RecordConfig(
-                    name=f"{cfg.name}-{m.name}",
+                    name=safe_name_from(f"{cfg.name}-{m.name}"),  # a row name may hold spaces and run long
                     dataset=cfg.dataset,
                     split=cfg.split,
                     output_dir=str(target),

@@ -21,6 +21,13 @@ the spot, the ORB count falling from its cap of 1,000 to nearly none in one 12 d
 threshold sees coming. The SLAM reports such a frame RECENTLY_LOST and only the third failed frame LOST, so
 turning straight back shows the tracked view again; the undone turn is then left out for a few steps so the
 policy finds another way. With ``undo_forward`` a forward step that blanked the view is undone by a step back.
+
+The progress watchdog (``patience``, off by default): after ``patience`` steps in which the estimated pose came no
+PROGRESS_M nearer the goal than ever before, ``bold_steps`` bold steps follow, in which the view's rules (undo,
+held back, stuck) rest and the planner drives with the margin alone (``bold: normal``: the normal mode wherever the
+switching picks another; ``reverse``: backing towards the waypoint). Why: a timeout fails as a lost track or a
+collision does, and the selection's timeouts on flat-valwide were exact cycles of these rules (session 29); measured,
+the spells lost the track within a few steps instead (docs/policies.md, session 30), so it stays off.
 """
 
 from __future__ import annotations
