@@ -14,7 +14,8 @@
 #   Stopped after val_000 and 001 (moved last, so the rows above run first): the spots were found (2-20 a run)
 #   but 16 of the 20 runs took the same actions step for step; the plans' waypoints do not steer a robot that the
 #   shield's trapped rules drive (0 goals gained or lost, a timeout became a collision; docs/policies.md, session 29).
-# - ... + stuck 3 hold (session 29; all 50 runs in session 30: 14 goals, the selection 11, 3 gained and 0 lost, p = 0.25):
+# - ... + stuck 3 hold (session 29; all 50 runs in session 30: 14 goals, the selection 11, 3 gained and 0 lost, p = 0.25;
+#   the selection since, test SR 0.31 [0.23, 0.41]):
 #   the same, and the step last taken from the spot held out for undo_hold (4) steps (shield.stuck_hold), so what the
 #   shield allows there changes and the cycle's first step with it.
 # - ... + patience 100 (session 30): the selection, and after 100 steps in which the estimated pose came no 0.25 m nearer
