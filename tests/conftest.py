@@ -83,6 +83,26 @@ def make_tiny_dataset(
     return generate_dataset(load_yaml_model(root / "tiny.yaml", DatasetConfig))
 
 
+def flat_dataset(tmp_path: Path) -> Path:
+    """A dataset folder holding only dataset.json (tiny apartments of its train stream): enough for the flat
+    simulator, which generates the apartments it drives without rendering."""
+    import json
+
+    from toolkit.episodes.dataset import DatasetConfig
+
+    ds = tmp_path / "ds"
+    ds.mkdir(exist_ok=True)
+    dataset = DatasetConfig(
+        name="tiny",
+        seed=4,
+        output_dir=str(ds),
+        scenes={"apartment": {"size_x": [6, 7], "size_y": [5, 6], "rooms": [3, 3]}},
+        episodes={"min_geodesic": 1.0, "max_geodesic": 4.0},
+    )
+    (ds / "dataset.json").write_text(json.dumps({"config": dataset.model_dump(mode="json")}))
+    return ds
+
+
 @pytest.fixture(scope="session")
 def tracked_dataset(tmp_path_factory):
     """A one-scene generated dataset with (coarse) trackability maps and checked start views."""

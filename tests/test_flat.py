@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import make_tiny_dataset
+from conftest import flat_dataset, make_tiny_dataset
 
 from toolkit.flat.world import FlatWorld
 from toolkit.rl.imitation import AugmentConfig, FlatConfig, augment_batch
@@ -288,23 +288,11 @@ def test_a_flat_ppo_episode_closes_every_step_and_a_collision_ends_it_terminal_w
 
 
 def _flat_ppo_run(tmp_path, iterations: int, warmup: int) -> dict:
-    import json
-
     from toolkit.config import validate_model
-    from toolkit.episodes.dataset import DatasetConfig
     from toolkit.imitate import train
     from toolkit.rl.train import TrainConfig
 
-    ds = tmp_path / "ds"
-    ds.mkdir(exist_ok=True)
-    dataset = DatasetConfig(
-        name="tiny",
-        seed=4,
-        output_dir=str(ds),
-        scenes={"apartment": {"size_x": [6, 7], "size_y": [5, 6], "rooms": [3, 3]}},
-        episodes={"min_geodesic": 1.0, "max_geodesic": 4.0},
-    )
-    (ds / "dataset.json").write_text(json.dumps({"config": dataset.model_dump(mode="json")}))
+    ds = flat_dataset(tmp_path)
     cfg = {
         "name": "ppo",
         "dataset": str(ds),

@@ -150,6 +150,19 @@ def _cmd_eval(args: argparse.Namespace) -> None:
     print(f"evaluation time: {took} (the runs made now and their seconds: {out / 'timing.json'})")
 
 
+def _cmd_curves(args: argparse.Namespace) -> None:
+    from toolkit.config import load_yaml_model, parse_override
+    from toolkit.flat.curves import CurvesConfig, curves
+    from toolkit.io import json_text
+
+    cfg = load_yaml_model(args.config, CurvesConfig, dict(parse_override(o) for o in args.set))
+    summary = curves(cfg)
+    out = Path(summary["curves"])
+    print((out / "curves.md").read_text())
+    print(json_text(summary, sort_keys=True))
+    print(f"wrote curves.json, curves.md and curves.png to {out}")
+
+
 def _clock(seconds: float) -> str:
     m, s = divmod(int(round(seconds)), 60)
     return f"{m // 60}:{m % 60:02d}:{s:02d}"
@@ -272,6 +285,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trial", type=int, default=0, help="with --replay: which trial's runs (default 0)")
     p.add_argument("--out", help="with --replay: the dataset folder (default <results>/<name>/replays/<METHOD>)")
     p.set_defaults(func=_cmd_eval)
+
+    p = sub.add_parser(
+        "curves", help="learning curves: each kept checkpoint of training runs on a split, in the flat world"
+    )
+    p.add_argument("config", help="curves YAML, e.g. evaluation/curves-flat.yaml; a rerun evaluates only new points")
+    _add_set(p, "split=val")
+    p.set_defaults(func=_cmd_curves)
 
     from toolkit.slam_cli import add_parser as add_slam_parser
 

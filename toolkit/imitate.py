@@ -62,7 +62,19 @@ class Imitator:
 
     # ---- state -------------------------------------------------------------------------------------
     def _done(self) -> list[str]:
-        return json.loads(self.state_path.read_text())["done"] if self.state_path.is_file() else []
+        return self._state()["done"]
+
+    def _state(self) -> dict:
+        """What is done, and the environment steps and seconds the run has driven and trained so far (from
+        its ``init_from`` checkpoint's, where that records them: a run that continues another counts on)."""
+        if self.state_path.is_file():
+            state = json.loads(self.state_path.read_text())
+            return {"env_steps": 0, "seconds": 0.0, **state}
+        meta = read_checkpoint(self.cfg.init_from).get("meta", {}) if self.cfg.init_from else {}
+        return {"done": [], "env_steps": int(meta.get("env_steps", 0)), "seconds": float(meta.get("seconds", 0.0))}
+
+    def _over_budget(self, phase: PhaseConfig) -> bool:
+        return bool(phase.flat.budget_steps) and self._state()["env_steps"] >= phase.flat.budget_steps
 
     def _resume(self) -> list[str]:
         done = self._done()
@@ -76,12 +88,28 @@ class Imitator:
             atomic_write_text(self.log_path, "".join(json_text(r) + "\n" for r in kept))
         return done
 
-    def _save(self, step: str, done: list[str]) -> None:
+    def _save(self, step: str, done: list[str], env_steps: int = 0, seconds: float = 0.0, every: int = 0) -> None:
+        """The weights after ``step`` and the state that marks it done, the run's counts grown by the step's
+        ``env_steps`` and ``seconds``; with ``every`` (``flat.checkpoint_steps``) a kept copy each time the
+        steps pass another multiple of it."""
+        state = self._state()
+        before, steps = state["env_steps"], state["env_steps"] + env_steps
+        secs = round(state["seconds"] + seconds, 1)
         planner = PolicyPlanner(self.policy_cfg, self.nets)
-        meta = {"run": self.cfg.name, "imitation": step, "dataset": self.cfg.dataset, "seed": self.cfg.seed}
+        meta = {
+            "run": self.cfg.name,
+            "imitation": step,
+            "dataset": self.cfg.dataset,
+            "seed": self.cfg.seed,
+            "env_steps": steps,
+            "seconds": secs,
+        }
         planner.save(self.out / "imitation.pt", meta)
         planner.save(self.out / "policy.pt", meta)
-        atomic_write_text(self.state_path, json_text({"done": [*done, step]}, indent=1) + "\n")
+        if every and steps // every > before // every:
+            planner.save(confined(self.out / "checkpoints", f"steps-{steps // every * every:09d}.pt"), meta)
+        state = {"done": [*done, step], "env_steps": steps, "seconds": secs}
+        atomic_write_text(self.state_path, json_text(state, indent=1) + "\n")
 
     def _rows(self) -> list[dict]:
         return [json.loads(ln) for ln in self.log_path.read_text().splitlines() if ln.strip()]
@@ -171,28 +199,32 @@ class Imitator:
         return rows
 
     # ---- DAgger in the flat simulator ---------------------------------------------------------------
-    def flat_round(self, phase: PhaseConfig, r: int, step: str) -> None:
-        """Round ``r`` of a ``flat_dagger`` phase: drive (the experts in round 0, then the networks), keep the
-        labelled frames in ``<run>/flat/<phase>-<r>.npz``, clone the modes again on every round so far."""
+    def flat_round(self, phase: PhaseConfig, r: int, step: str) -> tuple[int, float]:
+        """Round ``r`` of a ``flat_dagger`` phase: drive (the experts in round 0, then the networks or, with
+        ``flat.driver: experts``, the experts again), keep the labelled frames in ``<run>/flat/<phase>-<r>.npz``,
+        clone the modes again on every round so far; returns the round's environment steps and seconds."""
         from toolkit.flat.dagger import drive_round, load_examples, round_picks, round_summary, save_round
 
         ic, flat = phase.imitation, phase.flat
         expert = SafeExpertConfig.model_validate(ic.expert)
         path = confined(self.out / "flat", f"{phase.name}-{r}.npz")
         t0 = time.perf_counter()
-        if not path.is_file():  # a round interrupted while cloning keeps its driving
-            weights = None if r == 0 else {m.value: self.nets[m].state_dict() for m in phase.learn}
+        driven_before = path.is_file()  # a round interrupted while cloning keeps its driving
+        if not driven_before:
+            experts = r == 0 or flat.driver == "experts"
+            weights = None if experts else {m.value: self.nets[m].state_dict() for m in phase.learn}
             picks = round_picks(flat, self.cfg.seed, r)
             got = drive_round(
                 self.cfg.dataset, self.policy_cfg, expert, flat, picks, weights, self.cfg.seed + r, self.workers_lock
             )
             path.parent.mkdir(parents=True, exist_ok=True)
-            row = {"step": step, "phase": phase.name, "round": r, "driver": "experts" if r == 0 else "learner"}
+            row = {"step": step, "phase": phase.name, "round": r, "driver": "experts" if experts else "learner"}
             row.update(round_summary(got["rows"]), seconds=round(time.perf_counter() - t0, 1))
             atomic_write_text(path.with_suffix(".json"), json_text({"summary": row, "episodes": got["rows"]}) + "\n")
             save_round(path, got["frames"])  # last: its presence marks the driving done
+        summary = json.loads(path.with_suffix(".json").read_text())["summary"]
         with open(self.log_path, "a") as f:  # the driver's outcomes: the learning curve in the flat world
-            f.write(json_text(json.loads(path.with_suffix(".json").read_text())["summary"]) + "\n")
+            f.write(json_text(summary) + "\n")
         paths = [self.out / "flat" / f"{phase.name}-{k}.npz" for k in range(r + 1)]
         examples = load_examples(paths, phase.learn, ic.val_fraction, ic.seed)
         rows: list[dict] = []
@@ -201,6 +233,7 @@ class Imitator:
                 train, val = examples["train"][mode], examples["val"][mode]
                 if len(train):
                     rows += self._clone_mode(phase, mode, train, val, step, bar, t0, len(rows))
+        return summary["steps"], time.perf_counter() - t0 + (summary["seconds"] if driven_before else 0.0)
 
     # ---- PPO in the flat simulator -------------------------------------------------------------------
     def flat_ppo(self, phase: PhaseConfig, done: list[str]) -> list[str]:
@@ -226,6 +259,8 @@ class Imitator:
                 step = f"{phase.name}/{r}"
                 if step in done:
                     continue
+                if self._over_budget(phase):
+                    break
                 t0 = time.perf_counter()
                 picks = ppo_picks(flat, self.cfg.seed, r)
                 bufs, rows = drive_iteration(
@@ -247,7 +282,7 @@ class Imitator:
                 atomic_write_bytes(opt_path, buf.getvalue())
                 with open(self.log_path, "a") as f:
                     f.write(json_text(row) + "\n")
-                self._save(step, done)
+                self._save(step, done, row["steps"], row["seconds"], flat.checkpoint_steps)
                 done = self._done()
                 if r % 10 == 9 or r == flat.iterations - 1:
                     flat_curves(self._rows(), self.out / "curves.png")
@@ -299,8 +334,10 @@ class Imitator:
                 for r in range(phase.imitation.rounds):
                     step = f"{phase.name}/{r}"
                     if step not in done:
-                        self.flat_round(phase, r, step)
-                        self._save(step, done)
+                        if self._over_budget(phase):
+                            break
+                        env_steps, seconds = self.flat_round(phase, r, step)
+                        self._save(step, done, env_steps, seconds, phase.flat.checkpoint_steps)
                         done = self._done()
                 continue
             if phase.kind == "imitation":

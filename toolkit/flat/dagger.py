@@ -229,12 +229,14 @@ class FlatEpisode:
         success_m: float,
         trace: list | None = None,
         shield: ActionShield | None = None,
+        labels: bool = True,
     ) -> tuple[list[tuple[Mode, dict, int]], dict]:
         """Drive until success, collision or ``max_steps``: the experts when ``nets`` is None (with ``noise``),
         else the networks (most likely action) of the modes they hold and the experts of the others (modes
         that read images, which the flat world cannot render). Returns (mode, inputs, label index) per
         labelled frame and the outcome row; ``trace`` gets (pose, mode, action, expert label) per step;
-        ``shield`` checks the networks' actions against the seen map, as the loop's against its nav map."""
+        ``shield`` checks the networks' actions against the seen map, as the loop's against its nav map;
+        ``labels`` False: the experts label only the steps they drive (an evaluation: no frames kept)."""
         self.reset()
         frames: list[tuple[Mode, dict, int]] = []
         while True:
@@ -245,11 +247,12 @@ class FlatEpisode:
             pose = self.pose
             mode, wp = self.perceive()
             actions = self.policy.actions(mode)
-            label = self.label(mode, pose, wp)
+            driven = nets is not None and mode in nets
+            label = self.label(mode, pose, wp) if labels or not driven else None
             x = self.inputs(mode, wp)
-            if x is not None and label in actions:
+            if x is not None and label in actions and labels:
                 frames.append((mode, x, actions.index(label)))
-            if nets is None or mode not in nets:
+            if not driven:
                 action = label
                 if noise and nets is None and rng.random() < noise:
                     free = [b for b in actions if not self.world.step(pose, b)[1]]

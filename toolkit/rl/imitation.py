@@ -133,6 +133,27 @@ class FlatConfig(StrictModel):
         description="flat_ppo: first iterations that fit only the critics (imitation leaves them untrained; a "
         "policy gradient on their values would first undo what the actors learnt)",
     )
+    driver: str = Field(
+        "learner",
+        pattern="^(learner|experts)$",
+        description="flat_dagger: who drives the rounds after round 0: learner, the current networks (DAgger); "
+        "experts, the mode experts again with expert_noise (behaviour cloning on more demonstrations: the "
+        "imitation-only learning curve at the same frame budget)",
+    )
+    budget_steps: int = Field(
+        0,
+        ge=0,
+        le=10**9,
+        description="the phase ends once the run has driven this many environment steps (counted from its "
+        "init_from checkpoint's, which a flat run records), before its rounds or iterations run out; 0: no budget",
+    )
+    checkpoint_steps: int = Field(
+        0,
+        ge=0,
+        le=10**9,
+        description="keep the policy in <run>/checkpoints/steps-<N>.pt each time the run's environment steps pass "
+        "another multiple N of this (the learning curves of `safenav curves`); 0: only the latest policy.pt",
+    )
 
 
 _MIRRORED = {Action.TURN_LEFT: Action.TURN_RIGHT, Action.TURN_RIGHT: Action.TURN_LEFT}
