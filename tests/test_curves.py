@@ -127,8 +127,8 @@ def test_curves_drive_each_kept_checkpoint_on_the_split_and_compare_runs_paired(
         assert sum(p[k] for k in ("success", "collision", "tracking_failure", "timeout")) == pytest.approx(1.0)
         assert p["success_ci95"][0] <= p["success"] <= p["success_ci95"][1]
     table = (out / "curves.md").read_text()
-    assert "within 103 environment steps" in table  # the smallest final budget: B's
-    assert "| A | 103 |" in table and "| B b | 103 |" in table
+    assert "on passing 100 environment steps" in table  # the largest multiple both runs passed
+    assert "| A | 103 |" in table and "| B b | 103 |" in table and "| A | 203 |" not in table
     assert (out / "curves.png").stat().st_size > 10_000
     assert curves(cfg)["evaluated"] == 0  # every point is kept under its checkpoint's digest
     torch.manual_seed(5)  # a retrained checkpoint is evaluated again

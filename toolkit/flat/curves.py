@@ -35,6 +35,7 @@ class CurveRun(StrictModel):
     label: str = Field(min_length=1, max_length=80, description="its name in the table and the legend")
     run: str = Field(description="the run folder (runs/<name>) whose checkpoints/ are evaluated")
     config: str | None = Field(None, description="the training config that makes the run (named in the errors)")
+    compare: bool = Field(True, description="in curves.md's table at the common budget (false: on the curves only)")
 
 
 class CurvesConfig(StrictModel):
@@ -181,7 +182,8 @@ def curves(cfg: CurvesConfig) -> dict:
                 "label": run.label,
                 "run": run.run,
                 "config": run.config,
-                "points": [{**point_summary(p), "checkpoint": p["checkpoint"]} for p in points],
+                "compare": run.compare,
+                "points": [{**point_summary(p), "checkpoint": p["checkpoint"], "kept_at": _kept_at(p)} for p in points],
                 "outcomes": {p["checkpoint"]: [e["outcome"] for e in p["episodes"]] for p in points},
             }
         )
@@ -192,32 +194,38 @@ def curves(cfg: CurvesConfig) -> dict:
     return {"curves": str(out), "checkpoints": len(plan), "evaluated": len(todo)}
 
 
+def _kept_at(point: dict) -> int:
+    """The multiple of ``checkpoint_steps`` whose passing kept the checkpoint (``steps-<N>.pt``)."""
+    return int(Path(point["checkpoint"]).stem.split("-")[-1])
+
+
 def _at_budget(run: dict, budget: int) -> dict | None:
-    """The run's last point at or below ``budget`` environment steps."""
-    within = [p for p in run["points"] if p["env_steps"] <= budget]
-    return within[-1] if within else None
+    """The run's checkpoint kept on passing ``budget`` environment steps."""
+    return next((p for p in run["points"] if p["kept_at"] == budget), None)
 
 
 def curves_table(result: dict) -> str:
-    """The markdown table: each run's last point within the smallest final budget of the runs (so that all
-    are compared at the same frames), with paired McNemar tests of success against the first run's."""
-    budget = min(r["points"][-1]["env_steps"] for r in result["runs"])
+    """The markdown table: each run's checkpoint kept on passing the largest step multiple that every run
+    passed (all compared at the same frames), with paired McNemar tests of success against the first run's."""
+    runs = [r for r in result["runs"] if r["compare"]] or result["runs"]
+    common = set.intersection(*({p["kept_at"] for p in r["points"]} for r in runs))
+    budget = max(common) if common else min(r["points"][-1]["kept_at"] for r in runs)
     lines = [
         f"# Learning curves: {result['name']} ({result['split']} split, flat world)",
         "",
-        f"Each run's last checkpoint within {budget:,} environment steps (the smallest final budget), every episode "
-        f"of the split; 95 % Wilson intervals; p: exact McNemar test of success against "
-        f"'{result['runs'][0]['label']}' on the same episodes.",
+        f"Each run's checkpoint kept on passing {budget:,} environment steps (the largest such point all runs have; "
+        f"env steps: exactly when), every episode of the split; 95 % Wilson intervals; p: exact McNemar test of "
+        f"success against '{runs[0]['label']}' on the same episodes.",
         "",
         "| run | env steps | hours | episodes | SR | CR | TFR | timeouts | SPL | p (SR) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    first = result["runs"][0]
+    first = runs[0]
     ref = _at_budget(first, budget)
-    for run in result["runs"]:
+    for run in runs:
         p = _at_budget(run, budget)
         if p is None:
-            lines.append(f"| {run['label']} | no checkpoint within the budget | | | | | | | | |")
+            lines.append(f"| {run['label']} | no checkpoint kept at {budget:,} | | | | | | | | |")
             continue
         a = first["outcomes"][ref["checkpoint"]] if ref else None
         b = run["outcomes"][p["checkpoint"]]
