@@ -149,3 +149,21 @@ def test_curves_name_the_fix_for_a_run_without_checkpoints_or_without_scan_netwo
     )
     with pytest.raises(ConfigError, match="reads the scan"):
         curves(_curves_cfg(tmp_path, val_dataset, [{"label": "A", "run": str(tmp_path / "img")}]))
+
+
+def test_safenav_curves_runs_a_config_file_and_prints_the_table(tmp_path, val_dataset, capsys):
+    import yaml
+
+    from toolkit.cli import main
+
+    torch.manual_seed(0)
+    nets = {m: POLICY.make_network(m) for m in POLICY.modes}
+    PolicyPlanner(POLICY, nets).save(tmp_path / "r/checkpoints/steps-000000050.pt", {"env_steps": 51})
+    cfg = {"name": "cli", "dataset": str(val_dataset), "runs": [{"label": "R", "run": str(tmp_path / "r")}]}
+    cfg.update(max_steps=20, workers=1, results_dir=str(tmp_path / "results"))
+    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
+    assert main(["curves", str(tmp_path / "c.yaml"), "--set", "world.lost_share=0.1"]) == 0
+    out = capsys.readouterr().out
+    assert "| R | 51 |" in out and "wrote curves.json, curves.md and curves.png" in out
+    point = json.loads((tmp_path / "results/cli/curves.json").read_text())
+    assert point["world"]["lost_share"] == 0.1 and len(point["runs"][0]["points"]) == 1
