@@ -57,6 +57,7 @@ def test_every_shipped_config_validates():
 
     from toolkit.episodes.dataset import DatasetConfig
     from toolkit.evaluation.config import EvalConfig
+    from toolkit.flat.curves import CurvesConfig
     from toolkit.navigate import NavigateConfig
     from toolkit.record.recorder import RecordConfig
     from toolkit.rl.train import TrainConfig
@@ -67,6 +68,8 @@ def test_every_shipped_config_validates():
         folder = path.parent.name
         if folder == "policies":
             model = TrainConfig
+        elif folder == "evaluation" and path.stem.startswith("curves"):
+            model = CurvesConfig
         elif folder == "evaluation":
             model = NavigateConfig if path.stem.startswith("navigate") else EvalConfig
         elif folder == "datasets":
