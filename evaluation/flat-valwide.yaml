@@ -30,7 +30,8 @@
 # - View planner + shield 8 (session 29): the same behind the policies' nav-map shield (margin 0.02 m over 8 repeats of
 #   each action; toolkit/planning/shielded.py): its collisions came from plans that hug what the map shows, which the
 #   shield's look-ahead keeps clear of; one setting, the policies' own, chosen before the run.
-# - DWA: the classic local planner on the same SLAM map.
+# - DWA: the classic local planner on the same SLAM map (session 31: SR 0.12 [0.06, 0.24], TFR 0.84; the stuck-3-hold
+#   selection gains 10 goals on it and loses 2, p = 0.039).
 # - Oracle (privileged: true map and pose, shortest path, no view) and Safe expert (privileged: the rendered views
 #   too): how much of each apartment a path that ignores the views, and one that plans them, can reach.
 name: flat-valwide
