@@ -33,6 +33,7 @@
 # - DWA: the classic local planner on the same SLAM map (session 31: SR 0.12 [0.06, 0.24], TFR 0.84; the stuck-3-hold
 #   selection gains 10 goals on it and loses 2, p = 0.039).
 # - Oracle (session 31: SR 0.48 [0.35, 0.61], TFR 0.52; against the selection 13 goals to 3, p = 0.021).
+# - Safe expert (session 31: SR 0.90 [0.79, 0.96], TFR 0.10; goals 10, 10, 10, 10, 5 per apartment).
 # - Oracle (privileged: true map and pose, shortest path, no view) and Safe expert (privileged: the rendered views
 #   too): how much of each apartment a path that ignores the views, and one that plans them, can reach.
 name: flat-valwide
