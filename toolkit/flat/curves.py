@@ -152,6 +152,7 @@ def curves(cfg: CurvesConfig) -> dict:
 
     out = confined(cfg.results_dir, cfg.name)
     world = cfg.world.model_dump(mode="json")
+    key = {"split": cfg.split, "world": world, "max_steps": cfg.max_steps}  # what a kept point was evaluated under
     plan: list[tuple[CurveRun, Path, Path]] = []
     for run in cfg.runs:
         for ck in run_checkpoints(run):
@@ -160,7 +161,6 @@ def curves(cfg: CurvesConfig) -> dict:
     todo = []
     for _, ck, part in plan:
         cached = json.loads(part.read_text()) if part.is_file() else None
-        key = {"split": cfg.split, "world": world, "max_steps": cfg.max_steps}
         if cached is None or cached.get("key") != key or cached["digest"] != read_checkpoint(ck)["digest"]:
             todo.append((cfg.dataset, cfg.split, str(ck), world, cfg.max_steps))
     parts = {str(ck): part for _, ck, part in plan}
@@ -168,7 +168,7 @@ def curves(cfg: CurvesConfig) -> dict:
         task = bar.add_task(f"curves: {len(todo)} checkpoints on {cfg.split}", total=len(todo))
 
         def done(point: dict) -> None:
-            point["key"] = {"split": cfg.split, "world": world, "max_steps": cfg.max_steps}
+            point["key"] = key
             atomic_write_text(parts[point["checkpoint"]], json_text(point) + "\n")
             bar.advance(task)
 
